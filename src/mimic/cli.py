@@ -1,0 +1,254 @@
+"""The ``mimic`` command line (typer).  Thin: parse, call the library, report.
+
+Every user error is one line on stderr and exit code 2.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import sys
+import time
+from pathlib import Path
+from typing import List, Optional
+
+import typer
+
+from .errors import MimicError
+
+app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
+                  help="MIMiC: interactive example-based motion synthesis.")
+
+
+def _console():
+    from rich.console import Console
+    return Console(stderr=True, highlight=False)
+
+
+def _parse_auto(value: str, name: str, kind):
+    if value.strip().lower() == "auto":
+        return "auto"
+    try:
+        v = kind(value)
+    except ValueError:
+        raise MimicError(f"--{name} must be {'a whole number' if kind is int else 'a number'} or 'auto', got {value!r}") from None
+    return v
+
+
+def _parse_commands(commands: list[str]) -> list[tuple[float, str]]:
+    out = []
+    for c in commands:
+        label, sep, t = c.rpartition("@")
+        if not sep or not label:
+            raise MimicError(f"--command must look like LABEL@SECONDS, got {c!r}")
+        try:
+            out.append((float(t), label))
+        except ValueError:
+            raise MimicError(f"--command {c!r}: {t!r} is not a number of seconds") from None
+    return out
+
+
+class _Progress:
+    """Stage messages with elapsed time, on stderr; a spinner on a terminal."""
+
+    def __init__(self, quiet: bool = False):
+        self.console = _console()
+        self.quiet = quiet
+        self.t0 = time.perf_counter()
+        self.status = None
+
+    def __enter__(self):
+        if not self.quiet and self.console.is_terminal:
+            self.status = self.console.status("starting")
+            self.status.__enter__()
+        return self
+
+    def __call__(self, msg: str) -> None:
+        if self.status is not None:
+            self.status.update(f"{msg} [{time.perf_counter() - self.t0:.1f} s]")
+
+    def __exit__(self, *exc):
+        if self.status is not None:
+            self.status.__exit__(*exc)
+
+
+def _summary(model) -> str:
+    i = model.info()
+    labels = ", ".join(f"{k} ({v})" for k, v in i["labels"].items())
+    auto = lambda flag: " (auto)" if flag else ""  # noqa: E731
+    return (f"frames {i['frames']} at {i['fps']:g} fps in {len(i['clips'])} clip(s); "
+            f"dims kept {i['dims_kept']} of {i['features']} ({i['energy']:.0%} energy)\n"
+            f"medoids {i['medoids']}{auto(i['medoids_auto'])}, clusters {i['clusters']}, "
+            f"theta {i['theta']:.4g}{auto(i['theta_auto'])} (= {i['theta_abs']:.4g} in pose-space units), "
+            f"cut points {i['cut_points']}, subsequences {i['subsequences']} "
+            f"(mean {i['mean_subsequence_s']:.2f} s)\nlabels: {labels}")
+
+
+@app.command()
+def fit(inputs: List[Path] = typer.Argument(..., help="Input files (BVH, C3D ...); one clip each."),
+        output: Path = typer.Option(..., "-o", "--output", help="Model file to write (.npz)."),
+        fps: Optional[float] = typer.Option(None, help="Resample inputs to this frame rate."),
+        medoids: str = typer.Option("auto", help="Number of k-medoids Nc, or 'auto'."),
+        theta: str = typer.Option("auto", help="Cut-point threshold relative to the pose space's rms radius, or 'auto'."),
+        alpha: float = typer.Option(0.25, help="Kernel width factor α (σ_i = α√λ_i)."),
+        energy: float = typer.Option(0.95, help="PCA energy to keep."),
+        neighbours: int = typer.Option(64, help="Nearest kernels per PDF query (Nn)."),
+        lookahead: int = typer.Option(3, help="Trellis lookahead m."),
+        seed: int = typer.Option(0, help="Random seed."),
+        labels: Optional[Path] = typer.Option(None, help="CSV file,start_s,end_s,label overriding file-stem labels."),
+        velocity_weight: float = typer.Option(0.5, help="Weight of pose velocity in the pose space (0 = paper)."),
+        blend: float = typer.Option(0.2, help="Transition blend length in seconds."),
+        quiet: bool = typer.Option(False, "-q", "--quiet", help="Print nothing but errors.")):
+    """Fit a motion model to recorded motion."""
+    from .formats import read_inputs
+    from .model import FitParams, MotionModel
+
+    if output.suffix.lower() != ".npz":
+        raise MimicError(f"{output}: model files end in .npz")
+    if fps is not None and not (fps > 0):
+        raise MimicError(f"--fps must be positive, got {fps}")
+    params = FitParams(energy=energy, alpha=alpha, neighbours=neighbours,
+                       medoids=_parse_auto(medoids, "medoids", int), theta=_parse_auto(theta, "theta", float),
+                       lookahead=lookahead, seed=seed, velocity_weight=velocity_weight, blend_s=blend)
+    params.validate()
+    with _Progress(quiet) as prog:
+        prog("reading inputs")
+        fs = read_inputs(inputs, fps=fps, labels_csv=labels)
+        model = MotionModel(params).fit(fs, progress=prog)
+        model.save(output)
+    if not quiet:
+        print(_summary(model))
+        print(f"model written to {output}")
+
+
+@app.command()
+def synth(model_path: Path = typer.Argument(..., metavar="MODEL", help="Model file from 'mimic fit'."),
+          output: Path = typer.Option(..., "-o", "--output", help="Output file (its suffix picks the format)."),
+          seconds: float = typer.Option(..., help="Length of the output in seconds."),
+          command: List[str] = typer.Option([], "--command", help="LABEL@SECONDS: request LABEL from that time on."),
+          seed: int = typer.Option(0, help="Random seed."),
+          lookahead: Optional[int] = typer.Option(None, help="Trellis lookahead m (default: the model's)."),
+          timeline: Optional[Path] = typer.Option(None, help="Also write the timeline as CSV."),
+          quiet: bool = typer.Option(False, "-q", "--quiet")):
+    """Synthesize new motion from a model, optionally steered by commands."""
+    from .formats import atomic_output
+    from .model import MotionModel
+
+    cmds = _parse_commands(command)
+    if lookahead is not None and not (1 <= lookahead <= 12):
+        raise MimicError(f"--lookahead must be between 1 and 12, got {lookahead}")
+    model = MotionModel.load(model_path)
+    tl = model.synthesize(seconds, cmds, seed=seed, lookahead=lookahead)
+    model.render(tl, output)
+    if timeline is not None:
+        with atomic_output(timeline) as tmp:
+            tmp.write_text(tl.to_csv())
+    if not quiet:
+        print(f"{len(tl)} frames ({len(tl) / tl.fps:.2f} s) with {len(tl.transitions())} blended transitions "
+              f"written to {output}" + (f"; timeline in {timeline}" if timeline else ""))
+
+
+@app.command()
+def info(model_path: Path = typer.Argument(..., metavar="MODEL"),
+         as_json: bool = typer.Option(False, "--json", help="Print JSON.")):
+    """Print a fitted model's parameters and statistics."""
+    from .model import MotionModel
+
+    m = MotionModel.load(model_path)
+    if as_json:
+        print(json.dumps(m.info(), indent=2))
+    else:
+        print(_summary(m))
+        i = m.info()
+        print(f"alpha {i['alpha']}, neighbours {i['neighbours']}, lookahead {i['lookahead']}, "
+              f"velocity weight {i['velocity_weight']}, blend {i['blend_frames']} frames, seed {i['seed']}")
+        print(f"k-medoids: {i['segmentation']['k_medoids']}; merged medoids {i['segmentation']['merged_medoids']}, "
+              f"pruned clusters {i['segmentation']['pruned_clusters']}")
+
+
+def demo_model(progress=None):
+    """Fit (or load from the cache) the model of the bundled CMU walks."""
+    from importlib import resources
+
+    from . import __version__
+    from .formats import read_inputs
+    from .model import FitParams, MotionModel
+
+    root = resources.files("mimic") / "data" / "cmu"
+    names = ["142_02.bvh", "142_03.bvh", "142_08.bvh", "142_09.bvh", "142_11.bvh"]
+    paths = [Path(str(root / n)) for n in names]
+    labels = Path(str(root / "labels.csv"))
+    h = hashlib.sha256(__version__.encode())
+    for p in paths + [labels]:
+        h.update(p.read_bytes())
+    cache = Path(os.environ.get("MIMIC_CACHE", Path.home() / ".cache" / "mimic"))
+    cached = cache / f"demo-{h.hexdigest()[:16]}.npz"
+    if cached.is_file():
+        try:
+            return MotionModel.load(cached), cached, True
+        except MimicError:
+            pass
+    fs = read_inputs(paths, labels_csv=labels)
+    model = MotionModel(FitParams()).fit(fs, progress=progress)
+    try:
+        model.save(cached)
+    except OSError:
+        pass
+    return model, cached, False
+
+
+@app.command()
+def demo(out: Optional[Path] = typer.Option(None, "--out", help="Write the synthesized BVH and timeline here and exit."),
+         seconds: float = typer.Option(40.0, help="Length of the demo motion."),
+         seed: int = typer.Option(0, help="Random seed.")):
+    """Style-switching walks synthesized from the bundled CMU motion capture."""
+    from .formats import atomic_output
+
+    with _Progress() as prog:
+        model, cached, hit = demo_model(prog)
+    print(("loaded cached model " if hit else "fitted the bundled CMU walks; cached at ") + str(cached))
+    print(_summary(model))
+    styles = [n for n in model.label_names_]
+    step = seconds / (len(styles) + 1)
+    cmds = [(round(step * (i + 1), 2), s) for i, s in enumerate(styles[1:] + styles[:1])]
+    tl = model.synthesize(seconds, cmds, seed=seed)
+    out = out or Path("mimic-demo")
+    bvh, csv = out / "demo.bvh", out / "demo_timeline.csv"
+    model.render(tl, bvh)
+    with atomic_output(csv) as tmp:
+        tmp.write_text(tl.to_csv())
+    fr = tl.frame_index()
+    print("commands: " + ", ".join(f"{s}@{t:g}s" for t, s in cmds))
+    for t, s in cmds:
+        f0 = int(round(t * tl.fps))
+        hit = [i for i in range(f0, len(tl)) if tl.label[i] == model.label_names_.index(s)]
+        print(f"  {s:>10s} requested at {t:6.2f} s -> " + (f"reached after {(hit[0] - f0) / tl.fps:.2f} s" if hit else "not reached"))
+    print(f"wrote {bvh} ({len(tl)} frames, {len(tl.transitions())} transitions, "
+          f"{len(set(fr.tolist()))} distinct source frames) and {csv}")
+
+
+def main() -> None:
+    try:
+        app(standalone_mode=False)
+    except MimicError as exc:
+        print(f"mimic: error: {exc}", file=sys.stderr)
+        sys.exit(2)
+    except KeyboardInterrupt:
+        print("mimic: interrupted", file=sys.stderr)
+        sys.exit(130)
+    except OSError as exc:
+        print(f"mimic: error: {exc.filename or ''}{': ' if exc.filename else ''}{exc.strerror or exc}", file=sys.stderr)
+        sys.exit(2)
+    except Exception as exc:  # click usage errors
+        import click
+
+        if isinstance(exc, click.exceptions.ClickException):
+            exc.show()
+            sys.exit(exc.exit_code)
+        if isinstance(exc, click.exceptions.Abort):
+            sys.exit(1)
+        raise
+
+
+if __name__ == "__main__":
+    main()

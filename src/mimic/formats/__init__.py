@@ -1,0 +1,70 @@
+"""Format adapters, chosen by file suffix."""
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..errors import MimicError
+from .base import FormatAdapter, Source, atomic_output
+
+_REGISTRY: dict[str, type[FormatAdapter]] = {}
+
+
+def register(cls: type[FormatAdapter]) -> type[FormatAdapter]:
+    _REGISTRY[cls.name] = cls
+    return cls
+
+
+def _load_builtin() -> None:
+    # Imported lazily so that a format's heavy dependency (PyAV, ezc3d ...)
+    # is only loaded when that format is used.
+    from . import bvh, c3d  # noqa: F401
+
+
+def adapter_for_name(name: str) -> FormatAdapter:
+    _load_builtin()
+    if name not in _REGISTRY:
+        raise MimicError(f"unknown format {name!r} (known: {', '.join(sorted(_REGISTRY))})")
+    return _REGISTRY[name]()
+
+
+def adapter_for_path(path: str | Path, output: bool = False) -> FormatAdapter:
+    _load_builtin()
+    suffix = Path(path).suffix.lower()
+    for cls in _REGISTRY.values():
+        if suffix in (cls.output_suffixes if output else cls.suffixes):
+            return cls()
+    known = sorted({s for c in _REGISTRY.values() for s in (c.output_suffixes if output else c.suffixes)})
+    raise MimicError(f"{path}: unsupported file type {suffix or '(none)'!r} (supported: {', '.join(known)})")
+
+
+__all__ = ["FormatAdapter", "Source", "atomic_output", "adapter_for_name", "adapter_for_path", "read_inputs",
+           "register"]
+
+
+def read_inputs(paths, fps: float | None = None, labels_csv=None, **options):
+    """Read input files of one format into one multi-clip FrameSet.
+
+    Labels default to each file's stem; ``labels_csv`` (header
+    ``file,start_s,end_s,label``) overrides them per time range.
+    """
+    from ..frames import apply_label_ranges, concat_clips, read_label_ranges
+
+    paths = [Path(p) for p in paths]
+    if not paths:
+        raise MimicError("no input files given")
+    for p in paths:
+        if not p.is_file():
+            raise MimicError(f"{p}: no such file")
+    adapters = [adapter_for_path(p) for p in paths]
+    if len({a.name for a in adapters}) > 1:
+        raise MimicError("all inputs must be of one format: " + ", ".join(sorted({a.name for a in adapters})))
+    ad = adapters[0]
+    parts = [ad.read(p, fps=fps, **options) for p in paths]
+    ad.check_compatible(parts)
+    fs = concat_clips(parts)
+    names = [p.name for p in paths]
+    if len(set(names)) != len(names):
+        raise MimicError("two inputs share a file name; rename one so labels and clips stay unambiguous")
+    if labels_csv is not None:
+        fs = apply_label_ranges(fs, read_label_ranges(labels_csv), names)
+    return fs

@@ -1,0 +1,225 @@
+"""The frame set: what every format adapter produces and the core consumes.
+
+A :class:`FrameSet` is format-agnostic.  It holds analysis features, one row
+per frame, plus enough bookkeeping (clips, labels) for the motion model.  The
+*source* payload (BVH channels, video frames, landmarks...) is opaque to the
+core: it is a dict of arrays plus a JSON-able dict, owned by the adapter that
+made it, and used only to render a synthesized timeline back to that format.
+
+Glossary
+--------
+n_frames : total number of frames over all clips (frames are concatenated).
+clip     : one input file.  Frames of different clips are never treated as
+           consecutive: a subsequence never crosses a clip boundary.
+label    : per-frame symbol id into ``label_names`` (-1 = unlabelled).
+"""
+from __future__ import annotations
+
+import csv
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .errors import MimicError
+
+
+@dataclass
+class FrameSet:
+    """Frames of one or more clips, ready for the motion model.
+
+    Attributes
+    ----------
+    features : ndarray of shape (n_frames, n_features), float32
+        Analysis features.  Comparable across clips (e.g. mocap joint
+        positions in the root's heading frame).
+    fps : float
+        Frame rate shared by all clips.
+    clip_starts : ndarray of shape (n_clips,), int64
+        Index of each clip's first frame; clip ``c`` is
+        ``features[clip_starts[c]:clip_stops[c]]``.
+    clip_stops : ndarray of shape (n_clips,), int64
+    clip_names : list of str
+        One name per clip (default: the input file's stem).
+    labels : ndarray of shape (n_frames,), int32
+        Label id of each frame, -1 where unlabelled.
+    label_names : list of str
+    format : str
+        Name of the adapter that made this set (``"bvh"``, ``"c3d"`` ...).
+    source : dict of str -> ndarray
+        Adapter-owned arrays needed to render (saved in the model file).
+    source_meta : dict
+        Adapter-owned JSON-able metadata (skeleton, channel layout ...).
+    speed : ndarray of shape (n_frames,) or None
+        Optional scalar speed per frame (e.g. mocap root speed, units/s),
+        used for velocity interpolation at transitions (paper §IX-A).
+    """
+
+    features: np.ndarray
+    fps: float
+    clip_starts: np.ndarray
+    clip_stops: np.ndarray
+    clip_names: list[str]
+    labels: np.ndarray
+    label_names: list[str]
+    format: str
+    source: dict[str, np.ndarray] = field(default_factory=dict)
+    source_meta: dict = field(default_factory=dict)
+    speed: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        self.features = np.ascontiguousarray(self.features, dtype=np.float32)
+        self.clip_starts = np.asarray(self.clip_starts, dtype=np.int64)
+        self.clip_stops = np.asarray(self.clip_stops, dtype=np.int64)
+        self.labels = np.asarray(self.labels, dtype=np.int32)
+        n = self.features.shape[0]
+        if self.features.ndim != 2:
+            raise MimicError(f"features must be 2-D (n_frames, n_features), got shape {self.features.shape}")
+        if n == 0:
+            raise MimicError("the input has no frames")
+        if not np.all(np.isfinite(self.features)):
+            raise MimicError("the input features contain NaN or infinite values")
+        if len(self.clip_starts) != len(self.clip_stops) or len(self.clip_names) != len(self.clip_starts):
+            raise MimicError("clip_starts, clip_stops and clip_names must have one entry per clip")
+        if self.clip_starts.size and (self.clip_starts[0] != 0 or self.clip_stops[-1] != n
+                                      or np.any(self.clip_starts[1:] != self.clip_stops[:-1])
+                                      or np.any(self.clip_stops <= self.clip_starts)):
+            raise MimicError("clips must tile the frames in order, each with at least one frame")
+        if self.labels.shape != (n,):
+            raise MimicError("labels must have one entry per frame")
+        if self.labels.size and (self.labels.max() >= len(self.label_names) or self.labels.min() < -1):
+            raise MimicError("label ids out of range")
+        if self.speed is not None:
+            self.speed = np.asarray(self.speed, dtype=np.float32)
+            if self.speed.shape != (n,):
+                raise MimicError("speed must have one entry per frame")
+        if not (self.fps > 0):
+            raise MimicError(f"fps must be positive, got {self.fps}")
+
+    @property
+    def n_frames(self) -> int:
+        return int(self.features.shape[0])
+
+    @property
+    def n_clips(self) -> int:
+        return int(len(self.clip_starts))
+
+    def clip_of(self) -> np.ndarray:
+        """Clip index of every frame, shape (n_frames,)."""
+        return np.repeat(np.arange(self.n_clips), self.clip_stops - self.clip_starts)
+
+
+def concat_clips(parts: list[FrameSet]) -> FrameSet:
+    """Concatenate frame sets of the same format into one multi-clip set.
+
+    Labels are merged by name.  Source arrays are concatenated along their
+    first axis when their leading dimension is n_frames; the adapter is
+    responsible for checking that per-clip metadata (skeletons...) agree.
+    """
+    if not parts:
+        raise MimicError("no input files")
+    fmt = parts[0].format
+    fps = parts[0].fps
+    for p in parts[1:]:
+        if p.format != fmt:
+            raise MimicError(f"cannot mix formats in one model: {fmt} and {p.format}")
+        if abs(p.fps - fps) > 1e-6 * fps:
+            raise MimicError(f"all inputs must share one frame rate: {fps:g} vs {p.fps:g} (use --fps)")
+        if p.features.shape[1] != parts[0].features.shape[1]:
+            raise MimicError("inputs have different feature sizes (different skeletons or frame sizes?)")
+    names: list[str] = []
+    for p in parts:
+        for nm in p.label_names:
+            if nm not in names:
+                names.append(nm)
+    labels = []
+    for p in parts:
+        lut = np.array([names.index(nm) for nm in p.label_names] + [-1], dtype=np.int32)
+        labels.append(lut[p.labels])  # -1 indexes the trailing -1
+    lengths = [p.n_frames for p in parts]
+    starts = np.concatenate([[0], np.cumsum(lengths)[:-1]])
+    clip_starts, clip_stops, clip_names = [], [], []
+    for off, p in zip(starts, parts):
+        clip_starts.extend((p.clip_starts + off).tolist())
+        clip_stops.extend((p.clip_stops + off).tolist())
+        clip_names.extend(p.clip_names)
+    source: dict[str, np.ndarray] = {}
+    for key in parts[0].source:
+        arrs = [p.source[key] for p in parts]
+        if all(a.shape[:1] == (p.n_frames,) for a, p in zip(arrs, parts)):
+            source[key] = np.concatenate(arrs, axis=0)
+        else:
+            source[key] = arrs[0]
+    speed = None
+    if all(p.speed is not None for p in parts):
+        speed = np.concatenate([p.speed for p in parts])
+    return FrameSet(
+        features=np.concatenate([p.features for p in parts], axis=0),
+        fps=fps,
+        clip_starts=np.array(clip_starts), clip_stops=np.array(clip_stops), clip_names=clip_names,
+        labels=np.concatenate(labels), label_names=names,
+        format=fmt, source=source, source_meta=parts[0].source_meta, speed=speed,
+    )
+
+
+def read_label_ranges(path: str | Path) -> list[tuple[str, float, float, str]]:
+    """Read a labels CSV with header ``file,start_s,end_s,label``.
+
+    ``file`` is an input's file name without its folder.  Returns a list of
+    ``(file, start_s, end_s, label)``.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8-sig")
+    except OSError as exc:
+        raise MimicError(f"cannot read labels file {path}: {exc.strerror or exc}") from None
+    rows = list(csv.reader(text.splitlines()))
+    if not rows or [c.strip() for c in rows[0]] != ["file", "start_s", "end_s", "label"]:
+        raise MimicError(f"{path}: labels CSV must start with the header file,start_s,end_s,label")
+    out = []
+    for lineno, row in enumerate(rows[1:], start=2):
+        if not row or all(not c.strip() for c in row):
+            continue
+        if len(row) != 4:
+            raise MimicError(f"{path}:{lineno}: expected 4 columns, got {len(row)}")
+        fname, s, e, lab = (c.strip() for c in row)
+        try:
+            s_f, e_f = float(s), float(e)
+        except ValueError:
+            raise MimicError(f"{path}:{lineno}: start_s and end_s must be numbers") from None
+        if not (e_f > s_f >= 0):
+            raise MimicError(f"{path}:{lineno}: need 0 <= start_s < end_s")
+        if not lab:
+            raise MimicError(f"{path}:{lineno}: empty label")
+        out.append((fname, s_f, e_f, lab))
+    return out
+
+
+def apply_label_ranges(fs: FrameSet, ranges: list[tuple[str, float, float, str]],
+                       file_names: list[str]) -> FrameSet:
+    """Relabel frames from time ranges; frames not covered keep no label (-1).
+
+    ``file_names`` gives the input file name (no folder) of each clip.
+    Ranges naming a file that is not an input are an error.
+    """
+    known = set(file_names)
+    for fname, *_ in ranges:
+        if fname not in known:
+            raise MimicError(f"labels file names {fname!r}, which is not one of the inputs ({', '.join(sorted(known))})")
+    names: list[str] = []
+    labels = np.full(fs.n_frames, -1, dtype=np.int32)
+    for fname, s, e, lab in ranges:
+        if lab not in names:
+            names.append(lab)
+        for c, fn in enumerate(file_names):
+            if fn != fname:
+                continue
+            a, b = int(fs.clip_starts[c]), int(fs.clip_stops[c])
+            t = np.arange(b - a) / fs.fps
+            sel = (t >= s) & (t < e)
+            labels[a:b][sel] = names.index(lab)
+    if not np.any(labels >= 0):
+        raise MimicError("the labels file covers no frame of the inputs")
+    fs.labels = labels
+    fs.label_names = names
+    return fs

@@ -1,0 +1,336 @@
+"""Generation: candidate scoring, trellis lookahead and stochastic choice (§VII-C, §VII-D, §VIII).
+
+Vocabulary
+----------
+cut point   : a frame chosen by segmentation; index ``i`` into ``cut_frames``.
+triplet     : ``(y, z, C^z)`` — a cut point ``y`` and the next cut point ``z``
+              of the same clip; playing it shows frames ``y..z`` (Fig. 7).
+candidates  : at cut point ``z`` in cluster ``C_t``, every triplet whose start
+              lies in ``C_t`` (the natural continuation is one of them).
+
+Scoring (eq. 5, 10, 11), per triplet ``t`` from cluster ``k`` to ``l``::
+
+    φ_t = P(l | k) · P′(z_t)^β · ω_t,   q_t = φ_t / Σ_{t' from k} φ_t'
+
+With no command ``ω = 1``.  With command ``r``, ``ω_t = P(l | r)`` (eq. 9)
+where that is positive.  The paper sets ω = 0 elsewhere, which stalls the
+stream when the goal is more than one transition away; we instead give the
+other clusters a small floor that decays by ``goal_decay`` per transition of
+graph distance to the goal, so the walk keeps moving *towards* the goal
+through intermediate states (the candle's right → still → left).  Triplets
+whose own frames carry a different label than the request get a further
+factor ``label_bias``, so inside a mixed cluster the start point of the
+requested style is preferred.
+
+Lookahead (trellis over cluster states, m levels): with the cluster-level
+step probabilities ``Q[k, l] = Σ_{t: k→l} q_t``, the Viterbi values
+``V_0 = 1`` on live clusters and ``V_j(k) = max_l Q[k, l] V_{j-1}(l)`` give
+the probability of the best continuation; the next triplet is sampled by
+eq. 6 from ``q_t · V_{m-1}(l_t)``.  ``m = 1`` is exactly the paper's greedy
+eq. 5–6.  Clusters from which no endless walk exists (only clip ends ahead)
+are removed beforehand, so the stream never reaches a dead end.
+
+All tables (per command and lookahead) are computed once and cached; a
+decision at run time is a random number and a binary search.
+"""
+from __future__ import annotations
+
+from collections import deque
+
+import numpy as np
+
+from .errors import MimicError
+
+
+class Planner:
+    """Candidate tables and the stochastic trellis planner.
+
+    Parameters
+    ----------
+    cut_frames : ndarray of shape (K,)
+        Sorted global frame index of each cut point.
+    cut_cluster : ndarray of shape (K,)
+    cut_logp : ndarray of shape (K,)
+        log P′ at each cut point (precomputed pose-space PDF).
+    transition : ndarray of shape (Nc, Nc)
+        Row-stochastic Markov matrix.
+    symbol_probs : ndarray of shape (Ns, Nc)
+        ``P(C | symbol)`` (eq. 9).
+    frame_labels : ndarray of shape (n_frames,)
+    clip_starts, clip_stops : ndarray of shape (n_clips,)
+    speed : ndarray of shape (n_frames,) or None
+        Scalar speed per frame for velocity interpolation (§IX-A).
+    lookahead : int >= 1
+    blend_frames : int >= 0
+    pdf_weight, goal_floor, goal_decay, label_bias : float
+        See the module docstring; ``use_pdf=False`` / ``use_transitions=False``
+        switch the two terms off (ablations).
+    """
+
+    def __init__(self, cut_frames, cut_cluster, cut_logp, transition, symbol_probs, frame_labels,
+                 clip_starts, clip_stops, speed=None, *, lookahead: int = 3, blend_frames: int = 6,
+                 pdf_weight: float = 1.0, goal_floor: float = 1e-2, goal_decay: float = 0.1,
+                 label_bias: float = 0.1, use_pdf: bool = True, use_transitions: bool = True,
+                 uniform: bool = False):
+        self.cut_frames = np.asarray(cut_frames, dtype=np.int64)
+        self.cut_cluster = np.asarray(cut_cluster, dtype=np.int64)
+        self.cut_logp = np.asarray(cut_logp, dtype=np.float64)
+        self.P = np.asarray(transition, dtype=np.float64)
+        self.W = np.asarray(symbol_probs, dtype=np.float64)
+        self.frame_labels = np.asarray(frame_labels, dtype=np.int32)
+        self.clip_starts = np.asarray(clip_starts, dtype=np.int64)
+        self.clip_stops = np.asarray(clip_stops, dtype=np.int64)
+        self.speed = None if speed is None else np.asarray(speed, dtype=np.float64)
+        if int(lookahead) < 1:
+            raise MimicError(f"lookahead must be >= 1, got {lookahead}")
+        if int(blend_frames) < 0:
+            raise MimicError(f"blend frames must be >= 0, got {blend_frames}")
+        self.lookahead = int(lookahead)
+        self.blend_frames = int(blend_frames)
+        self.pdf_weight = float(pdf_weight) if use_pdf else 0.0
+        self.use_transitions = bool(use_transitions)
+        self.uniform = bool(uniform)
+        self.goal_floor = float(goal_floor)
+        self.goal_decay = float(goal_decay)
+        self.label_bias = float(label_bias)
+        self.n_clusters = int(self.P.shape[0])
+        self.n_symbols = int(self.W.shape[0])
+        self._build_triplets()
+        self._cache: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
+
+    # -- graph -------------------------------------------------------------------
+    def _build_triplets(self) -> None:
+        cf, cc = self.cut_frames, self.cut_cluster
+        clip = np.searchsorted(self.clip_starts, cf, side="right") - 1
+        has_next = np.zeros(len(cf), dtype=bool)
+        has_next[:-1] = clip[1:] == clip[:-1]
+        start = np.flatnonzero(has_next)            # cut index of each triplet's start
+        end = start + 1                             # cut index of its end
+        ks, ls = cc[start], cc[end]
+        # live clusters: an endless walk exists from them
+        live = np.ones(self.n_clusters, dtype=bool)
+        while True:
+            ok = live[ks] & live[ls]
+            has_out = np.zeros(self.n_clusters, dtype=bool)
+            has_out[ks[ok]] = True
+            new_live = live & has_out
+            if np.array_equal(new_live, live):
+                break
+            live = new_live
+        ok = live[ks] & live[ls]
+        if not np.any(ok):
+            raise MimicError("the cut-point graph has no cycle: every path runs into the end of a clip; "
+                             "try a larger --theta or more --medoids")
+        start, end, ks, ls = start[ok], end[ok], ks[ok], ls[ok]
+        order = np.argsort(ks, kind="stable")
+        self.t_start, self.t_end = start[order], end[order]
+        self.t_from, self.t_to = ks[order], ls[order]
+        mid = (cf[self.t_start] + cf[self.t_end]) // 2
+        self.t_label = self.frame_labels[mid]
+        self.live = live
+        self.offsets = np.searchsorted(self.t_from, np.arange(self.n_clusters + 1))
+        # out-edges per cluster for goal distances
+        self._succ = [np.unique(self.t_to[self.offsets[k]:self.offsets[k + 1]]) for k in range(self.n_clusters)]
+
+    def _goal_distance(self, goal: np.ndarray) -> np.ndarray:
+        """Transitions needed from each cluster to reach a goal cluster (BFS on reversed edges)."""
+        pred: list[list[int]] = [[] for _ in range(self.n_clusters)]
+        for k in range(self.n_clusters):
+            for l in self._succ[k]:
+                pred[l].append(k)
+        dist = np.full(self.n_clusters, np.inf)
+        dq = deque()
+        for g in np.flatnonzero(goal):
+            dist[g] = 0
+            dq.append(g)
+        while dq:
+            l = dq.popleft()
+            for k in pred[l]:
+                if dist[k] == np.inf:
+                    dist[k] = dist[l] + 1
+                    dq.append(k)
+        return dist
+
+    # -- scoring -----------------------------------------------------------------
+    def log_phi(self, command: int) -> np.ndarray:
+        """log φ for every triplet under ``command`` (-1: none), unnormalised."""
+        T = len(self.t_start)
+        if self.uniform:
+            return np.zeros(T)
+        lp = np.zeros(T)
+        if self.use_transitions:
+            lp += np.log(self.P[self.t_from, self.t_to])
+        if self.pdf_weight:
+            lp += self.pdf_weight * self.cut_logp[self.t_end]
+        if command >= 0:
+            w = self.W[command]
+            goal = (w > 0) & self.live
+            if np.any(goal):
+                dist = self._goal_distance(goal)
+                floor = self.goal_floor * w[goal].min()
+                with np.errstate(divide="ignore"):
+                    far = np.log(floor) + np.where(np.isfinite(dist), dist - 1, self.n_clusters) * np.log(self.goal_decay)
+                    lw = np.where(w > 0, np.log(np.where(w > 0, w, 1.0)), far)
+                lp += lw[self.t_to]
+            lp += np.where(self.t_label == command, 0.0, np.log(self.label_bias))
+        return lp
+
+    def _normalised(self, lp: np.ndarray) -> np.ndarray:
+        """q_t: φ normalised within each start cluster (eq. 5, step 5)."""
+        q = np.empty_like(lp)
+        for k in range(self.n_clusters):
+            a, b = self.offsets[k], self.offsets[k + 1]
+            if b > a:
+                x = lp[a:b] - lp[a:b].max()
+                e = np.exp(x)
+                q[a:b] = e / e.sum()
+        return q
+
+    def trellis_values(self, q: np.ndarray, levels: int) -> np.ndarray:
+        """Viterbi values V_levels over clusters (scaled so the max is 1)."""
+        Q = np.zeros((self.n_clusters, self.n_clusters))
+        np.add.at(Q, (self.t_from, self.t_to), q)
+        V = self.live.astype(np.float64)
+        for _ in range(levels):
+            V = (Q * V[None, :]).max(axis=1)
+            m = V.max()
+            if m > 0:
+                V = V / m
+        return V
+
+    def tables(self, command: int, lookahead: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Per-triplet choice CDF (grouped by start cluster) and the weights behind it."""
+        m = self.lookahead if lookahead is None else int(lookahead)
+        key = (int(command), m)
+        if key not in self._cache:
+            q = self._normalised(self.log_phi(command))
+            w = q * self.trellis_values(q, m - 1)[self.t_to]
+            cdf = np.empty_like(w)
+            for k in range(self.n_clusters):
+                a, b = self.offsets[k], self.offsets[k + 1]
+                if b > a:
+                    s = w[a:b].sum()
+                    if s <= 0:      # every continuation dies within m steps: fall back to φ
+                        ww = q[a:b]
+                        s = ww.sum()
+                    else:
+                        ww = w[a:b]
+                    c = np.cumsum(ww) / s
+                    c[-1] = 1.0
+                    cdf[a:b] = c
+            self._cache[key] = (cdf, w)
+        return self._cache[key]
+
+    # -- streaming -------------------------------------------------------------------
+    def stream(self, seed: int = 0, start_cut: int | None = None, command: int = -1,
+               lookahead: int | None = None) -> "PlannerStream":
+        """A stateful, seeded synthesis stream (used by :meth:`synthesize` and the viewer)."""
+        return PlannerStream(self, seed, start_cut, command, lookahead)
+
+    def synthesize(self, n_frames: int, commands: list[tuple[int, int]] | None = None, seed: int = 0,
+                   lookahead: int | None = None) -> dict[str, np.ndarray]:
+        """Generate ``n_frames`` output frames.
+
+        ``commands`` is a list of ``(frame, symbol)`` — from output frame
+        ``frame`` on, ``symbol`` is requested (-1 clears it).  Returns arrays
+        ``pos, prev_pos, blend, cluster, label, command`` of length n_frames.
+        """
+        commands = sorted(commands or [])
+        cmd_frames = np.array([c[0] for c in commands], dtype=np.int64)
+        cmd_syms = np.array([c[1] for c in commands], dtype=np.int64)
+
+        def active(frame: int) -> int:
+            j = np.searchsorted(cmd_frames, frame, side="right") - 1
+            return int(cmd_syms[j]) if j >= 0 else -1
+
+        st = self.stream(seed=seed, command=active(0), lookahead=lookahead)
+        parts = [st.first()]
+        out = 1
+        while out < n_frames:
+            st.command = active(out)
+            seg = st.next_segment()
+            parts.append(seg)
+            out += len(seg[0])
+        pos = np.concatenate([p[0] for p in parts])[:n_frames]
+        prev = np.concatenate([p[1] for p in parts])[:n_frames]
+        blend = np.concatenate([p[2] for p in parts])[:n_frames]
+        cluster = np.concatenate([p[3] for p in parts])[:n_frames]
+        cmd = np.full(n_frames, -1, dtype=np.int32)
+        for f, s in commands:
+            cmd[max(int(f), 0):] = s
+        label = self.frame_labels[np.rint(pos).astype(np.int64)]
+        return {"pos": pos, "prev_pos": prev, "blend": blend.astype(np.float32),
+                "cluster": cluster.astype(np.int32), "label": label.astype(np.int32), "command": cmd}
+
+
+class PlannerStream:
+    """One synthesis stream: current cut point, command, seeded RNG."""
+
+    def __init__(self, planner: Planner, seed: int, start_cut: int | None, command: int,
+                 lookahead: int | None):
+        self.p = planner
+        self.rng = np.random.default_rng(seed)
+        self.command = int(command)
+        self.lookahead = lookahead
+        if start_cut is None:
+            starts = planner.t_start
+            if command >= 0 and np.any(planner.t_label == command):
+                starts = starts[planner.t_label == command]
+            start_cut = int(starts[self.rng.integers(len(starts))])
+        self.cut = int(start_cut)
+        self.cluster = int(planner.cut_cluster[self.cut])
+
+    def first(self) -> tuple[np.ndarray, ...]:
+        """The starting frame (the start cut point itself)."""
+        f = float(self.p.cut_frames[self.cut])
+        return (np.array([f]), np.array([np.nan]), np.zeros(1), np.array([self.cluster]))
+
+    def choose(self) -> int:
+        """Sample the next triplet from the current cluster (eq. 6 over lookahead weights)."""
+        p = self.p
+        cdf, _ = p.tables(self.command, self.lookahead)
+        k = int(p.cut_cluster[self.cut])
+        a, b = p.offsets[k], p.offsets[k + 1]
+        j = a + int(np.searchsorted(cdf[a:b], self.rng.random(), side="right"))
+        return min(j, b - 1)
+
+    def next_segment(self) -> tuple[np.ndarray, ...]:
+        """Frames of the next subsequence, with a blended entry if it jumps.
+
+        Returns ``(pos, prev_pos, blend, cluster)`` arrays.
+        """
+        p = self.p
+        t = self.choose()
+        a = int(p.cut_frames[self.cut])
+        y = int(p.cut_frames[p.t_start[t]])
+        z = int(p.cut_frames[p.t_end[t]])
+        k = int(p.t_from[t])
+        n = z - y
+        if y == a or p.blend_frames == 0:
+            pos = np.arange(y + 1, z + 1, dtype=np.float64)
+            prev = np.full(n, np.nan)
+            blend = np.zeros(n)
+        else:
+            L = min(p.blend_frames, n - 1)
+            rate = np.ones(L)
+            if p.speed is not None and L > 1:
+                va, vy = p.speed[a], p.speed[y]
+                if va > 1e-6 and vy > 1e-6:
+                    rho = float(np.clip(va / vy, 0.5, 2.0))
+                    r = rho + (1.0 - rho) * (np.arange(1, L + 1) / L)
+                    K = int(round(r.sum()))
+                    if 1 <= K <= n - 1:
+                        rate = r * (K / r.sum())
+            adv = np.cumsum(rate)
+            K = int(round(adv[-1]))
+            adv[-1] = K
+            pos = np.concatenate([y + adv, np.arange(y + K + 1, z + 1, dtype=np.float64)])
+            m = len(pos)
+            prev = np.full(m, np.nan)
+            last = int(p.clip_stops[np.searchsorted(p.clip_starts, a, side="right") - 1]) - 1
+            prev[:L] = np.minimum(a + 1 + np.arange(L), last)   # the old clip plays on, held at its end
+            blend = np.zeros(m)
+            blend[:L] = 1.0 - np.arange(1, L + 1) / (L + 1)
+        self.cut = int(p.t_end[t])
+        self.cluster = int(p.cut_cluster[self.cut])
+        return pos, prev, blend, np.full(len(pos), k)

@@ -1,0 +1,154 @@
+"""Pose space: PCA keeping a fixed share of the energy (paper §V, eq. 1).
+
+``y_i = Vᵀ(x_i − μ)`` with ``V`` the leading eigenvectors of the frames'
+covariance, keeping the smallest ``d`` whose eigenvalues sum to at least
+``energy`` of the total variance.
+
+Two solvers, chosen by shape:
+
+* ``covariance`` — eigen-decomposition of the D×D covariance, built in row
+  blocks (never a float32 ``X @ X.T`` over all frames).  Exact; used when D
+  is moderate (mocap, landmarks).
+* ``randomized`` — randomized SVD of the centred frames for very wide data
+  (video: D ≈ 10⁵), grown until the kept components reach ``energy``.  The
+  total variance is computed exactly from per-feature variances, so the
+  energy criterion is exact even though only the top components are found.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import MimicError
+
+_COVARIANCE_MAX_DIM = 4096
+_BLOCK_ROWS = 8192
+
+
+class PoseSpace:
+    """PCA projection into pose space.
+
+    Parameters
+    ----------
+    energy : float in (0, 1]
+        Share of the total variance to keep (paper: 0.95).
+    solver : {"auto", "covariance", "randomized"}
+    max_components : int or None
+        Upper bound on d (None: no bound beyond the data's rank).
+    random_state : int
+        Seed of the randomized solver.
+
+    Attributes
+    ----------
+    mean_ : ndarray of shape (n_features,)
+    components_ : ndarray of shape (d, n_features)
+        Rows are the eigenvectors ``T_i``.
+    explained_variance_ : ndarray of shape (d,)
+        Eigenvalues ``λ_i``.
+    total_variance_ : float
+    n_components_ : int
+    """
+
+    def __init__(self, energy: float = 0.95, solver: str = "auto", max_components: int | None = None,
+                 random_state: int = 0):
+        self.energy = energy
+        self.solver = solver
+        self.max_components = max_components
+        self.random_state = random_state
+
+    def fit(self, X: np.ndarray) -> "PoseSpace":
+        """Fit on frames ``X`` of shape (n_frames, n_features)."""
+        if not (0.0 < float(self.energy) <= 1.0):
+            raise MimicError(f"energy must be in (0, 1], got {self.energy}")
+        if self.solver not in ("auto", "covariance", "randomized"):
+            raise MimicError(f"unknown PCA solver {self.solver!r}")
+        X = np.asarray(X)
+        n, D = X.shape
+        if n < 2:
+            raise MimicError("need at least 2 frames to build a pose space")
+        self.mean_ = X.mean(axis=0, dtype=np.float64)
+        solver = self.solver
+        if solver == "auto":
+            solver = "covariance" if D <= _COVARIANCE_MAX_DIM else "randomized"
+        if solver == "covariance":
+            lam, V = self._fit_covariance(X)
+            total = float(max(lam.sum(), 0.0))
+        else:
+            total = float(self._total_variance(X))
+            lam, V = self._fit_randomized(X, total)
+        lam = np.maximum(lam, 0.0)
+        if total <= 0:
+            raise MimicError("all frames are identical: nothing to model")
+        cum = np.cumsum(lam) / total
+        d = int(np.searchsorted(cum, float(self.energy) - 1e-12) + 1)
+        d = min(d, len(lam))
+        if self.max_components:
+            d = min(d, int(self.max_components))
+        self.components_ = np.ascontiguousarray(V[:, :d].T, dtype=np.float32)
+        self.explained_variance_ = lam[:d].astype(np.float64)
+        self.total_variance_ = total
+        self.n_components_ = d
+        self.solver_ = solver
+        return self
+
+    # -- solvers -----------------------------------------------------------
+    def _fit_covariance(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        n, D = X.shape
+        C = np.zeros((D, D), dtype=np.float64)
+        mu = self.mean_
+        for a in range(0, n, _BLOCK_ROWS):
+            B = np.asarray(X[a:a + _BLOCK_ROWS], dtype=np.float64) - mu
+            C += B.T @ B
+        C /= (n - 1)
+        lam, V = np.linalg.eigh(C)
+        order = np.argsort(lam)[::-1]
+        lam, V = lam[order], V[:, order]
+        # Deterministic sign: largest-magnitude entry of each eigenvector positive.
+        s = np.sign(V[np.abs(V).argmax(axis=0), np.arange(V.shape[1])])
+        s[s == 0] = 1
+        return lam, V * s
+
+    def _total_variance(self, X: np.ndarray) -> float:
+        n = X.shape[0]
+        acc = 0.0
+        for a in range(0, n, _BLOCK_ROWS):
+            B = np.asarray(X[a:a + _BLOCK_ROWS], dtype=np.float64) - self.mean_
+            acc += float(np.einsum("ij,ij->", B, B))
+        return acc / (n - 1)
+
+    def _fit_randomized(self, X: np.ndarray, total: float) -> tuple[np.ndarray, np.ndarray]:
+        from sklearn.utils.extmath import randomized_svd
+
+        n, D = X.shape
+        Xc = np.asarray(X, dtype=np.float32) - self.mean_.astype(np.float32)
+        k = min(64, n - 1, D)
+        while True:
+            _, S, Vt = randomized_svd(Xc, n_components=k, n_oversamples=20, n_iter=5,
+                                      random_state=self.random_state)
+            lam = (S.astype(np.float64) ** 2) / (n - 1)
+            if lam.sum() >= float(self.energy) * total - 1e-9 * total or k >= min(n - 1, D) \
+                    or (self.max_components and k >= self.max_components):
+                break
+            k = min(2 * k, n - 1, D)
+        V = Vt.T.astype(np.float64)
+        s = np.sign(V[np.abs(V).argmax(axis=0), np.arange(V.shape[1])])
+        s[s == 0] = 1
+        return lam, V * s
+
+    # -- projection --------------------------------------------------------
+    def _check(self) -> None:
+        if not hasattr(self, "components_"):
+            raise RuntimeError("PoseSpace is not fitted; call fit() first")
+
+    def transform(self, X: np.ndarray) -> np.ndarray:
+        """Project frames to pose space: shape (n, d), float32."""
+        self._check()
+        out = np.empty((X.shape[0], self.n_components_), dtype=np.float32)
+        mu = self.mean_.astype(np.float32)
+        for a in range(0, X.shape[0], _BLOCK_ROWS):
+            out[a:a + _BLOCK_ROWS] = (np.asarray(X[a:a + _BLOCK_ROWS], dtype=np.float32) - mu) @ self.components_.T
+        return out
+
+    def inverse_transform(self, Y: np.ndarray) -> np.ndarray:
+        """Reconstruct frames from pose space (eq. 8): ``μ + V y``."""
+        self._check()
+        return np.asarray(Y, dtype=np.float32) @ self.components_ + self.mean_.astype(np.float32)

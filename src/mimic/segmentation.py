@@ -1,0 +1,325 @@
+"""Unsupervised segmentation into cut points and subsequences (paper §VII-A).
+
+1. k-medoids (FasterPAM, ``kmedoids`` package) finds ``Nc`` medoids in pose
+   space.  Up to ``max_full`` frames the dissimilarity matrix is built in
+   row blocks and FasterPAM runs on all frames; beyond that a CLARA-style
+   path runs FasterPAM on random samples and keeps the draw whose medoids
+   cost least over *all* frames (assignment in blocks: never an N×N matrix).
+2. Medoids closer than θ to each other are merged into one cluster: in dense
+   regions they would compete for the same cut points (the "pruning based on
+   similarity" the paper's conclusion asks for).
+3. Every frame closer than θ to its nearest medoid is a cut-point candidate.
+   One trajectory pass through a medoid's ball gives a run of consecutive
+   candidates; the run's closest frame is the cut point (Fig. 6: one cut
+   point per local minimum of the distance curve).  Cut points of one clip
+   closer than ``min_gap`` frames are thinned, keeping the closer one, so
+   every subsequence is long enough to blend into.
+4. Sparsely populated clusters (fewer than ``min_cluster_size`` cut points:
+   nothing to branch to) are pruned.
+
+θ is given relative to the data's scale: ``theta_abs = theta * rms_radius``
+with ``rms_radius = sqrt(total variance of the pose space)``, so one value
+means the same across data sets.  ``"auto"`` picks, per Nc, the smallest θ
+for which the cut-point graph is strongly connected over ``min_coverage``
+of its transitions and reaches every label (good transitions need small θ,
+control needs connectivity), and picks Nc whose mean subsequence lasts
+closest to ``target_segment_s`` (the paper's four data sets: 0.4–1 s).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+
+from .errors import MimicError
+
+_BLOCK = 2048
+
+
+@dataclass
+class Segmentation:
+    """Result of :func:`segment` (all frame indices are global)."""
+
+    medoids: np.ndarray        # (Nc,) frame index of each cluster's medoid
+    cut_frames: np.ndarray     # (K,) sorted frame indices of cut points
+    cut_cluster: np.ndarray    # (K,) cluster id of each cut point, 0..Nc-1
+    cut_dist: np.ndarray       # (K,) distance of each cut point to its medoid
+    theta: float               # relative threshold
+    theta_abs: float           # threshold in pose-space units
+    scale: float               # rms radius of the pose space
+    n_medoids: int             # medoids found by k-medoids (before merge/prune)
+    report: dict = field(default_factory=dict)
+
+    @property
+    def n_clusters(self) -> int:
+        return int(len(self.medoids))
+
+
+# -- distances ---------------------------------------------------------------
+def _sq_dist_block(A: np.ndarray, B: np.ndarray, sqB: np.ndarray) -> np.ndarray:
+    d2 = np.einsum("ij,ij->i", A, A)[:, None] + sqB[None, :] - 2.0 * (A @ B.T)
+    np.maximum(d2, 0.0, out=d2)
+    return d2
+
+
+def _pairwise(Z: np.ndarray) -> np.ndarray:
+    """Full N×N Euclidean distances, float32, built in row blocks (float64 math)."""
+    Z64 = Z.astype(np.float64)
+    sq = np.einsum("ij,ij->i", Z64, Z64)
+    n = len(Z)
+    D = np.empty((n, n), dtype=np.float32)
+    for a in range(0, n, _BLOCK):
+        D[a:a + _BLOCK] = np.sqrt(_sq_dist_block(Z64[a:a + _BLOCK], Z64, sq))
+    np.fill_diagonal(D, 0.0)
+    return D
+
+
+def _nearest(Z: np.ndarray, centres: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Index of and distance to the nearest centre for every row, in blocks."""
+    C = centres.astype(np.float64)
+    sq = np.einsum("ij,ij->i", C, C)
+    idx = np.empty(len(Z), dtype=np.int64)
+    dist = np.empty(len(Z), dtype=np.float64)
+    for a in range(0, len(Z), _BLOCK * 4):
+        d2 = _sq_dist_block(Z[a:a + _BLOCK * 4].astype(np.float64), C, sq)
+        j = d2.argmin(axis=1)
+        idx[a:a + len(j)] = j
+        dist[a:a + len(j)] = np.sqrt(d2[np.arange(len(j)), j])
+    return idx, dist
+
+
+# -- k-medoids -----------------------------------------------------------------
+class _Medoids:
+    """FasterPAM on all frames, or CLARA-style sampled FasterPAM for large N."""
+
+    def __init__(self, Z: np.ndarray, seed: int, max_full: int, draws: int):
+        self.Z = Z
+        self.seed = seed
+        self.max_full = max_full
+        self.draws = draws
+        self.D = _pairwise(Z) if len(Z) <= max_full else None
+
+    @property
+    def method(self) -> str:
+        return "fasterpam" if self.D is not None else f"clara-fasterpam(sample={self.max_full}, draws={self.draws})"
+
+    def find(self, k: int) -> np.ndarray:
+        import kmedoids
+
+        n = len(self.Z)
+        if self.D is not None:
+            res = kmedoids.fasterpam(self.D, k, max_iter=100, init="random", random_state=self.seed, n_cpu=1)
+            return np.sort(np.asarray(res.medoids, dtype=np.int64))
+        rng = np.random.default_rng(self.seed)
+        best, best_cost = None, np.inf
+        s = self.max_full
+        for draw in range(self.draws):
+            sample = rng.choice(n, size=s, replace=False)
+            if best is not None:  # CLARA refinement: keep the best medoids in the next sample
+                sample = np.concatenate([best, np.setdiff1d(sample, best)[: s - len(best)]])
+            Ds = _pairwise(self.Z[sample])
+            res = kmedoids.fasterpam(Ds, k, max_iter=100, init="random", random_state=self.seed + draw, n_cpu=1)
+            med = sample[np.asarray(res.medoids, dtype=np.int64)]
+            _, dist = _nearest(self.Z, self.Z[med])
+            cost = float(dist.sum())
+            if cost < best_cost:
+                best, best_cost = med, cost
+        return np.sort(best)
+
+
+# -- cut points ----------------------------------------------------------------
+def _merge_close(Z: np.ndarray, medoids: np.ndarray, theta_abs: float) -> np.ndarray:
+    """Cluster id per medoid after merging medoids within theta_abs (union-find)."""
+    from scipy.spatial import cKDTree
+
+    parent = np.arange(len(medoids))
+
+    def root(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    for i, j in sorted(cKDTree(Z[medoids]).query_pairs(theta_abs)):
+        ri, rj = root(i), root(j)
+        if ri != rj:
+            parent[max(ri, rj)] = min(ri, rj)
+    roots = np.array([root(i) for i in range(len(medoids))])
+    _, cid = np.unique(roots, return_inverse=True)
+    return cid
+
+
+def _cut_points(near_idx: np.ndarray, near_dist: np.ndarray, medoid_cluster: np.ndarray,
+                clip_of: np.ndarray, clip_starts: np.ndarray, clip_stops: np.ndarray,
+                theta_abs: float, min_gap: int, min_cluster_size: int):
+    n = len(near_idx)
+    cl = medoid_cluster[near_idx]
+    inside = near_dist < theta_abs
+    # runs of consecutive inside frames with the same cluster and clip
+    brk = np.ones(n, dtype=bool)
+    brk[1:] = (~inside[1:]) | (~inside[:-1]) | (cl[1:] != cl[:-1]) | (clip_of[1:] != clip_of[:-1])
+    run = np.cumsum(brk) - 1
+    cand = np.flatnonzero(inside)
+    if cand.size == 0:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0)
+    order = np.lexsort((near_dist[cand], run[cand]))
+    cr = run[cand][order]
+    first = np.ones(len(cr), dtype=bool)
+    first[1:] = cr[1:] != cr[:-1]
+    cand = cand[order][first]                       # closest frame of each run
+    # thin cut points closer than min_gap frames within a clip, keeping the closer one
+    if min_gap > 1 and len(cand) > 1:
+        taken = np.zeros(n, dtype=bool)
+        keep = []
+        for i in cand[np.argsort(near_dist[cand], kind="stable")]:
+            c = clip_of[i]
+            a = max(int(clip_starts[c]), i - min_gap + 1)
+            b = min(int(clip_stops[c]), i + min_gap)
+            if not taken[a:b].any():
+                taken[i] = True
+                keep.append(i)
+        cand = np.sort(np.asarray(keep, dtype=np.int64))
+    cc = cl[cand]
+    counts = np.bincount(cc, minlength=int(medoid_cluster.max()) + 1)
+    ok = counts[cc] >= min_cluster_size
+    return cand[ok], cc[ok], near_dist[cand[ok]]
+
+
+def _graph_stats(cut_frames: np.ndarray, cut_cluster: np.ndarray, clip_of: np.ndarray,
+                 labels: np.ndarray, n_clusters: int) -> dict:
+    """Connectivity of the cut-point graph (consecutive cut points in a clip)."""
+    K = len(cut_frames)
+    if K < 2:
+        return {"coverage": 0.0, "labels_covered": 0, "n_transitions": 0}
+    same = clip_of[cut_frames[1:]] == clip_of[cut_frames[:-1]]
+    a, b = cut_cluster[:-1][same], cut_cluster[1:][same]
+    if a.size == 0:
+        return {"coverage": 0.0, "labels_covered": 0, "n_transitions": 0}
+    g = coo_matrix((np.ones(a.size), (a, b)), shape=(n_clusters, n_clusters)).tocsr()
+    _, comp = connected_components(g, directed=True, connection="strong")
+    sizes = np.bincount(comp[a][comp[a] == comp[b]], minlength=comp.max() + 1)
+    big = int(sizes.argmax())
+    in_big = (comp[a] == big) & (comp[b] == big)
+    start_frames = cut_frames[:-1][same]
+    lab = labels[start_frames[in_big]]
+    return {"coverage": float(in_big.mean()), "labels_covered": int(np.unique(lab[lab >= 0]).size),
+            "n_transitions": int(a.size),
+            "mean_segment": float(np.mean(cut_frames[1:][same] - cut_frames[:-1][same]))}
+
+
+def _relabel(medoids: np.ndarray, medoid_cluster: np.ndarray, cut_frames: np.ndarray, cut_cluster: np.ndarray):
+    """Make cluster ids contiguous over the clusters that kept cut points."""
+    used = np.unique(cut_cluster)
+    lut = np.full(int(medoid_cluster.max()) + 1, -1, dtype=np.int64)
+    lut[used] = np.arange(len(used))
+    # representative medoid of a merged cluster: its first member medoid
+    reps = np.array([medoids[np.flatnonzero(medoid_cluster == u)[0]] for u in used], dtype=np.int64)
+    return reps, lut[cut_cluster]
+
+
+def segment(Z: np.ndarray, clip_starts: np.ndarray, clip_stops: np.ndarray, labels: np.ndarray | None = None,
+            *, fps: float = 30.0, n_medoids: int | str = "auto", theta: float | str = "auto",
+            seed: int = 0, min_gap: int = 4, min_cluster_size: int = 2, min_coverage: float = 0.9,
+            target_segment_s: float = 0.5, max_full: int = 5000, clara_draws: int = 3,
+            progress=None) -> Segmentation:
+    """Find medoids, cut points and clusters in pose space.
+
+    Parameters
+    ----------
+    Z : ndarray of shape (n_frames, d)
+        Pose-space points (possibly velocity-augmented).
+    clip_starts, clip_stops : ndarray of shape (n_clips,)
+    labels : ndarray of shape (n_frames,) or None
+        Label ids (-1 none); used by the automatic θ to keep every label reachable.
+    n_medoids : int or "auto"
+    theta : float (relative to the rms radius) or "auto"
+    min_gap : int
+        Minimum frames between two cut points of one clip.
+    progress : callable(str) or None
+        Called with a short message at each step.
+
+    Returns
+    -------
+    Segmentation
+    """
+    Z = np.ascontiguousarray(Z, dtype=np.float32)
+    n = len(Z)
+    clip_starts = np.asarray(clip_starts, dtype=np.int64)
+    clip_stops = np.asarray(clip_stops, dtype=np.int64)
+    clip_of = np.repeat(np.arange(len(clip_starts)), clip_stops - clip_starts)
+    labels = np.full(n, -1, np.int32) if labels is None else np.asarray(labels)
+    n_labels = int(np.unique(labels[labels >= 0]).size)
+    if isinstance(n_medoids, str) and n_medoids != "auto":
+        raise MimicError(f"medoids must be a whole number or 'auto', got {n_medoids!r}")
+    if isinstance(theta, str) and theta != "auto":
+        raise MimicError(f"theta must be a number or 'auto', got {theta!r}")
+    if not isinstance(n_medoids, str):
+        n_medoids = int(n_medoids)
+        if n_medoids < 2:
+            raise MimicError(f"medoids must be at least 2, got {n_medoids}")
+        if n_medoids >= n:
+            raise MimicError(f"medoids ({n_medoids}) must be fewer than the frames ({n})")
+    if not isinstance(theta, str) and not (theta > 0):
+        raise MimicError(f"theta must be positive, got {theta}")
+    if n < 8:
+        raise MimicError(f"too few frames to segment: {n}")
+
+    scale = float(np.sqrt(Z.astype(np.float64).var(axis=0).sum()))
+    if progress:
+        progress("k-medoids distance matrix" if n <= max_full else "k-medoids (sampled)")
+    km = _Medoids(Z, seed, max_full, clara_draws)
+
+    if n_medoids == "auto":
+        lo = max(8, int(round(n / 200)))
+        hi = max(lo + 1, min(int(n / 6), 400))
+        ks = np.unique(np.round(np.geomspace(lo, hi, 6)).astype(int))
+    else:
+        ks = np.array([n_medoids])
+    thetas = np.geomspace(0.02, 0.8, 20) if theta == "auto" else np.array([float(theta)])
+
+    tries = []
+    best = None
+    for k in ks:
+        if progress:
+            progress(f"k-medoids k={k}")
+        med = km.find(int(k))
+        near_idx, near_dist = _nearest(Z, Z[med])
+        chosen = None
+        fallback = None
+        for th in thetas:
+            th_abs = th * scale
+            mc = _merge_close(Z, med, th_abs)
+            cf, cc, cd = _cut_points(near_idx, near_dist, mc, clip_of, clip_starts, clip_stops,
+                                     th_abs, min_gap, min_cluster_size)
+            st = _graph_stats(cf, cc, clip_of, labels, int(mc.max()) + 1)
+            cand = (th, mc, cf, cc, cd, st)
+            score = (st["labels_covered"], st["coverage"])
+            if fallback is None or score > fallback[0]:
+                fallback = (score, cand)
+            if st["coverage"] >= min_coverage and st["labels_covered"] >= n_labels:
+                chosen = cand
+                break
+        ok = chosen is not None
+        if chosen is None:
+            chosen = fallback[1]
+        th, mc, cf, cc, cd, st = chosen
+        seg_s = st.get("mean_segment", np.inf) / fps
+        tries.append({"medoids": int(k), "theta": round(float(th), 4), "cut_points": int(len(cf)),
+                      "coverage": round(st["coverage"], 3), "labels_covered": st["labels_covered"],
+                      "mean_segment_s": round(float(seg_s), 3), "connected": ok})
+        key = (not ok, abs(np.log(max(seg_s, 1e-6) / target_segment_s)))
+        if best is None or key < best[0]:
+            best = (key, k, med, chosen)
+
+    _, k, med, (th, mc, cf, cc, cd, st) = best
+    if len(cf) < 2:
+        raise MimicError("segmentation found fewer than 2 cut points; try a larger --theta or fewer --medoids")
+    reps, cc = _relabel(med, mc, cf, cc)
+    report = {"k_medoids": km.method, "tries": tries, "auto_medoids": n_medoids == "auto",
+              "auto_theta": theta == "auto", "coverage": st["coverage"], "labels_covered": st["labels_covered"],
+              "merged_medoids": int(len(med) - (mc.max() + 1)),
+              "pruned_clusters": int(mc.max() + 1 - len(reps))}
+    return Segmentation(medoids=reps, cut_frames=cf, cut_cluster=cc, cut_dist=cd, theta=float(th),
+                        theta_abs=float(th * scale), scale=scale, n_medoids=int(k), report=report)

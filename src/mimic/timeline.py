@@ -1,0 +1,112 @@
+"""The synthesized timeline: what the planner emits and every adapter renders.
+
+For every output frame the timeline says which source frame is shown
+(``pos``, a position in the concatenated frame set; integral except where
+velocity interpolation warps time inside a transition), which frame it is
+blended with during a transition (``prev_pos``, NaN outside transitions) and
+with what weight (``blend`` = weight of the *previous* stream, falling from 1
+towards 0 across the transition), the cut-point cluster of the subsequence
+being played, the label of the frame shown and the command active then.
+
+Adapters never look at the motion model: a timeline plus the source payload
+is all they need to render losslessly from the original frames.
+"""
+from __future__ import annotations
+
+import csv
+import io
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass
+class Timeline:
+    """A synthesized sequence of T output frames (all arrays have length T)."""
+
+    fps: float
+    pos: np.ndarray        # float64, global source position of the shown frame
+    prev_pos: np.ndarray   # float64, global source position of the blended-out frame, NaN if none
+    blend: np.ndarray      # float32, weight of prev_pos (0 outside transitions)
+    cluster: np.ndarray    # int32, cluster of the subsequence's start cut point
+    label: np.ndarray      # int32, label id of the shown frame (-1 none)
+    command: np.ndarray    # int32, requested label id (-1 none)
+    label_names: list[str]
+    clip_names: list[str]
+    clip_starts: np.ndarray
+    clip_stops: np.ndarray
+
+    def __len__(self) -> int:
+        return int(self.pos.shape[0])
+
+    @property
+    def n_frames(self) -> int:
+        return len(self)
+
+    def frame_index(self) -> np.ndarray:
+        """Nearest integer global source frame of the shown stream."""
+        return np.rint(self.pos).astype(np.int64)
+
+    def clip(self) -> np.ndarray:
+        """Source clip index of the shown frame."""
+        return (np.searchsorted(self.clip_starts, self.frame_index(), side="right") - 1).astype(np.int32)
+
+    def transitions(self) -> np.ndarray:
+        """Indices of output frames where a blended transition starts."""
+        inb = ~np.isnan(self.prev_pos)
+        return np.flatnonzero(inb & ~np.concatenate([[False], inb[:-1]]))
+
+    def interp(self, which: str = "pos") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Integer neighbours and fraction of a stream, clamped inside its clip.
+
+        Returns ``(lo, hi, frac)`` with ``frame = (1-frac)*src[lo] + frac*src[hi]``.
+        For ``which="prev_pos"`` entries outside transitions are returned as
+        ``lo = hi = 0, frac = 0`` and must be masked with ``blend > 0``.
+        """
+        p = getattr(self, which)
+        valid = ~np.isnan(p)
+        q = np.where(valid, p, 0.0)
+        lo = np.floor(q + 1e-9).astype(np.int64)
+        clip = np.searchsorted(self.clip_starts, lo, side="right") - 1
+        clip = np.clip(clip, 0, len(self.clip_starts) - 1)
+        first = self.clip_starts[clip]
+        last = self.clip_stops[clip] - 1
+        lo = np.clip(lo, first, last)
+        hi = np.minimum(lo + 1, last)
+        frac = np.clip(q - lo, 0.0, 1.0)
+        frac = np.where(hi == lo, 0.0, frac)
+        frac[~valid] = 0.0
+        return lo, hi, frac
+
+    def to_csv(self) -> str:
+        """CSV with a header row; one row per output frame."""
+        buf = io.StringIO()
+        w = csv.writer(buf, lineterminator="\n")
+        w.writerow(["frame", "time_s", "source_clip", "source_frame", "blend", "cluster", "label",
+                    "command", "blend_clip", "blend_frame", "source_pos"])
+        fi = self.frame_index()
+        ci = self.clip()
+        has_prev = ~np.isnan(self.prev_pos)
+        pf = np.rint(np.where(has_prev, self.prev_pos, 0)).astype(np.int64)
+        pc = np.searchsorted(self.clip_starts, pf, side="right") - 1
+        names = self.label_names
+        for t in range(len(self)):
+            lab = names[self.label[t]] if self.label[t] >= 0 else ""
+            cmd = names[self.command[t]] if self.command[t] >= 0 else ""
+            if has_prev[t]:
+                bc, bf = self.clip_names[pc[t]], str(int(pf[t] - self.clip_starts[pc[t]]))
+            else:
+                bc, bf = "", ""
+            w.writerow([t, f"{t / self.fps:.4f}", self.clip_names[ci[t]], int(fi[t] - self.clip_starts[ci[t]]),
+                        f"{float(self.blend[t]):.4f}", int(self.cluster[t]), lab, cmd, bc, bf,
+                        f"{float(self.pos[t]):.3f}"])
+        return buf.getvalue()
+
+    @staticmethod
+    def concat(parts: list["Timeline"]) -> "Timeline":
+        p0 = parts[0]
+        cat = lambda k: np.concatenate([getattr(p, k) for p in parts])  # noqa: E731
+        return Timeline(fps=p0.fps, pos=cat("pos"), prev_pos=cat("prev_pos"), blend=cat("blend"),
+                        cluster=cat("cluster"), label=cat("label"), command=cat("command"),
+                        label_names=p0.label_names, clip_names=p0.clip_names,
+                        clip_starts=p0.clip_starts, clip_stops=p0.clip_stops)

@@ -1,0 +1,47 @@
+"""PCA pose space: energy criterion, invertibility, solvers agree."""
+import numpy as np
+import pytest
+
+from mimic.errors import MimicError
+from mimic.posespace import PoseSpace
+
+
+def test_energy_criterion_picks_the_smallest_d():
+    rng = np.random.default_rng(0)
+    sd = np.array([10.0, 5.0, 2.0, 1.0, 0.5])
+    X = rng.normal(size=(5000, 5)) * sd
+    ps = PoseSpace(energy=0.95).fit(X)
+    lam = np.sort(X.var(axis=0, ddof=1))[::-1]
+    cum = np.cumsum(lam) / lam.sum()
+    assert ps.n_components_ == int(np.argmax(cum >= 0.95) + 1)
+    np.testing.assert_allclose(ps.explained_variance_, lam[: ps.n_components_], rtol=0.05)
+
+
+def test_full_energy_reconstructs_frames():
+    rng = np.random.default_rng(1)
+    X = rng.normal(size=(200, 12)).astype(np.float32)
+    ps = PoseSpace(energy=1.0).fit(X)
+    np.testing.assert_allclose(ps.inverse_transform(ps.transform(X)), X, atol=1e-4)
+
+
+def test_randomized_solver_agrees_with_covariance_solver():
+    rng = np.random.default_rng(2)
+    B = rng.normal(size=(6, 300))
+    X = rng.normal(size=(400, 6)) * [8, 6, 4, 3, 2, 1] @ B + rng.normal(scale=0.01, size=(400, 300))
+    a = PoseSpace(energy=0.9, solver="covariance").fit(X)
+    b = PoseSpace(energy=0.9, solver="randomized").fit(X)
+    assert a.n_components_ == b.n_components_
+    np.testing.assert_allclose(a.explained_variance_, b.explained_variance_, rtol=1e-3)
+    # same subspace (signs may differ per axis)
+    np.testing.assert_allclose(np.abs(a.components_ @ b.components_.T), np.eye(a.n_components_), atol=1e-3)
+
+
+@pytest.mark.parametrize("energy", [0, 1.5, -0.2], ids=["zero", "above-one", "negative"])
+def test_bad_energy(energy):
+    with pytest.raises(MimicError):
+        PoseSpace(energy=energy).fit(np.random.default_rng(0).normal(size=(10, 3)))
+
+
+def test_identical_frames_are_an_error():
+    with pytest.raises(MimicError):
+        PoseSpace().fit(np.ones((10, 3)))

@@ -1,0 +1,108 @@
+"""Segmentation: cut points, thinning, pruning, mirrored poses, CLARA path, θ scale."""
+import numpy as np
+import pytest
+
+from mimic.dynamics import augment_with_velocity
+from mimic.errors import MimicError
+from mimic.segmentation import _cut_points, segment
+
+
+def loops(n_loops=6, per=60, noise=0.01, seed=0, phase=0.0):
+    rng = np.random.default_rng(seed)
+    t = np.arange(n_loops * per) * 2 * np.pi / per + phase
+    Y = np.stack([np.cos(t), np.sin(t)], 1) + rng.normal(scale=noise, size=(len(t), 2))
+    return Y
+
+
+def test_one_cut_point_per_pass_through_a_medoid_ball():
+    # a circle walked 6 times from angle pi; one "medoid" at angle 0 -> exactly one cut point per lap
+    Y = loops(phase=np.pi)
+    n = len(Y)
+    near_idx = np.zeros(n, int)
+    near_dist = np.linalg.norm(Y - [1.0, 0.0], axis=1)
+    cf, cc, cd = _cut_points(near_idx, near_dist, np.array([0]), np.zeros(n, int), np.array([0]), np.array([n]),
+                             theta_abs=0.3, min_gap=1, min_cluster_size=1)
+    assert len(cf) == 6
+    assert np.all(np.abs((cf % 60) - 30) <= 1)   # at the lap's closest frame (angle 0)
+
+
+def test_min_gap_thins_close_cut_points_keeping_the_closer():
+    n = 40
+    near_dist = np.full(n, 1.0)
+    near_dist[[10, 13, 30]] = [0.05, 0.01, 0.02]
+    cf, cc, cd = _cut_points(np.zeros(n, int), near_dist, np.array([0]), np.zeros(n, int), np.array([0]),
+                             np.array([n]), theta_abs=0.1, min_gap=5, min_cluster_size=1)
+    assert list(cf) == [13, 30]
+
+
+def test_sparse_clusters_are_pruned():
+    n = 60
+    near_idx = np.zeros(n, int)
+    near_idx[40:] = 1
+    near_dist = np.full(n, 1.0)
+    near_dist[[5, 25, 45]] = 0.0          # medoid 0 gets two cut points, medoid 1 only one
+    cf, cc, _ = _cut_points(near_idx, near_dist, np.array([0, 1]), np.zeros(n, int), np.array([0]), np.array([n]),
+                            theta_abs=0.1, min_gap=1, min_cluster_size=2)
+    assert list(cf) == [5, 25] and list(cc) == [0, 0]
+
+
+def test_cut_points_never_span_clips():
+    n = 20
+    near_dist = np.zeros(n)               # every frame inside: runs must still break at the clip boundary
+    clip = np.repeat([0, 1], 10)
+    cf, _, _ = _cut_points(np.zeros(n, int), near_dist, np.array([0]), clip, np.array([0, 10]), np.array([10, 20]),
+                           theta_abs=0.1, min_gap=1, min_cluster_size=1)
+    assert len(cf) == 2 and cf[0] < 10 <= cf[1]
+
+
+def test_velocity_separates_mirrored_passes():
+    # a figure-eight-like path crossing the same pose in opposite directions:
+    # x = sin(t), y = sin(2t): at t=0 and t=pi the pose is (0,0) but the motion is mirrored
+    t = np.arange(0, 8 * np.pi, 2 * np.pi / 80)
+    Y = np.stack([np.sin(t), np.sin(2 * t)], 1)
+    Z, _ = augment_with_velocity(Y, np.array([0]), np.array([len(Y)]), weight=1.0)
+    forward = np.argmin(np.linalg.norm(Y[:80] - 0, axis=1) + (np.cos(t[:80]) < 0))    # t≈0, moving +x
+    backward = forward + 40                                                         # t≈pi, moving −x
+    assert np.linalg.norm(Y[forward] - Y[backward]) < 1e-6
+    assert np.linalg.norm(Z[forward] - Z[backward]) > 0.5
+
+
+def test_segment_end_to_end_is_scale_invariant_and_seeded():
+    Y = loops(n_loops=10, per=50)
+    cs, ce = np.array([0]), np.array([len(Y)])
+    a = segment(Y, cs, ce, n_medoids=12, theta=0.1, seed=3, min_gap=3)
+    b = segment(Y * 100.0, cs, ce, n_medoids=12, theta=0.1, seed=3, min_gap=3)
+    c = segment(Y, cs, ce, n_medoids=12, theta=0.1, seed=3, min_gap=3)
+    np.testing.assert_array_equal(a.cut_frames, b.cut_frames)
+    np.testing.assert_array_equal(a.cut_frames, c.cut_frames)
+    assert b.theta_abs == pytest.approx(100 * a.theta_abs)
+    # every cut point lies within theta of its cluster's medoid ball
+    assert np.all(a.cut_dist < a.theta_abs)
+
+
+def test_clara_path_is_close_to_full_fasterpam():
+    rng = np.random.default_rng(0)
+    Y = np.concatenate([rng.normal(c, 0.3, size=(400, 3)) for c in np.eye(3) * 5])
+    full = segment(Y, np.array([0]), np.array([len(Y)]), n_medoids=3, theta=0.2, seed=0, max_full=5000)
+    clara = segment(Y, np.array([0]), np.array([len(Y)]), n_medoids=3, theta=0.2, seed=0, max_full=300)
+    assert "clara" in clara.report["k_medoids"]
+    cost = lambda s: np.sort(np.linalg.norm(Y[:, None] - Y[s.medoids][None], axis=2).min(1)).sum()  # noqa: E731
+    assert cost(clara) <= 1.05 * cost(full)
+
+
+def test_auto_reports_its_choice_and_connects_all_labels():
+    Y = np.concatenate([loops(8, 40, seed=1), loops(8, 40, seed=2) * 1.2])
+    labels = np.repeat([0, 1], 320)
+    seg = segment(Y, np.array([0, 320]), np.array([320, 640]), labels, fps=30, seed=0, min_gap=4)
+    assert seg.report["auto_theta"] and seg.report["auto_medoids"]
+    assert seg.report["labels_covered"] == 2
+    assert seg.report["coverage"] >= 0.9
+    assert len(seg.report["tries"]) >= 2
+
+
+@pytest.mark.parametrize("kw", [dict(n_medoids=1), dict(n_medoids=10_000), dict(theta=-0.1), dict(theta="big"),
+                                dict(n_medoids="many")], ids=["k1", "k-too-many", "theta-neg", "theta-word", "k-word"])
+def test_bad_parameters(kw):
+    Y = loops()
+    with pytest.raises(MimicError):
+        segment(Y, np.array([0]), np.array([len(Y)]), **kw)
