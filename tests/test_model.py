@@ -1,0 +1,106 @@
+"""MotionModel end to end on a format-free frame set: fit, save/load, determinism, errors."""
+import json
+import zipfile
+
+import numpy as np
+import pytest
+
+from mimic import FitParams, FrameSet, MimicError, MotionModel
+
+
+def styles_frameset():
+    """Three 'styles' of cyclic motion in 20-D; style b shares a pose region with a and c."""
+    rng = np.random.default_rng(0)
+    A = rng.normal(size=(3, 20))
+    parts = []
+    for r, w in [(1.0, 0.21), (1.2, 0.25), (0.9, 0.18)]:
+        t = np.arange(500) * w
+        base = np.stack([r * np.cos(t), r * np.sin(t), 0.3 * np.sin(2 * t)], 1)
+        parts.append(base @ A + rng.normal(scale=0.02, size=(500, 20)))
+    return FrameSet(features=np.concatenate(parts), fps=30, clip_starts=[0, 500, 1000], clip_stops=[500, 1000, 1500],
+                    clip_names=["a", "b", "c"], labels=np.repeat([0, 1, 2], 500), label_names=["a", "b", "c"],
+                    format="none", source={"x": np.arange(1500.0)}, source_meta={"k": 1})
+
+
+@pytest.fixture(scope="module")
+def model():
+    return MotionModel(FitParams(seed=1)).fit(styles_frameset())
+
+
+def test_fit_reports_a_connected_model(model):
+    info = model.info()
+    assert info["dims_kept"] >= 2 and info["cut_points"] > 10 and info["clusters"] >= 2
+    assert info["segmentation"]["labels_covered"] == 3
+    json.dumps(info)  # JSON-able
+
+
+def test_save_load_round_trip_gives_identical_synthesis(model, tmp_path):
+    path = tmp_path / "m.npz"
+    model.save(path)
+    with np.load(path, allow_pickle=False) as z:      # no object arrays in the file
+        assert "meta_json" in z.files and all(z[k].dtype != object for k in z.files)
+    again = MotionModel.load(path)
+    cmds = [(0.0, "a"), (3.0, "c"), (6.0, "b")]
+    t1 = model.synthesize(10, cmds, seed=4)
+    t2 = again.synthesize(10, cmds, seed=4)
+    np.testing.assert_array_equal(t1.pos, t2.pos)
+    np.testing.assert_array_equal(t1.label, t2.label)
+    assert again.source_meta_ == {"k": 1}
+    np.testing.assert_array_equal(again.source_["x"], np.arange(1500.0))
+
+
+def test_commands_are_obeyed(model):
+    cmds = [(0.0, "a"), (4.0, "b"), (8.0, "c"), (12.0, "a")]
+    tl = model.synthesize(16, cmds, seed=0)
+    for t, name in cmds:
+        f0 = int(t * tl.fps)
+        lab = model.label_names_.index(name)
+        hit = np.flatnonzero(tl.label[f0:] == lab)
+        assert hit.size and hit[0] / tl.fps < 3.0, f"{name} not reached within 3 s of {t} s"
+
+
+def test_timeline_csv_has_the_documented_columns(model):
+    tl = model.synthesize(2, seed=0)
+    lines = tl.to_csv().splitlines()
+    assert lines[0].split(",")[:8] == ["frame", "time_s", "source_clip", "source_frame", "blend", "cluster", "label",
+                                       "command"]
+    assert len(lines) == len(tl) + 1
+
+
+def test_unknown_label_and_bad_seconds(model):
+    with pytest.raises(MimicError, match="unknown label"):
+        model.synthesize(2, [(0.0, "nope")])
+    with pytest.raises(MimicError):
+        model.synthesize(-1)
+
+
+@pytest.mark.parametrize("content", [b"", b"not a zip", b"PK\x03\x04garbage"], ids=["empty", "text", "bad-zip"])
+def test_corrupt_model_files(tmp_path, content):
+    p = tmp_path / "bad.npz"
+    p.write_bytes(content)
+    with pytest.raises(MimicError):
+        MotionModel.load(p)
+
+
+def test_foreign_npz_and_wrong_version(tmp_path, model):
+    p = tmp_path / "foreign.npz"
+    np.savez(p, a=np.arange(3))
+    with pytest.raises(MimicError, match="not a mimic model"):
+        MotionModel.load(p)
+    good = tmp_path / "m.npz"
+    model.save(good)
+    with np.load(good) as z:
+        arrays = {k: z[k] for k in z.files}
+    meta = json.loads(bytes(arrays["meta_json"]).decode())
+    meta["format_version"] = 999
+    arrays["meta_json"] = np.frombuffer(json.dumps(meta).encode(), np.uint8)
+    np.savez(tmp_path / "v.npz", **arrays)
+    with pytest.raises(MimicError, match="version"):
+        MotionModel.load(tmp_path / "v.npz")
+
+
+def test_pickled_object_arrays_are_refused(tmp_path):
+    p = tmp_path / "evil.npz"
+    np.savez(p, meta_json=np.array([{"library": "mimic"}], dtype=object))
+    with pytest.raises(MimicError):
+        MotionModel.load(p)
