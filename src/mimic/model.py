@@ -51,7 +51,9 @@ class FitParams:
     blend_s: float = 0.2             # length of a blended transition, seconds
     pdf_exclude_s: float = 0.25      # P′ at a cut point leaves out its own pass within ± this time
     target_segment_s: float = 0.5    # automatic Nc aims at this mean subsequence duration
+    max_reach_s: float = 3.0         # automatic θ: every label reachable within this playing time
     min_cluster_size: int = 2        # sparser clusters are pruned
+    pdf_weight: float | None = None  # exponent β on P′ in φ; None: 1/d (per-dimension density), 1.0 = paper
     seed: int = 0
 
     def validate(self) -> None:
@@ -69,6 +71,8 @@ class FitParams:
             bad(f"velocity weight must be >= 0, got {self.velocity_weight}")
         if not (self.nominal > 0):
             bad(f"nominal must be positive, got {self.nominal}")
+        if self.pdf_weight is not None and not (self.pdf_weight >= 0):
+            bad(f"pdf weight must be >= 0, got {self.pdf_weight}")
         if self.blend_s < 0:
             bad(f"blend time must be >= 0, got {self.blend_s}")
         if not isinstance(self.medoids, str) and int(self.medoids) < 2:
@@ -111,7 +115,8 @@ class MotionModel:
             raise MimicError(f"--medoids {n_med} is too many for {fs.n_frames} frames (use fewer than {fs.n_frames // 2})")
         seg = segment(Z, fs.clip_starts, fs.clip_stops, fs.labels, fps=fs.fps, n_medoids=n_med,
                       theta=p.theta, seed=p.seed, min_gap=blend_frames + 2,
-                      min_cluster_size=p.min_cluster_size, target_segment_s=p.target_segment_s, progress=say)
+                      min_cluster_size=p.min_cluster_size, target_segment_s=p.target_segment_s,
+                      max_reach_s=p.max_reach_s, progress=say)
         say("pose-space PDF at cut points")
         dens = PoseDensity(alpha=p.alpha, n_neighbours=p.neighbours).fit(Z)
         clip_of = fs.clip_of()
@@ -169,10 +174,23 @@ class MotionModel:
             return self._planner
         pl = Planner(self.cut_frames_, self.cut_cluster_, self.cut_logp_, self.transition_, self.symbol_probs_,
                      self.labels_, self.clip_starts_, self.clip_stops_, self.speed_,
-                     lookahead=lookahead or self.params.lookahead, blend_frames=self.blend_frames_, **overrides)
+                     lookahead=lookahead or self.params.lookahead, blend_frames=self.blend_frames_,
+                     **{"pdf_weight": self.pdf_weight(), **overrides})
         if not overrides and lookahead is None:
             self._planner = pl
         return pl
+
+    def pdf_weight(self) -> float:
+        """Exponent β on P′ in φ = P(Cᶻ|C)·P′(z)^β·ω.
+
+        A KDE's log density scales with the dimension: over the cut points of
+        a 24-D pose space log P′ spans tens of nats, so β = 1 (the paper's
+        literal eq. 5) makes the density decide every choice on its own and
+        the stream becomes repetitive — what eq. 6 exists to avoid.  The
+        default β = 1/d uses the per-dimension geometric-mean density.
+        """
+        p = self.params.pdf_weight
+        return 1.0 / self.Z_.shape[1] if p is None else float(p)
 
     def label_id(self, name: str) -> int:
         if name not in self.label_names_:
@@ -183,8 +201,13 @@ class MotionModel:
         return i
 
     def synthesize(self, seconds: float, commands: list[tuple[float, str]] | None = None, seed: int = 0,
-                   lookahead: int | None = None, planner: Planner | None = None) -> Timeline:
-        """Synthesize ``seconds`` of motion; ``commands`` are ``(time_s, label)`` pairs."""
+                   lookahead: int | None = None, planner: Planner | None = None, strict: bool = True) -> Timeline:
+        """Synthesize ``seconds`` of motion; ``commands`` are ``(time_s, label)`` pairs.
+
+        With ``strict=False`` a command whose label is unknown or has no cut
+        point becomes "no command" (-1) instead of an error (audio classes
+        that never fell on a cut point during training).
+        """
         self._check()
         if not (seconds > 0 and math.isfinite(seconds)):
             raise MimicError(f"--seconds must be positive, got {seconds}")
@@ -193,7 +216,12 @@ class MotionModel:
         for t, name in commands or []:
             if not (t >= 0 and math.isfinite(t)):
                 raise MimicError(f"command time must be >= 0, got {t}")
-            cmds.append((int(round(t * self.fps_)), self.label_id(name)))
+            if strict:
+                lid = self.label_id(name)
+            else:
+                lid = self.label_names_.index(name) if name in self.label_names_ else -1
+                lid = lid if lid >= 0 and np.any(self.symbol_probs_[lid] > 0) else -1
+            cmds.append((int(round(t * self.fps_)), lid))
         pl = planner or self.planner(lookahead=lookahead)
         out = pl.synthesize(n, cmds, seed=seed)
         return Timeline(fps=self.fps_, label_names=self.label_names_, clip_names=self.clip_names_,
@@ -206,10 +234,10 @@ class MotionModel:
 
     def render(self, timeline: Timeline, out: str | Path, **options) -> None:
         """Write ``timeline`` with this model's format adapter (suffix must match)."""
-        ad = adapter_for_path(out, output=True)
-        if ad.name != self.format_:
-            mine = adapter_for_name(self.format_)
-            raise MimicError(f"{out}: a {self.format_} model renders to {', '.join(mine.output_suffixes)}, not {Path(out).suffix}")
+        # the model's own adapter decides: two formats may share an output suffix (.mp4: video, landmarks)
+        ad = adapter_for_name(self.format_)
+        if Path(out).suffix.lower() not in ad.output_suffixes:
+            raise MimicError(f"{out}: a {self.format_} model renders to {', '.join(ad.output_suffixes)}, not {Path(out).suffix}")
         ad.render(self.source(), timeline, Path(out), **options)
 
     # -- inspection --------------------------------------------------------------

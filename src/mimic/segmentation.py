@@ -21,17 +21,21 @@
 with ``rms_radius = sqrt(total variance of the pose space)``, so one value
 means the same across data sets.  ``"auto"`` picks, per Nc, the smallest θ
 for which the cut-point graph is strongly connected over ``min_coverage``
-of its transitions and reaches every label (good transitions need small θ,
-control needs connectivity), and picks Nc whose mean subsequence lasts
-closest to ``target_segment_s`` (the paper's four data sets: 0.4–1 s).
+of its transitions, reaches every label, and from every cluster some
+subsequence of every label can start within ``max_reach_s`` of playing time
+along the shortest route (good transitions need small θ, control needs
+connectivity), and picks the Nc that best trades a mean
+subsequence duration close to ``target_segment_s`` (the paper's four data
+sets: 0.4–1 s) against a small θ: cost = |log(segment / target)| +
+log(θ / smallest connected θ).
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
+from scipy.sparse import coo_matrix, csr_matrix
+from scipy.sparse.csgraph import connected_components, dijkstra
 
 from .errors import MimicError
 
@@ -203,10 +207,23 @@ def _graph_stats(cut_frames: np.ndarray, cut_cluster: np.ndarray, clip_of: np.nd
     big = int(sizes.argmax())
     in_big = (comp[a] == big) & (comp[b] == big)
     start_frames = cut_frames[:-1][same]
-    lab = labels[start_frames[in_big]]
+    dur = cut_frames[1:][same] - start_frames
+    tlab = labels[(start_frames + cut_frames[1:][same]) // 2]      # label shown by each subsequence
+    lab = tlab[in_big]
+    # worst case, over the clusters of the big component and the labels, of the shortest playing
+    # time (frames) until a subsequence of that label can start: how controllable the graph is
+    W = np.full((n_clusters, n_clusters), np.inf)
+    np.minimum.at(W, (a[in_big], b[in_big]), dur[in_big].astype(float))
+    G = csr_matrix(np.where(np.isfinite(W), W, 0.0))
+    nodes = np.flatnonzero(comp == big)
+    reach = 0.0
+    for r in np.unique(lab[lab >= 0]):
+        goals = np.unique(a[in_big][lab == r])
+        d = dijkstra(G.T, indices=goals, min_only=True)
+        reach = max(reach, float(np.max(d[nodes])))
     return {"coverage": float(in_big.mean()), "labels_covered": int(np.unique(lab[lab >= 0]).size),
-            "n_transitions": int(a.size),
-            "mean_segment": float(np.mean(cut_frames[1:][same] - cut_frames[:-1][same]))}
+            "n_transitions": int(a.size), "reach_frames": reach,
+            "mean_segment": float(np.mean(dur))}
 
 
 def _relabel(medoids: np.ndarray, medoid_cluster: np.ndarray, cut_frames: np.ndarray, cut_cluster: np.ndarray):
@@ -222,7 +239,7 @@ def _relabel(medoids: np.ndarray, medoid_cluster: np.ndarray, cut_frames: np.nda
 def segment(Z: np.ndarray, clip_starts: np.ndarray, clip_stops: np.ndarray, labels: np.ndarray | None = None,
             *, fps: float = 30.0, n_medoids: int | str = "auto", theta: float | str = "auto",
             seed: int = 0, min_gap: int = 4, min_cluster_size: int = 2, min_coverage: float = 0.9,
-            target_segment_s: float = 0.5, max_full: int = 5000, clara_draws: int = 3,
+            target_segment_s: float = 0.5, max_reach_s: float = 3.0, max_full: int = 5000, clara_draws: int = 3,
             progress=None) -> Segmentation:
     """Find medoids, cut points and clusters in pose space.
 
@@ -280,7 +297,6 @@ def segment(Z: np.ndarray, clip_starts: np.ndarray, clip_stops: np.ndarray, labe
     thetas = np.geomspace(0.02, 0.8, 20) if theta == "auto" else np.array([float(theta)])
 
     tries = []
-    best = None
     for k in ks:
         if progress:
             progress(f"k-medoids k={k}")
@@ -295,10 +311,11 @@ def segment(Z: np.ndarray, clip_starts: np.ndarray, clip_stops: np.ndarray, labe
                                      th_abs, min_gap, min_cluster_size)
             st = _graph_stats(cf, cc, clip_of, labels, int(mc.max()) + 1)
             cand = (th, mc, cf, cc, cd, st)
-            score = (st["labels_covered"], st["coverage"])
+            reach_s = st.get("reach_frames", np.inf) / fps
+            score = (st["labels_covered"], min(st["coverage"], min_coverage), -reach_s)
             if fallback is None or score > fallback[0]:
                 fallback = (score, cand)
-            if st["coverage"] >= min_coverage and st["labels_covered"] >= n_labels:
+            if st["coverage"] >= min_coverage and st["labels_covered"] >= n_labels and reach_s <= max_reach_s:
                 chosen = cand
                 break
         ok = chosen is not None
@@ -308,12 +325,25 @@ def segment(Z: np.ndarray, clip_starts: np.ndarray, clip_stops: np.ndarray, labe
         seg_s = st.get("mean_segment", np.inf) / fps
         tries.append({"medoids": int(k), "theta": round(float(th), 4), "cut_points": int(len(cf)),
                       "coverage": round(st["coverage"], 3), "labels_covered": st["labels_covered"],
-                      "mean_segment_s": round(float(seg_s), 3), "connected": ok})
-        key = (not ok, abs(np.log(max(seg_s, 1e-6) / target_segment_s)))
-        if best is None or key < best[0]:
-            best = (key, k, med, chosen)
+                      "mean_segment_s": round(float(seg_s), 3),
+                      "reach_s": round(float(st.get("reach_frames", np.inf) / fps), 3), "connected": ok})
+        tries[-1]["_cand"] = (k, med, chosen, ok, seg_s)
 
-    _, k, med, (th, mc, cf, cc, cd, st) = best
+    # choose Nc: among the connected tries, trade the distance of the mean subsequence length from
+    # the target against θ (small θ = good blends), both in log units; unconnected tries only if none is
+    connected = [t for t in tries if t["connected"]] or tries
+    th_min = min(t["theta"] for t in connected)
+
+    def cost(t):
+        seg = max(t["mean_segment_s"], 1e-6)
+        return abs(np.log(seg / target_segment_s)) + np.log(max(t["theta"], 1e-9) / max(th_min, 1e-9))
+
+    pick = min(connected, key=cost)
+    for t in tries:
+        t["chosen"] = t is pick
+    k, med, (th, mc, cf, cc, cd, st), _, _ = pick["_cand"]
+    for t in tries:
+        del t["_cand"]
     if len(cf) < 2:
         raise MimicError("segmentation found fewer than 2 cut points; try a larger --theta or fewer --medoids")
     reps, cc = _relabel(med, mc, cf, cc)
