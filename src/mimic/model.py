@@ -52,6 +52,7 @@ class FitParams:
     pdf_exclude_s: float = 0.25      # P′ at a cut point leaves out its own pass within ± this time
     target_segment_s: float = 0.5    # automatic Nc aims at this mean subsequence duration
     max_reach_s: float = 3.0         # automatic θ: every label reachable within this playing time
+    goal_tau_s: float = 0.25         # with a command, routes to the goal are preferred by exp(-time / this)
     min_cluster_size: int = 2        # sparser clusters are pruned
     pdf_weight: float | None = None  # exponent β on P′ in φ; None: 1/d (per-dimension density), 1.0 = paper
     seed: int = 0
@@ -175,7 +176,8 @@ class MotionModel:
         pl = Planner(self.cut_frames_, self.cut_cluster_, self.cut_logp_, self.transition_, self.symbol_probs_,
                      self.labels_, self.clip_starts_, self.clip_stops_, self.speed_,
                      lookahead=lookahead or self.params.lookahead, blend_frames=self.blend_frames_,
-                     **{"pdf_weight": self.pdf_weight(), **overrides})
+                     **{"pdf_weight": self.pdf_weight(), "goal_tau": self.params.goal_tau_s * self.fps_,
+                        **overrides})
         if not overrides and lookahead is None:
             self._planner = pl
         return pl

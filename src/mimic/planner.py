@@ -12,15 +12,16 @@ Scoring (eq. 5, 10, 11), per triplet ``t`` from cluster ``k`` to ``l``::
 
     φ_t = P(l | k) · P′(z_t)^β · ω_t,   q_t = φ_t / Σ_{t' from k} φ_t'
 
-With no command ``ω = 1``.  With command ``r``, ``ω_t = P(l | r)`` (eq. 9)
-where that is positive.  The paper sets ω = 0 elsewhere, which stalls the
-stream when the goal is more than one transition away; we instead give the
-other clusters a small floor that decays by ``goal_decay`` per transition of
-graph distance to the goal, so the walk keeps moving *towards* the goal
-through intermediate states (the candle's right → still → left).  Triplets
-whose own frames carry a different label than the request get a further
-factor ``label_bias``, so inside a mixed cluster the start point of the
-requested style is preferred.
+With no command ``ω = 1``.  With command ``r``, ``ω_t = P(l | r)`` (eq. 9
+and 11) where that is positive.  The paper sets ω = 0 elsewhere, which
+stalls the stream whenever the goal is more than one transition away; we
+floor it at ``goal_floor`` times the smallest positive P(· | r) and multiply
+by ``exp(−g_t / goal_tau)``, where ``g_t`` is the playing time (frames) from
+taking ``t`` until a subsequence *showing* label ``r`` can start (0 for such
+subsequences; shortest route over the cluster graph otherwise).  So the
+walk keeps moving towards the goal through intermediate states (the
+candle's right → still → left), prefers the quickest route, and inside a
+mixed cluster picks the start point whose frames carry the requested label.
 
 Lookahead (trellis over cluster states, m levels): with the cluster-level
 step probabilities ``Q[k, l] = Σ_{t: k→l} q_t``, the Viterbi values
@@ -34,8 +35,6 @@ All tables (per command and lookahead) are computed once and cached; a
 decision at run time is a random number and a binary search.
 """
 from __future__ import annotations
-
-from collections import deque
 
 import numpy as np
 
@@ -62,15 +61,15 @@ class Planner:
         Scalar speed per frame for velocity interpolation (§IX-A).
     lookahead : int >= 1
     blend_frames : int >= 0
-    pdf_weight, goal_floor, goal_decay, label_bias : float
+    pdf_weight, goal_floor, goal_tau : float
         See the module docstring; ``use_pdf=False`` / ``use_transitions=False``
         switch the two terms off (ablations).
     """
 
     def __init__(self, cut_frames, cut_cluster, cut_logp, transition, symbol_probs, frame_labels,
                  clip_starts, clip_stops, speed=None, *, lookahead: int = 3, blend_frames: int = 6,
-                 pdf_weight: float = 1.0, goal_floor: float = 1e-2, goal_decay: float = 0.1,
-                 label_bias: float = 0.1, use_pdf: bool = True, use_transitions: bool = True,
+                 pdf_weight: float = 1.0, goal_floor: float = 1e-2, goal_tau: float = 15.0,
+                 use_pdf: bool = True, use_transitions: bool = True,
                  uniform: bool = False):
         self.cut_frames = np.asarray(cut_frames, dtype=np.int64)
         self.cut_cluster = np.asarray(cut_cluster, dtype=np.int64)
@@ -91,8 +90,7 @@ class Planner:
         self.use_transitions = bool(use_transitions)
         self.uniform = bool(uniform)
         self.goal_floor = float(goal_floor)
-        self.goal_decay = float(goal_decay)
-        self.label_bias = float(label_bias)
+        self.goal_tau = float(goal_tau)
         self.n_clusters = int(self.P.shape[0])
         self.n_symbols = int(self.W.shape[0])
         self._build_triplets()
@@ -129,27 +127,29 @@ class Planner:
         self.t_label = self.frame_labels[mid]
         self.live = live
         self.offsets = np.searchsorted(self.t_from, np.arange(self.n_clusters + 1))
-        # out-edges per cluster for goal distances
-        self._succ = [np.unique(self.t_to[self.offsets[k]:self.offsets[k + 1]]) for k in range(self.n_clusters)]
 
-    def _goal_distance(self, goal: np.ndarray) -> np.ndarray:
-        """Transitions needed from each cluster to reach a goal cluster (BFS on reversed edges)."""
-        pred: list[list[int]] = [[] for _ in range(self.n_clusters)]
-        for k in range(self.n_clusters):
-            for l in self._succ[k]:
-                pred[l].append(k)
-        dist = np.full(self.n_clusters, np.inf)
-        dq = deque()
-        for g in np.flatnonzero(goal):
-            dist[g] = 0
-            dq.append(g)
-        while dq:
-            l = dq.popleft()
-            for k in pred[l]:
-                if dist[k] == np.inf:
-                    dist[k] = dist[l] + 1
-                    dq.append(k)
-        return dist
+    def goal_time(self, command: int) -> np.ndarray:
+        """Frames of playing time, per triplet, until a subsequence showing ``command`` can start.
+
+        0 for a triplet that itself shows the label; otherwise its own
+        duration plus the shortest route (Dijkstra over clusters, edges
+        weighted by subsequence duration) from its end cluster to a cluster
+        where such a subsequence starts.  ``inf`` where none is reachable.
+        """
+        from scipy.sparse import csr_matrix
+        from scipy.sparse.csgraph import dijkstra
+
+        shows = self.t_label == command
+        if not np.any(shows):
+            return np.full(len(self.t_start), np.inf)
+        dur = (self.cut_frames[self.t_end] - self.cut_frames[self.t_start]).astype(np.float64)
+        n = self.n_clusters
+        W = np.full((n, n), np.inf)
+        np.minimum.at(W, (self.t_from, self.t_to), dur)
+        G = csr_matrix(np.where(np.isfinite(W), W, 0.0))
+        goals = np.unique(self.t_from[shows])
+        D = dijkstra(G.T, indices=goals, min_only=True)
+        return np.where(shows, 0.0, dur + D[self.t_to])
 
     # -- scoring -----------------------------------------------------------------
     def log_phi(self, command: int) -> np.ndarray:
@@ -164,15 +164,11 @@ class Planner:
             lp += self.pdf_weight * self.cut_logp[self.t_end]
         if command >= 0:
             w = self.W[command]
-            goal = (w > 0) & self.live
-            if np.any(goal):
-                dist = self._goal_distance(goal)
-                floor = self.goal_floor * w[goal].min()
-                with np.errstate(divide="ignore"):
-                    far = np.log(floor) + np.where(np.isfinite(dist), dist - 1, self.n_clusters) * np.log(self.goal_decay)
-                    lw = np.where(w > 0, np.log(np.where(w > 0, w, 1.0)), far)
-                lp += lw[self.t_to]
-            lp += np.where(self.t_label == command, 0.0, np.log(self.label_bias))
+            pos = w[w > 0]
+            floor = self.goal_floor * (pos.min() if pos.size else 1.0)
+            lp += np.log(np.maximum(w[self.t_to], floor))          # eq. 10–11, floored
+            g = self.goal_time(command)
+            lp += np.where(np.isfinite(g), -g / self.goal_tau, -(len(self.frame_labels) / self.goal_tau))
         return lp
 
     def _normalised(self, lp: np.ndarray) -> np.ndarray:
