@@ -197,18 +197,21 @@ def read_label_ranges(path: str | Path) -> list[tuple[str, float, float, str]]:
 
 def apply_label_ranges(fs: FrameSet, ranges: list[tuple[str, float, float, str]],
                        file_names: list[str]) -> FrameSet:
-    """Relabel frames from time ranges; frames not covered keep no label (-1).
+    """Override labels over time ranges; frames outside every range keep their label.
 
     ``file_names`` gives the input file name (no folder) of each clip.
-    Ranges naming a file that is not an input are an error.
+    Ranges naming files that are not inputs are ignored (one labels file
+    can serve several fits), but a labels file that names none of the
+    inputs is an error.
     """
     known = set(file_names)
-    for fname, *_ in ranges:
-        if fname not in known:
-            raise MimicError(f"labels file names {fname!r}, which is not one of the inputs ({', '.join(sorted(known))})")
-    names: list[str] = []
-    labels = np.full(fs.n_frames, -1, dtype=np.int32)
+    if not any(fname in known for fname, *_ in ranges):
+        raise MimicError("the labels file names none of the inputs (" + ", ".join(sorted(known)) + ")")
+    names = list(fs.label_names)
+    labels = fs.labels.copy()
     for fname, s, e, lab in ranges:
+        if fname not in known:
+            continue
         if lab not in names:
             names.append(lab)
         for c, fn in enumerate(file_names):
@@ -218,8 +221,10 @@ def apply_label_ranges(fs: FrameSet, ranges: list[tuple[str, float, float, str]]
             t = np.arange(b - a) / fs.fps
             sel = (t >= s) & (t < e)
             labels[a:b][sel] = names.index(lab)
-    if not np.any(labels >= 0):
-        raise MimicError("the labels file covers no frame of the inputs")
-    fs.labels = labels
-    fs.label_names = names
+    # drop label names no frame carries any more (e.g. file stems fully overridden)
+    used = np.unique(labels[labels >= 0])
+    lut = np.full(len(names) + 1, -1, dtype=np.int32)
+    lut[used] = np.arange(len(used))
+    fs.labels = lut[labels]
+    fs.label_names = [names[i] for i in used]
     return fs

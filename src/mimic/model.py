@@ -142,6 +142,7 @@ class MotionModel:
         self.cut_cluster_ = seg.cut_cluster
         self.cut_logp_ = cut_logp
         self.cut_dist_ = seg.cut_dist
+        self.waypoint_cut_ = seg.waypoint_cut
         self.theta_ = seg.theta
         self.theta_abs_ = seg.theta_abs
         self.scale_ = seg.scale
@@ -177,7 +178,7 @@ class MotionModel:
                      self.labels_, self.clip_starts_, self.clip_stops_, self.speed_,
                      lookahead=lookahead or self.params.lookahead, blend_frames=self.blend_frames_,
                      **{"pdf_weight": self.pdf_weight(), "goal_tau": self.params.goal_tau_s * self.fps_,
-                        **overrides})
+                        "waypoint_cut": self.waypoint_cut_, "exit_margin": 0.5 * self.fps_, **overrides})
         if not overrides and lookahead is None:
             self._planner = pl
         return pl
@@ -268,7 +269,7 @@ class MotionModel:
 
     # -- persistence ---------------------------------------------------------------
     _ARRAYS = ("Z_", "pca_mean_", "pca_components_", "pca_variance_", "medoids_", "cut_frames_", "cut_cluster_",
-               "cut_logp_", "cut_dist_", "transition_", "symbol_probs_", "labels_", "clip_starts_", "clip_stops_")
+               "cut_logp_", "cut_dist_", "waypoint_cut_", "transition_", "symbol_probs_", "labels_", "clip_starts_", "clip_stops_")
 
     def save(self, path: str | Path) -> None:
         """Write the model to one ``.npz`` file (atomically)."""

@@ -70,7 +70,7 @@ class Planner:
                  clip_starts, clip_stops, speed=None, *, lookahead: int = 3, blend_frames: int = 6,
                  pdf_weight: float = 1.0, goal_floor: float = 1e-2, goal_tau: float = 15.0,
                  use_pdf: bool = True, use_transitions: bool = True,
-                 uniform: bool = False):
+                 uniform: bool = False, waypoint_cut=None, exit_margin: float = 15.0):
         self.cut_frames = np.asarray(cut_frames, dtype=np.int64)
         self.cut_cluster = np.asarray(cut_cluster, dtype=np.int64)
         self.cut_logp = np.asarray(cut_logp, dtype=np.float64)
@@ -91,10 +91,12 @@ class Planner:
         self.uniform = bool(uniform)
         self.goal_floor = float(goal_floor)
         self.goal_tau = float(goal_tau)
+        self.waypoint_cut = None if waypoint_cut is None else np.asarray(waypoint_cut, dtype=np.int64)
+        self.exit_margin = float(exit_margin)
         self.n_clusters = int(self.P.shape[0])
         self.n_symbols = int(self.W.shape[0])
         self._build_triplets()
-        self._cache: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
+        self._cache: dict = {}
 
     # -- graph -------------------------------------------------------------------
     def _build_triplets(self) -> None:
@@ -139,6 +141,9 @@ class Planner:
         from scipy.sparse import csr_matrix
         from scipy.sparse.csgraph import dijkstra
 
+        key = ("goal", int(command))
+        if key in self._cache:
+            return self._cache[key]
         shows = self.t_label == command
         if not np.any(shows):
             return np.full(len(self.t_start), np.inf)
@@ -149,7 +154,18 @@ class Planner:
         G = csr_matrix(np.where(np.isfinite(W), W, 0.0))
         goals = np.unique(self.t_from[shows])
         D = dijkstra(G.T, indices=goals, min_only=True)
-        return np.where(shows, 0.0, dur + D[self.t_to])
+        self._cache[key] = np.where(shows, 0.0, dur + D[self.t_to])
+        return self._cache[key]
+
+    def cluster_goal_time(self, command: int) -> np.ndarray:
+        """Best goal time over each cluster's triplets (inf for clusters without any)."""
+        key = ("cgoal", int(command))
+        if key not in self._cache:
+            g = self.goal_time(command)
+            gc = np.full(self.n_clusters, np.inf)
+            np.minimum.at(gc, self.t_from, g)
+            self._cache[key] = gc
+        return self._cache[key]
 
     # -- scoring -----------------------------------------------------------------
     def log_phi(self, command: int) -> np.ndarray:
@@ -245,6 +261,11 @@ class Planner:
         while out < n_frames:
             st.command = active(out)
             seg = st.next_segment()
+            # a command arriving inside this segment may leave it early at a waypoint
+            j = np.searchsorted(cmd_frames, out, side="right")
+            if j < len(cmd_frames) and cmd_frames[j] < out + len(seg[0]):
+                st.command = int(cmd_syms[j])
+                seg = st.interrupt(int(cmd_frames[j] - out), seg)
             parts.append(seg)
             out += len(seg[0])
         pos = np.concatenate([p[0] for p in parts])[:n_frames]
@@ -260,7 +281,11 @@ class Planner:
 
 
 class PlannerStream:
-    """One synthesis stream: current cut point, command, seeded RNG."""
+    """One synthesis stream: current position, command, seeded RNG.
+
+    The stream sits at ``frame``, which is the cut point ``cut`` or one of
+    its waypoints; candidates are the triplets of ``cut``'s cluster.
+    """
 
     def __init__(self, planner: Planner, seed: int, start_cut: int | None, command: int,
                  lookahead: int | None):
@@ -274,11 +299,13 @@ class PlannerStream:
                 starts = starts[planner.t_label == command]
             start_cut = int(starts[self.rng.integers(len(starts))])
         self.cut = int(start_cut)
+        self.frame = int(planner.cut_frames[self.cut])
         self.cluster = int(planner.cut_cluster[self.cut])
+        self._last = None       # (source frames of the last segment, its end state) for interrupt()
 
     def first(self) -> tuple[np.ndarray, ...]:
         """The starting frame (the start cut point itself)."""
-        f = float(self.p.cut_frames[self.cut])
+        f = float(self.frame)
         return (np.array([f]), np.array([np.nan]), np.zeros(1), np.array([self.cluster]))
 
     def choose(self) -> int:
@@ -290,17 +317,50 @@ class PlannerStream:
         j = a + int(np.searchsorted(cdf[a:b], self.rng.random(), side="right"))
         return min(j, b - 1)
 
+    def _exit(self, lo: int, hi: int, planned: float, elapsed0: int) -> tuple[int, int] | None:
+        """Earliest waypoint in source frames [lo, hi) that reaches the goal sooner.
+
+        ``planned`` is the playing time (frames) to the goal without leaving;
+        leaving at waypoint ``f`` costs ``elapsed0 + (f - lo)`` plus the best
+        goal time of the waypoint's cluster.  Returns ``(f, cut)`` or None.
+        """
+        p = self.p
+        if self.command < 0 or p.waypoint_cut is None or hi <= lo:
+            return None
+        gc = p.cluster_goal_time(self.command)
+        w = p.waypoint_cut[lo:hi]
+        ok = np.flatnonzero(w >= 0)
+        if ok.size == 0:
+            return None
+        cost = elapsed0 + ok + gc[p.cut_cluster[w[ok]]]
+        better = np.flatnonzero(cost + p.exit_margin < planned)
+        if better.size == 0:
+            return None
+        j = ok[better[0]]
+        return lo + int(j), int(w[j])
+
     def next_segment(self) -> tuple[np.ndarray, ...]:
         """Frames of the next subsequence, with a blended entry if it jumps.
 
-        Returns ``(pos, prev_pos, blend, cluster)`` arrays.
+        Under a command, a subsequence that does not show the requested
+        label is left early at a waypoint when that reaches the goal at
+        least ``exit_margin`` frames sooner.  Returns ``(pos, prev_pos,
+        blend, cluster)`` arrays.
         """
         p = self.p
         t = self.choose()
-        a = int(p.cut_frames[self.cut])
+        a = self.frame
         y = int(p.cut_frames[p.t_start[t]])
         z = int(p.cut_frames[p.t_end[t]])
+        end_cut = int(p.t_end[t])
         k = int(p.t_from[t])
+        room = p.blend_frames + 2
+        if self.command >= 0:
+            g = p.goal_time(self.command)[t]
+            if g > 0:
+                ex = self._exit(y + room, z - room, g, 0)
+                if ex is not None:
+                    z, end_cut = ex
         n = z - y
         if y == a or p.blend_frames == 0:
             pos = np.arange(y + 1, z + 1, dtype=np.float64)
@@ -327,6 +387,38 @@ class PlannerStream:
             prev[:L] = np.minimum(a + 1 + np.arange(L), last)   # the old clip plays on, held at its end
             blend = np.zeros(m)
             blend[:L] = 1.0 - np.arange(1, L + 1) / (L + 1)
-        self.cut = int(p.t_end[t])
+        self.frame, self.cut = z, end_cut
         self.cluster = int(p.cut_cluster[self.cut])
+        self._last = (y, z, t)
         return pos, prev, blend, np.full(len(pos), k)
+
+    def interrupt(self, shown: int, segment: tuple[np.ndarray, ...]) -> tuple[np.ndarray, ...]:
+        """A command arrived after ``shown`` frames of ``segment`` were output.
+
+        If the rest of the segment plays a subsequence that does not show
+        the new command's label and a waypoint after the blend reaches it
+        sooner, the segment is cut there and the stream continues from the
+        waypoint.  Returns the (possibly shortened) segment.
+        """
+        p = self.p
+        if self._last is None or self.command < 0 or shown >= len(segment[0]):
+            return segment
+        y, z, t = self._last
+        if p.goal_time(self.command)[t] == 0:
+            return segment
+        pos = segment[0]
+        inb = ~np.isnan(segment[1])
+        first_free = max(shown, int(np.flatnonzero(~inb)[0]) if np.any(~inb) else len(pos))
+        if first_free >= len(pos) - 1:
+            return segment
+        f0 = int(np.rint(pos[first_free]))
+        room = p.blend_frames + 2
+        planned = (self.frame - f0) + p.cluster_goal_time(self.command)[p.cut_cluster[self.cut]]
+        ex = self._exit(f0, self.frame - room, planned, 0)
+        if ex is None:
+            return segment
+        f, cut = ex
+        keep = first_free + (f - f0) + 1
+        self.frame, self.cut = f, cut
+        self.cluster = int(p.cut_cluster[cut])
+        return tuple(a[:keep] for a in segment)

@@ -16,6 +16,8 @@
    every subsequence is long enough to blend into.
 4. Sparsely populated clusters (fewer than ``min_cluster_size`` cut points:
    nothing to branch to) are pruned.
+5. Frames within θ of a cut point are *waypoints* of it: under a command
+   the planner may branch there instead of finishing a long subsequence.
 
 θ is given relative to the data's scale: ``theta_abs = theta * rms_radius``
 with ``rms_radius = sqrt(total variance of the pose space)``, so one value
@@ -40,6 +42,7 @@ from scipy.sparse.csgraph import connected_components, dijkstra
 from .errors import MimicError
 
 _BLOCK = 2048
+WAYPOINT_RADIUS = 1.0   # waypoints lie within this share of θ of a cut point
 
 
 @dataclass
@@ -54,6 +57,7 @@ class Segmentation:
     theta_abs: float           # threshold in pose-space units
     scale: float               # rms radius of the pose space
     n_medoids: int             # medoids found by k-medoids (before merge/prune)
+    waypoint_cut: np.ndarray = None   # (n_frames,) cut point a frame may stand in for (-1: none)
     report: dict = field(default_factory=dict)
 
     @property
@@ -189,6 +193,21 @@ def _cut_points(near_idx: np.ndarray, near_dist: np.ndarray, medoid_cluster: np.
     counts = np.bincount(cc, minlength=int(medoid_cluster.max()) + 1)
     ok = counts[cc] >= min_cluster_size
     return cand[ok], cc[ok], near_dist[cand[ok]]
+
+
+def _waypoints(Z: np.ndarray, cut_frames: np.ndarray, theta_abs: float) -> np.ndarray:
+    """For every frame, the cut point within WAYPOINT_RADIUS·θ it may stand in for (-1: none).
+
+    A waypoint lets a commanded stream leave a long subsequence early: the
+    frame is close enough to a cut point to branch like it.  Cut points
+    stand for themselves.
+    """
+    from scipy.spatial import cKDTree
+
+    dist, idx = cKDTree(Z[cut_frames]).query(Z, k=1, workers=-1)
+    out = np.where(dist < WAYPOINT_RADIUS * theta_abs, idx, -1).astype(np.int64)
+    out[cut_frames] = np.arange(len(cut_frames))
+    return out
 
 
 def _graph_stats(cut_frames: np.ndarray, cut_cluster: np.ndarray, clip_of: np.ndarray,
@@ -351,5 +370,8 @@ def segment(Z: np.ndarray, clip_starts: np.ndarray, clip_stops: np.ndarray, labe
               "auto_theta": theta == "auto", "coverage": st["coverage"], "labels_covered": st["labels_covered"],
               "merged_medoids": int(len(med) - (mc.max() + 1)),
               "pruned_clusters": int(mc.max() + 1 - len(reps))}
+    waypoint = _waypoints(Z, cf, th * scale)
+    report["waypoints"] = int((waypoint >= 0).sum())
     return Segmentation(medoids=reps, cut_frames=cf, cut_cluster=cc, cut_dist=cd, theta=float(th),
+                        waypoint_cut=waypoint,
                         theta_abs=float(th * scale), scale=scale, n_medoids=int(k), report=report)
