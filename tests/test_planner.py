@@ -194,3 +194,52 @@ def test_velocity_interpolation_warps_time_inside_the_blend_only():
     assert frac.any(), "no time-warped frame although speeds differ"
     inb = ~np.isnan(out["prev_pos"])
     assert np.all(inb[frac]), "fractional source positions outside a transition"
+
+
+def test_waypoints_cut_a_long_subsequence_short_under_a_command():
+    # cluster 0's only subsequence is the long 10 -> 300 of clip 0 (label 0), which leads into a loop
+    # that never reaches label 1; frame 150 is a waypoint of cut point 3 (clip 1, cluster 1, label 1).
+    labels = np.r_[np.zeros(400), np.ones(200)].astype(np.int32)
+    clips = [(400, [(10, 0), (300, 2), (350, 2)]), (200, [(10, 1), (40, 1), (70, 1), (100, 1), (130, 0)])]
+    without = make_planner(clips, n_labels=2, frame_labels=labels)
+    waypoint = np.full(600, -1)
+    waypoint[without.cut_frames] = np.arange(len(without.cut_frames))
+    waypoint[150] = 3                                    # frame 150 looks like cut point 3 (cluster 1)
+    with_wp = make_planner(clips, n_labels=2, frame_labels=labels, waypoint_cut=waypoint, exit_margin=5)
+
+    def frames_to_label1(pl, seed):
+        st_ = pl.stream(seed=seed, start_cut=0, command=1)
+        n = 0
+        for _ in range(50):
+            pos, *_ = st_.next_segment()
+            hit = np.flatnonzero(labels[np.rint(pos).astype(int)] == 1)
+            if hit.size:
+                return n + hit[0]
+            n += len(pos)
+        return n
+
+    slow = [frames_to_label1(without, s) for s in range(20)]
+    fast = [frames_to_label1(with_wp, s) for s in range(20)]
+    assert max(fast) <= 150 and min(slow) >= 1000
+    # leaving early keeps the stream continuous: the exit frame is the last frame shown from clip 0
+    st_ = with_wp.stream(seed=0, start_cut=0, command=1)
+    pos, *_ = st_.next_segment()
+    assert pos[-1] == 150 and st_.frame == 150 and st_.cut == 3
+
+
+def test_interrupt_leaves_early_when_a_command_arrives_mid_segment():
+    labels = np.r_[np.zeros(400), np.ones(200)].astype(np.int32)
+    clips = [(400, [(10, 0), (300, 2), (350, 2)]), (200, [(10, 1), (40, 1), (70, 1), (100, 1), (130, 0)])]
+    base = make_planner(clips, n_labels=2, frame_labels=labels)
+    waypoint = np.full(600, -1)
+    waypoint[base.cut_frames] = np.arange(len(base.cut_frames))
+    waypoint[200] = 3
+    pl = make_planner(clips, n_labels=2, frame_labels=labels, waypoint_cut=waypoint, exit_margin=5)
+    st_ = pl.stream(seed=0, start_cut=0, command=-1)
+    seg = st_.next_segment()                      # cluster 0 offers only the long 10 -> 300
+    assert st_._last[:2] == (10, 300)
+    st_.command = 1
+    cut = st_.interrupt(50, seg)
+    assert len(cut[0]) < len(seg[0]) and cut[0][-1] == 200
+    assert st_.frame == 200 and st_.cut == 3
+    np.testing.assert_array_equal(cut[0], seg[0][: len(cut[0])])   # what was planned before stays
