@@ -48,6 +48,18 @@ def _parse_commands(commands: list[str]) -> list[tuple[float, str]]:
     return out
 
 
+def _video_options(inputs, size, auto_labels, labels) -> dict:
+    """--size / --auto-labels for the video adapter (an error with any other input)."""
+    opts = {k: v for k, v in (("size", size), ("auto_labels", auto_labels)) if v is not None}
+    if opts:
+        from .formats import adapter_for_path
+        if any(adapter_for_path(p).name != "video" for p in inputs):
+            raise MimicError("--size and --auto-labels apply to video inputs only")
+        if auto_labels is not None and labels is not None:
+            raise MimicError("--labels and --auto-labels both set the labels; give one of them")
+    return opts
+
+
 class _Progress:
     """Stage messages with elapsed time, on stderr; a spinner on a terminal."""
 
@@ -81,7 +93,9 @@ def _summary(model) -> str:
             f"medoids {i['medoids']}{auto(i['medoids_auto'])}, clusters {i['clusters']}, "
             f"theta {i['theta']:.4g}{auto(i['theta_auto'])} (= {i['theta_abs']:.4g} in pose-space units), "
             f"cut points {i['cut_points']}, subsequences {i['subsequences']} "
-            f"(mean {i['mean_subsequence_s']:.2f} s)\nlabels: {labels}")
+            f"(mean {i['mean_subsequence_s']:.2f} s)\nlabels: {labels}\n"
+            "longest wait for a label along the shortest route: "
+            + ", ".join(f"{k} {v:.1f} s" for k, v in i["worst_wait_s"].items()))
 
 
 @app.command()
@@ -98,6 +112,13 @@ def fit(inputs: List[Path] = typer.Argument(..., help="Input files (BVH, C3D ...
         labels: Optional[Path] = typer.Option(None, help="CSV file,start_s,end_s,label overriding file-stem labels."),
         velocity_weight: float = typer.Option(0.5, help="Weight of pose velocity in the pose space (0 = paper)."),
         blend: float = typer.Option(0.2, help="Transition blend length in seconds."),
+        audio: List[Path] = typer.Option([], "--audio", help="Sound file paired with each landmark input, in order: "
+                                         "the listener model's audio classes (paper §IX-C)."),
+        points: Optional[str] = typer.Option(None, help="Landmark points: contour44, all or a comma list of indices."),
+        audio_classes: int = typer.Option(25, help="Audio classes Ns (k-means over the MFCC frames) with --audio."),
+        size: Optional[str] = typer.Option(None, "--size", help="Video only: resize frames to WIDTHxHEIGHT (e.g. 185x140)."),
+        auto_labels: Optional[str] = typer.Option(None, "--auto-labels", help="Video only: label frames by lean, "
+                                                  "sector:N or brightness:N (mimic.quantise)."),
         quiet: bool = typer.Option(False, "-q", "--quiet", help="Print nothing but errors.")):
     """Fit a motion model to recorded motion."""
     from .formats import read_inputs
@@ -113,7 +134,14 @@ def fit(inputs: List[Path] = typer.Argument(..., help="Input files (BVH, C3D ...
     params.validate()
     with _Progress(quiet) as prog:
         prog("reading inputs")
-        fs = read_inputs(inputs, fps=fps, labels_csv=labels)
+        vopts = _video_options(inputs, size, auto_labels, labels)
+        if audio:
+            from .audio import read_with_audio
+            if labels is not None:
+                raise MimicError("--labels and --audio both set the labels; give one of them")
+            fs = read_with_audio(inputs, audio, fps=fps, points=points, n_classes=audio_classes, seed=seed)
+        else:
+            fs = read_inputs(inputs, fps=fps, labels_csv=labels, **({"points": points} if points else {}), **vopts)
         model = MotionModel(params).fit(fs, progress=prog)
         model.save(output)
     if not quiet:
@@ -124,11 +152,13 @@ def fit(inputs: List[Path] = typer.Argument(..., help="Input files (BVH, C3D ...
 @app.command()
 def synth(model_path: Path = typer.Argument(..., metavar="MODEL", help="Model file from 'mimic fit'."),
           output: Path = typer.Option(..., "-o", "--output", help="Output file (its suffix picks the format)."),
-          seconds: float = typer.Option(..., help="Length of the output in seconds."),
+          seconds: Optional[float] = typer.Option(None, help="Length of the output in seconds (default with --audio: the audio's)."),
+          audio: Optional[Path] = typer.Option(None, "--audio", help="Driving sound file for a face model fitted with --audio."),
           command: List[str] = typer.Option([], "--command", help="LABEL@SECONDS: request LABEL from that time on."),
           seed: int = typer.Option(0, help="Random seed."),
           lookahead: Optional[int] = typer.Option(None, help="Trellis lookahead m (default: the model's)."),
           timeline: Optional[Path] = typer.Option(None, help="Also write the timeline as CSV."),
+          frames: Optional[Path] = typer.Option(None, "--frames", help="Video only: also write every frame as PNG into this new folder."),
           quiet: bool = typer.Option(False, "-q", "--quiet")):
     """Synthesize new motion from a model, optionally steered by commands."""
     from .formats import atomic_output
@@ -138,8 +168,21 @@ def synth(model_path: Path = typer.Argument(..., metavar="MODEL", help="Model fi
     if lookahead is not None and not (1 <= lookahead <= 12):
         raise MimicError(f"--lookahead must be between 1 and 12, got {lookahead}")
     model = MotionModel.load(model_path)
-    tl = model.synthesize(seconds, cmds, seed=seed, lookahead=lookahead)
-    model.render(tl, output)
+    if frames is not None and model.format_ != "video":
+        raise MimicError("--frames writes the PNG frames of a video model only")
+    if audio is not None:
+        from .audio import audio_commands
+        if cmds:
+            raise MimicError("--command and --audio both steer the model; give one of them")
+        audio_s, cmds = audio_commands(model, audio)
+        tl = model.synthesize(audio_s if seconds is None else seconds, cmds, seed=seed, lookahead=lookahead,
+                              strict=False)
+        model.render(tl, output, audio=audio)
+    else:
+        if seconds is None:
+            raise MimicError("give --seconds (or --audio to follow a driving sound file)")
+        tl = model.synthesize(seconds, cmds, seed=seed, lookahead=lookahead)
+        model.render(tl, output, **({"frames_dir": frames} if frames is not None else {}))
     if timeline is not None:
         with atomic_output(timeline) as tmp:
             tmp.write_text(tl.to_csv())
@@ -164,6 +207,56 @@ def info(model_path: Path = typer.Argument(..., metavar="MODEL"),
               f"velocity weight {i['velocity_weight']}, blend {i['blend_frames']} frames, seed {i['seed']}")
         print(f"k-medoids: {i['segmentation']['k_medoids']}; merged medoids {i['segmentation']['merged_medoids']}, "
               f"pruned clusters {i['segmentation']['pruned_clusters']}")
+
+
+@app.command()
+def evaluate(model_path: Path = typer.Argument(..., metavar="MODEL", help="Model file from 'mimic fit'."),
+             output: Path = typer.Argument(..., metavar="SYNTH_OUTPUT", help="A file written by 'mimic synth'."),
+             timeline: Optional[Path] = typer.Option(None, help="The timeline CSV from 'mimic synth --timeline'."),
+             as_json: bool = typer.Option(False, "--json", help="Print JSON.")):
+    """Objective quality, novelty and responsiveness of synthesized output."""
+    from .evaluate import evaluate as run_evaluate, print_report
+    from .model import MotionModel
+
+    rep = run_evaluate(MotionModel.load(model_path), output, timeline)
+    if as_json:
+        print(json.dumps(rep, indent=2))
+    else:
+        print_report(rep)
+
+
+@app.command()
+def plot(model_path: Path = typer.Argument(..., metavar="MODEL", help="Model file from 'mimic fit'."),
+         out: Path = typer.Option(..., "--out", help="Directory for the PNG files."),
+         timeline: Optional[Path] = typer.Option(None, help="A timeline CSV: adds the responsiveness histogram.")):
+    """Diagnostic plots: pose space, distance to medoids, transition matrix."""
+    from .evaluate import read_timeline_csv
+    from .model import MotionModel
+    from .plot import plot_model
+
+    m = MotionModel.load(model_path)
+    tl = None
+    if timeline is not None:
+        tl = read_timeline_csv(timeline, fps=m.fps_, label_names=m.label_names_, clip_names=m.clip_names_,
+                               clip_starts=m.clip_starts_, clip_stops=m.clip_stops_)
+    for p in plot_model(m, out, tl):
+        print(f"wrote {p}")
+
+
+@app.command()
+def serve(model_path: Path = typer.Argument(..., metavar="MODEL", help="Model file from 'mimic fit'."),
+          host: str = typer.Option("127.0.0.1", help="Address to listen on (loopback unless --allow-remote)."),
+          port: int = typer.Option(8765, help="Port to listen on (0: any free port)."),
+          no_browser: bool = typer.Option(False, "--no-browser", help="Do not open the default browser."),
+          allow_remote: bool = typer.Option(False, "--allow-remote", help="Permit a non-loopback --host."),
+          seed: int = typer.Option(0, help="Seed of the first viewer session (later sessions count up).")):
+    """Interactive viewer in the browser: steer the model live with keys, pointer, webcam or microphone."""
+    from .model import MotionModel
+    from .viewer.server import bind_socket, serve as run_viewer
+
+    bind_socket(host, port, allow_remote).close()    # refuse a remote host before loading anything
+    model = MotionModel.load(model_path)
+    run_viewer(model, host=host, port=port, open_browser=not no_browser, allow_remote=allow_remote, seed=seed)
 
 
 def demo_model(progress=None):
@@ -200,19 +293,25 @@ def demo_model(progress=None):
 @app.command()
 def demo(out: Optional[Path] = typer.Option(None, "--out", help="Write the synthesized BVH and timeline here and exit."),
          seconds: float = typer.Option(40.0, help="Length of the demo motion."),
-         seed: int = typer.Option(0, help="Random seed.")):
-    """Style-switching walks synthesized from the bundled CMU motion capture."""
+         seed: int = typer.Option(0, help="Random seed."),
+         port: int = typer.Option(8765, help="Viewer port (without --out)."),
+         no_browser: bool = typer.Option(False, "--no-browser", help="Serve the viewer without opening a browser.")):
+    """Style-switching walks from the bundled CMU motion capture: the browser viewer, or files with --out."""
     from .formats import atomic_output
 
     with _Progress() as prog:
         model, cached, hit = demo_model(prog)
     print(("loaded cached model " if hit else "fitted the bundled CMU walks; cached at ") + str(cached))
     print(_summary(model))
+    if out is None:
+        from .viewer.server import serve as run_viewer
+
+        run_viewer(model, host="127.0.0.1", port=port, open_browser=not no_browser, seed=seed)
+        return
     styles = [n for n in model.label_names_]
     step = seconds / (len(styles) + 1)
     cmds = [(round(step * (i + 1), 2), s) for i, s in enumerate(styles[1:] + styles[:1])]
     tl = model.synthesize(seconds, cmds, seed=seed)
-    out = out or Path("mimic-demo")
     bvh, csv = out / "demo.bvh", out / "demo_timeline.csv"
     model.render(tl, bvh)
     with atomic_output(csv) as tmp:

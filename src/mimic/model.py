@@ -263,9 +263,23 @@ class MotionModel:
             "playable_subsequences": int(len(pl.t_start)),
             "mean_subsequence_s": float(lengths[same].mean() / self.fps_) if same.any() else 0.0,
             "labels": {n: int((self.labels_ == i).sum()) for i, n in enumerate(self.label_names_)},
+            "worst_wait_s": self._worst_wait(pl),
             "lookahead": self.params.lookahead, "blend_frames": self.blend_frames_,
             "seed": self.params.seed, "segmentation": self.segmentation_report_,
         }
+
+    def _worst_wait(self, pl: Planner) -> dict:
+        """Per label: the longest playing time from any subsequence start until that label can show.
+
+        An upper bound on command latency along the shortest route, before
+        waypoint exits shorten it (``inf``: unreachable).
+        """
+        out = {}
+        for i, name in enumerate(self.label_names_):
+            if np.any(self.symbol_probs_[i] > 0):
+                g = pl.goal_time(i)
+                out[name] = round(float(g.max() / self.fps_), 3) if np.all(np.isfinite(g)) else float("inf")
+        return out
 
     # -- persistence ---------------------------------------------------------------
     _ARRAYS = ("Z_", "pca_mean_", "pca_components_", "pca_variance_", "medoids_", "cut_frames_", "cut_cluster_",

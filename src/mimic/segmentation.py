@@ -309,8 +309,8 @@ def segment(Z: np.ndarray, clip_starts: np.ndarray, clip_stops: np.ndarray, labe
 
     if n_medoids == "auto":
         lo = max(8, int(round(n / 200)))
-        hi = max(lo + 1, min(int(n / 6), 400))
-        ks = np.unique(np.round(np.geomspace(lo, hi, 6)).astype(int))
+        hi = max(lo + 1, min(int(n / 8), 300))
+        ks = np.unique(np.round(np.geomspace(lo, hi, 5)).astype(int))
     else:
         ks = np.array([n_medoids])
     thetas = np.geomspace(0.02, 0.8, 20) if theta == "auto" else np.array([float(theta)])
