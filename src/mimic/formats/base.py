@@ -74,6 +74,9 @@ def atomic_output(out: Path) -> Iterator[Path]:
     os.close(fd)
     try:
         yield Path(tmp)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)      # mkstemp makes 0600; give the file the usual mode
         os.replace(tmp, out)
     except BaseException:
         with contextlib.suppress(OSError):
