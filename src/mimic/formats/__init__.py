@@ -17,7 +17,7 @@ def register(cls: type[FormatAdapter]) -> type[FormatAdapter]:
 def _load_builtin() -> None:
     # Imported lazily so that a format's heavy dependency (PyAV, ezc3d ...)
     # is only loaded when that format is used.
-    from . import bvh, c3d  # noqa: F401
+    from . import bvh, c3d, landmarks, video  # noqa: F401
 
 
 def adapter_for_name(name: str) -> FormatAdapter:
@@ -29,6 +29,10 @@ def adapter_for_name(name: str) -> FormatAdapter:
 
 def adapter_for_path(path: str | Path, output: bool = False) -> FormatAdapter:
     _load_builtin()
+    if not output and Path(path).is_dir():  # image folders (video adapter)
+        for cls in _REGISTRY.values():
+            if getattr(cls, "reads_folders", False):
+                return cls()
     suffix = Path(path).suffix.lower()
     for cls in _REGISTRY.values():
         if suffix in (cls.output_suffixes if output else cls.suffixes):
@@ -53,7 +57,7 @@ def read_inputs(paths, fps: float | None = None, labels_csv=None, **options):
     if not paths:
         raise MimicError("no input files given")
     for p in paths:
-        if not p.is_file():
+        if not (p.is_file() or p.is_dir()):
             raise MimicError(f"{p}: no such file")
     adapters = [adapter_for_path(p) for p in paths]
     if len({a.name for a in adapters}) > 1:
