@@ -83,6 +83,16 @@ def test_demo_writes_a_bvh_and_timeline(tmp_path):
     assert len(rows) == 600
     assert len({r["label"] for r in rows}) >= 3, "the demo should switch between styles"
     assert "reached after" in r.stdout
+    # an independent parser sees the source skeleton and every frame
+    import bvh as bvh_pkg
+
+    out = bvh_pkg.Bvh((tmp_path / "demo.bvh").read_text())
+    src = bvh_pkg.Bvh((DATA / "142_08.bvh").read_text())
+    assert out.get_joints_names() == src.get_joints_names()
+    assert out.nframes == 600 and abs(out.frame_time - 1 / 30) < 1e-5
+    for j in ("Hips", "LeftFoot", "Head"):
+        assert out.joint_offset(j) == src.joint_offset(j)
+        assert out.joint_channels(j) == src.joint_channels(j)
 
 
 def _bad_bvh(tmp_path):
