@@ -33,6 +33,7 @@ log(θ / smallest connected θ).
 """
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -308,7 +309,9 @@ def segment(Z: np.ndarray, clip_starts: np.ndarray, clip_stops: np.ndarray, labe
     km = _Medoids(Z, seed, max_full, clara_draws)
 
     if n_medoids == "auto":
-        lo = max(8, int(round(n / 200)))
+        # the grid starts at n/200 but no higher than 50, so that large sets still get a real grid
+        # (not Nc ≈ n/200, which reaches the CLARA sample size at 1M frames)
+        lo = max(8, min(int(round(n / 200)), 50))
         hi = max(lo + 1, min(int(n / 8), 300))
         ks = np.unique(np.round(np.geomspace(lo, hi, 5)).astype(int))
     else:
@@ -316,10 +319,17 @@ def segment(Z: np.ndarray, clip_starts: np.ndarray, clip_stops: np.ndarray, labe
     thetas = np.geomspace(0.02, 0.8, 20) if theta == "auto" else np.array([float(theta)])
 
     tries = []
-    for k in ks:
+    if progress:
+        progress(f"k-medoids for Nc in {', '.join(map(str, ks))}")
+    # FasterPAM runs release the GIL: the candidate Nc values run in parallel, each single-threaded
+    # and seeded, so the result does not depend on the scheduling
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(max_workers=min(len(ks), os.cpu_count() or 1)) as pool:
+        all_medoids = list(pool.map(lambda k: km.find(int(k)), ks))
+    for k, med in zip(ks, all_medoids):
         if progress:
-            progress(f"k-medoids k={k}")
-        med = km.find(int(k))
+            progress(f"cut points for Nc={k}")
         near_idx, near_dist = _nearest(Z, Z[med])
         chosen = None
         fallback = None
