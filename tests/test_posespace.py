@@ -45,3 +45,15 @@ def test_bad_energy(energy):
 def test_identical_frames_are_an_error():
     with pytest.raises(MimicError):
         PoseSpace().fit(np.ones((10, 3)))
+
+
+def test_gram_solver_agrees_with_covariance_solver_on_wide_data():
+    rng = np.random.default_rng(3)
+    X = rng.normal(size=(80, 5)) * [9, 5, 3, 2, 1] @ rng.normal(size=(5, 600)) + rng.normal(scale=0.05, size=(80, 600))
+    a = PoseSpace(energy=0.97, solver="covariance").fit(X)
+    g = PoseSpace(energy=0.97, solver="gram").fit(X)
+    assert a.n_components_ == g.n_components_
+    assert g.total_variance_ == pytest.approx(a.total_variance_, rel=1e-9)
+    np.testing.assert_allclose(g.explained_variance_, a.explained_variance_, rtol=1e-8)
+    np.testing.assert_allclose(np.abs(a.components_ @ g.components_.T), np.eye(a.n_components_), atol=1e-6)
+    np.testing.assert_allclose(np.abs(g.transform(X)), np.abs(a.transform(X)), atol=1e-3)

@@ -9,8 +9,11 @@ Two solvers, chosen by shape:
 * ``covariance`` — eigen-decomposition of the D×D covariance, built in row
   blocks (never a float32 ``X @ X.T`` over all frames).  Exact; used when D
   is moderate (mocap, landmarks).
+* ``gram`` — for few, very wide frames (video: D ≈ 10⁵, n ≤ 8192): the n×n
+  Gram matrix, accumulated over column blocks; exact, and its memory is
+  n² rather than D².
 * ``randomized`` — randomized SVD of the centred frames for very wide data
-  (video: D ≈ 10⁵), grown until the kept components reach ``energy``.  The
+  with many frames, grown until the kept components reach ``energy``.  The
   total variance is computed exactly from per-feature variances, so the
   energy criterion is exact even though only the top components are found.
 """
@@ -21,7 +24,9 @@ import numpy as np
 from .errors import MimicError
 
 _COVARIANCE_MAX_DIM = 4096
+_GRAM_MAX_ROWS = 8192
 _BLOCK_ROWS = 8192
+_BLOCK_COLS = 4096
 
 
 class PoseSpace:
@@ -59,7 +64,7 @@ class PoseSpace:
         """Fit on frames ``X`` of shape (n_frames, n_features)."""
         if not (0.0 < float(self.energy) <= 1.0):
             raise MimicError(f"energy must be in (0, 1], got {self.energy}")
-        if self.solver not in ("auto", "covariance", "randomized"):
+        if self.solver not in ("auto", "covariance", "gram", "randomized"):
             raise MimicError(f"unknown PCA solver {self.solver!r}")
         X = np.asarray(X)
         n, D = X.shape
@@ -68,10 +73,13 @@ class PoseSpace:
         self.mean_ = X.mean(axis=0, dtype=np.float64)
         solver = self.solver
         if solver == "auto":
-            solver = "covariance" if D <= _COVARIANCE_MAX_DIM else "randomized"
+            solver = ("covariance" if D <= _COVARIANCE_MAX_DIM else
+                      "gram" if n <= _GRAM_MAX_ROWS else "randomized")
         if solver == "covariance":
             lam, V = self._fit_covariance(X)
             total = float(max(lam.sum(), 0.0))
+        elif solver == "gram":
+            lam, V, total = self._fit_gram(X)
         else:
             total = float(self._total_variance(X))
             lam, V = self._fit_randomized(X, total)
@@ -106,6 +114,39 @@ class PoseSpace:
         s = np.sign(V[np.abs(V).argmax(axis=0), np.arange(V.shape[1])])
         s[s == 0] = 1
         return lam, V * s
+
+    def _fit_gram(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+        """Exact PCA of few, very wide frames through the n×n Gram matrix.
+
+        ``G = Xc Xcᵀ`` is accumulated over column blocks (float64), its
+        eigenvectors ``U`` give the principal axes ``V = Xcᵀ U / √μ``; the
+        total variance is ``trace(G) / (n − 1)``.
+        """
+        n, D = X.shape
+        mu = self.mean_
+        G = np.zeros((n, n), dtype=np.float64)
+        for a in range(0, D, _BLOCK_COLS):
+            B = np.asarray(X[:, a:a + _BLOCK_COLS], dtype=np.float64) - mu[a:a + _BLOCK_COLS]
+            G += B @ B.T
+        total = float(np.trace(G)) / (n - 1)
+        ev, U = np.linalg.eigh(G)
+        order = np.argsort(ev)[::-1]
+        ev, U = np.maximum(ev[order], 0.0), U[:, order]
+        keep = ev > ev[0] * 1e-12 if ev[0] > 0 else np.zeros(len(ev), bool)
+        ev, U = ev[keep], U[:, keep]
+        cum = np.cumsum(ev) / max(ev.sum(), 1e-300)
+        d = min(len(ev), int(np.searchsorted(cum, float(self.energy) - 1e-12) + 1))
+        if self.max_components:
+            d = min(d, int(self.max_components))
+        ev, U = ev[:d], U[:, :d]
+        V = np.empty((D, d), dtype=np.float64)
+        for a in range(0, D, _BLOCK_COLS):
+            B = np.asarray(X[:, a:a + _BLOCK_COLS], dtype=np.float64) - mu[a:a + _BLOCK_COLS]
+            V[a:a + _BLOCK_COLS] = B.T @ U
+        V /= np.sqrt(ev)
+        s = np.sign(V[np.abs(V).argmax(axis=0), np.arange(V.shape[1])])
+        s[s == 0] = 1
+        return ev / (n - 1), V * s, total
 
     def _total_variance(self, X: np.ndarray) -> float:
         n = X.shape[0]
