@@ -1,0 +1,621 @@
+"""The viewer's web app: starlette + uvicorn, one WebSocket per viewer session.
+
+Routes
+------
+``GET /``                     the page (``static/index.html``)
+``GET /static/...``           the page's JavaScript, CSS and vendored three.js
+``GET /protocol.json``        :func:`mimic.viewer.messages.schema`
+``WS  /ws[?seed=N]``          one viewer session (protocol: docs/protocol.md)
+``GET /download/{token}/{name}``  a recording rendered at the end of ``record``
+
+Per session three coroutines share one :class:`~mimic.stream.ViewStream`:
+the *clock* (ticks at the stream's rate, puts the newest frame into the
+session's :class:`~mimic.stream.Outbox`, where an unsent older frame is
+replaced), the *sender* (drains the outbox onto the socket; a slow client
+only delays its own sender) and the *receiver* (parses, rate-limits and
+applies client messages; a bad message gets an ``error`` message back and
+nothing else happens).
+
+The server binds loopback addresses only, unless ``allow_remote`` is given.
+"""
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import ipaddress
+import logging
+import re
+import secrets
+import shutil
+import socket
+import tempfile
+import threading
+import time
+import webbrowser
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import MimicError
+from ..stream import Outbox, ViewStream, view_for
+from . import messages as M
+
+log = logging.getLogger("mimic.viewer")
+
+STATIC_DIR = Path(str(resources.files("mimic.viewer") / "static"))
+LOOPBACK_NAMES = ("localhost", "127.0.0.1", "::1", "[::1]")
+
+
+def is_loopback(host: str) -> bool:
+    """True for ``localhost`` and addresses in 127.0.0.0/8 or ::1."""
+    h = host.strip("[]")
+    if h == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(h).is_loopback
+    except ValueError:
+        return False
+
+
+@dataclass
+class RateLimit:
+    """Token bucket: ``rate`` messages per second, bursts of ``burst``."""
+
+    rate: float
+    burst: float
+    tokens: float = -1.0
+    last: float = 0.0
+
+    def allow(self, now: float) -> bool:
+        if self.tokens < 0:
+            self.tokens, self.last = self.burst, now
+        self.tokens = min(self.burst, self.tokens + (now - self.last) * self.rate)
+        self.last = now
+        if self.tokens >= 1.0:
+            self.tokens -= 1.0
+            return True
+        return False
+
+
+@dataclass
+class ServerOptions:
+    """Settings of a viewer server (defaults are what ``mimic serve`` uses)."""
+
+    seed: int = 0
+    rate: float | None = None           # clock rate, frames/s (default: the model's fps)
+    horizon_s: float = 0.5
+    max_sessions: int = 16
+    status_hz: float = 4.0
+    control_rate: tuple[float, float] = (60.0, 120.0)     # text messages / s, burst
+    camera_rate: tuple[float, float] = (40.0, 60.0)
+    audio_rate: tuple[float, float] = (60.0, 120.0)
+    max_downloads: int = 32
+    allow_remote: bool = False
+    record_limit_s: float = 600.0
+
+
+class _Inputs:
+    """The model's input modalities: requestable labels, pointer sectors, gesture and audio symbols."""
+
+    def __init__(self, model):
+        self.names = list(model.label_names_)
+        W = model.symbol_probs_
+        self.requestable = [n for i, n in enumerate(self.names) if np.any(W[i] > 0)]
+        sec = {int(m.group(1)): n for n in self.names if (m := re.fullmatch(r"sector(\d+)", n))}
+        self.sectors = (max(sec) + 1) if sec and set(sec) == set(range(max(sec) + 1)) else 0
+        self.rest = next((n for n in ("centre", "center", "still", "stationary") if n in self.requestable), None)
+        self.codebook = None
+        meta = model.source_meta_ if isinstance(model.source_meta_, dict) else {}
+        if "audio_centres" in model.source_ and meta.get("audio") is not None:
+            from ..audio import AudioCodebook, MfccOptions, audio_label_names
+
+            self.codebook = AudioCodebook.from_arrays(model.source_)
+            self.mfcc_options = MfccOptions.from_dict(meta["audio"].get("mfcc", {}))
+            self.audio_names = meta["audio"].get("label_names") or audio_label_names(self.codebook.n_classes)
+        self.frame_size = None                # (width, height) of video frames, for pointer sectors
+        if model.format_ == "video" and "width" in meta and "height" in meta:
+            self.frame_size = (float(meta["width"]), float(meta["height"]))
+
+    def label_id(self, name: str) -> int:
+        return self.names.index(name)
+
+
+class Session:
+    """One WebSocket viewer session."""
+
+    def __init__(self, server: "ViewerServer", ws, sid: str, seed: int):
+        self.server, self.ws, self.sid = server, ws, sid
+        o = server.options
+        self.model = server.model
+        self.inputs = server.inputs
+        self.vs = ViewStream(self.model, view=view_for(self.model), seed=seed, horizon_s=o.horizon_s,
+                             rate=o.rate, record_limit_s=o.record_limit_s)
+        self.outbox = Outbox()
+        self.wake = asyncio.Event()
+        self.limits = {"control": RateLimit(*o.control_rate), "camera": RateLimit(*o.camera_rate),
+                       "audio": RateLimit(*o.audio_rate)}
+        self._last_limited: dict[str, float] = {}
+        self._reported_request = None
+        self.sector = None
+        self.gesture = None
+        self.detector = None
+        self.mfcc = None
+        self.audio_class = None
+        self._audio_votes: list[int] = []
+        self.camera_frames = 0
+        self.audio_frames = 0
+        self.n_errors = 0
+        self.closed = False
+
+    # -- outgoing
+    def send(self, msg: M.Message) -> None:
+        self.outbox.put(msg, key=msg.collapse)
+        self.wake.set()
+
+    def error(self, code: str, message: str, ref: str | None = None) -> None:
+        self.n_errors += 1
+        self.send(M.Error(code=code, message=message[:200], ref=ref))
+
+    def hello(self) -> M.Hello:
+        vs, inp = self.vs, self.inputs
+        return M.Hello(protocol=M.PROTOCOL_VERSION, session=self.sid, view=vs.view.kind, fps=float(self.model.fps_),
+                       rate=float(vs.rate), labels=inp.names, requestable=inp.requestable, sectors=inp.sectors,
+                       audio=inp.codebook is not None, setup=vs.view.setup(), limits=M.limits())
+
+    def status(self) -> M.Status:
+        st = self.vs.stream
+        req = st.requests[-1] if st.requests else None
+        name = lambda i: None if i is None or i < 0 else self.inputs.names[i]  # noqa: E731
+        return M.Status(fps=round(self.vs.measured_fps(), 2), buffer_frames=int(st.buffered),
+                        buffer_s=round(st.buffered / self.model.fps_, 3), requested=name(st.command),
+                        reached=name(req.label) if req is not None and req.t_reached is not None else None,
+                        latency_s=None if req is None or req.latency_s is None else round(req.latency_s, 4),
+                        response_s=None if req is None or req.response_s is None else round(req.response_s, 4),
+                        replan_ms=None if req is None else round(req.replan_s * 1000, 3),
+                        skipped=int(self.vs.skipped), collapsed=int(self.outbox.collapsed),
+                        recording=self.vs.recording, camera_frames=self.camera_frames,
+                        audio_frames=self.audio_frames)
+
+    # -- the three coroutines
+    async def clock(self) -> None:
+        loop = asyncio.get_running_loop()
+        status_every = 1.0 / self.server.options.status_hz
+        next_status = 0.0
+        self.vs.start(loop.time())
+        while True:
+            now = loop.time()
+            res = self.vs.tick(now)
+            if res is not None:
+                view = self.vs.view
+                self.send(_FrameThunk(res, view))
+                self._report_reached()
+            if now >= next_status:
+                self.send(self.status())
+                next_status = now + status_every
+            await asyncio.sleep(max(0.0, self.vs.next_due_time() - loop.time()))
+
+    async def sender(self) -> None:
+        while True:
+            await self.wake.wait()
+            self.wake.clear()
+            for item in self.outbox.pop_all():
+                msg = item() if callable(item) else item
+                data = msg.encoded()
+                if isinstance(data, bytes):
+                    await self.ws.send_bytes(data)
+                else:
+                    await self.ws.send_text(data)
+
+    async def receiver(self) -> None:
+        loop = asyncio.get_running_loop()
+        while True:
+            m = await self.ws.receive()
+            if m["type"] == "websocket.disconnect":
+                return
+            data = m.get("text")
+            if data is None:
+                data = m.get("bytes")
+            if data is None:
+                continue
+            try:
+                self.handle(data, loop.time())
+            except M.ProtocolError as exc:
+                self.error(exc.code, exc.message, exc.ref)
+            except MimicError as exc:
+                self.error("refused", str(exc))
+            except Exception:            # a bug must not take the server down
+                log.exception("session %s: message handler failed", self.sid)
+                self.error("internal", "the server could not handle that message")
+
+    # -- incoming
+    def _limited(self, kind: str, now: float) -> bool:
+        if self.limits[kind].allow(now):
+            return False
+        if now - self._last_limited.get(kind, -1e9) >= 1.0:     # report at most once a second
+            self._last_limited[kind] = now
+            self.error("rate_limited", f"too many {kind} messages; some were dropped")
+        return True
+
+    def handle(self, data, now: float) -> None:
+        kind = "control"
+        if isinstance(data, (bytes, bytearray)) and len(data) >= 4:
+            # cheap peek at the type for rate limiting, before full parsing
+            head = bytes(data[4:4 + 40])
+            kind = "audio" if b'"audio"' in head else "camera" if b'"camera"' in head else "control"
+        if self._limited(kind, now):
+            return
+        msg = M.parse_client(data)
+        getattr(self, f"on_{msg.type}")(msg, now)
+
+    def _request(self, label: str | None, source: str, now: float) -> None:
+        if label is None:
+            lid = -1
+        else:
+            if label not in self.inputs.names:
+                raise M.ProtocolError("unknown_label", f"unknown label {label!r}; the model knows: "
+                                      + ", ".join(self.inputs.names)[:150], "command")
+            if label not in self.inputs.requestable:
+                raise M.ProtocolError("not_requestable", f"label {label!r} has no cut point in the model",
+                                      "command")
+            lid = self.inputs.label_id(label)
+        req = self.vs.request(lid, now)
+        self.send(M.Ack(label=label, source=source, frame=req.frame_requested, response_frame=req.frame_response))
+
+    def on_command(self, msg: M.Command, now: float) -> None:
+        self._request(msg.label, msg.source, now)
+
+    def on_pointer(self, msg: M.Pointer, now: float) -> None:
+        n = self.inputs.sectors
+        if n == 0:
+            raise M.ProtocolError("no_sectors", "this model has no sector labels (fit it with --auto-labels sector:N)",
+                                  "pointer")
+        from ..quantise import pointer_sector
+
+        w, h = self.inputs.frame_size or (msg.width, msg.height)
+        k = int(pointer_sector(msg.x * w / msg.width, msg.y * h / msg.height, w, h, n))
+        label = f"sector{k}"
+        if label not in self.inputs.requestable:
+            label = None
+        if k != self.sector:
+            self.sector = k
+            self.send(M.Symbol(kind="sector", value=k, label=label))
+            if label is not None:
+                self._request(label, "pointer", now)
+
+    def on_camera(self, msg: M.Camera, now: float) -> None:
+        if len(msg.payload) != msg.width * msg.height:
+            raise M.ProtocolError("bad_payload", f"camera payload has {len(msg.payload)} bytes, expected "
+                                  f"{msg.width}x{msg.height}", "camera")
+        if self.detector is None:
+            from ..quantise import WaveGestureDetector
+
+            self.detector = WaveGestureDetector(mirror=True)
+        img = np.frombuffer(msg.payload, dtype=np.uint8).reshape(msg.height, msg.width)
+        state = self.detector.update(img)
+        self.camera_frames += 1
+        if state != self.gesture:
+            self.gesture = state
+            label = state if state in self.inputs.requestable else (self.inputs.rest if state is None else None)
+            self.send(M.Symbol(kind="gesture", value={"left": -1, "right": 1}.get(state, 0), label=label))
+            if label is not None:
+                self._request(label, "gesture", now)
+
+    def on_audio(self, msg: M.Audio, now: float) -> None:
+        cb = self.inputs.codebook
+        if cb is None:
+            raise M.ProtocolError("no_audio", "this model is not driven by audio (fit a landmark model with --audio)",
+                                  "audio")
+        if len(msg.payload) % 2:
+            raise M.ProtocolError("bad_payload", "audio payload must be whole 16-bit samples", "audio")
+        if self.mfcc is None:
+            from ..audio import StreamingMfcc
+
+            self.mfcc = StreamingMfcc(msg.rate, self.inputs.mfcc_options)
+        x = np.frombuffer(msg.payload, dtype="<i2").astype(np.float64) / 32768.0
+        feats = self.mfcc.accept(x)
+        if not len(feats):
+            return
+        self.audio_frames += len(feats)
+        self._audio_votes.extend(cb.predict(feats).tolist())
+        per = max(1, int(round(100.0 / self.model.fps_)))        # 10 ms audio frames per video frame
+        while len(self._audio_votes) >= per:
+            votes, self._audio_votes = self._audio_votes[:per], self._audio_votes[per:]
+            cls = int(np.bincount(votes).argmax())
+            if cls == self.audio_class:
+                continue
+            self.audio_class = cls
+            name = self.inputs.audio_names[cls]
+            label = name if name in self.inputs.requestable else None
+            self.send(M.Symbol(kind="audio", value=cls, label=label))
+            if label is not None:
+                self._request(label, "audio", now)
+
+    def on_audio_reset(self, msg: M.AudioReset, now: float) -> None:
+        self.mfcc = None
+        self._audio_votes = []
+        self.audio_class = None
+
+    def on_record(self, msg: M.Record, now: float) -> None:
+        if msg.action == "start":
+            self.vs.start_recording()
+            self.send(M.Recording(state="started", frames=0, url=None, filename=None))
+            return
+        tl = self.vs.stop_recording()
+        if tl is None:
+            self.send(M.Recording(state="empty", frames=0, url=None, filename=None))
+            return
+        asyncio.get_running_loop().create_task(self._render_recording(tl))
+
+    async def _render_recording(self, tl) -> None:
+        try:
+            url, name = await asyncio.to_thread(self.server.render_download, tl)
+            self.send(M.Recording(state="stopped", frames=len(tl), url=url, filename=name))
+        except MimicError as exc:
+            self.send(M.Recording(state="failed", frames=len(tl), url=None, filename=None))
+            self.error("record_failed", str(exc), "record")
+        except Exception:
+            log.exception("session %s: rendering the recording failed", self.sid)
+            self.send(M.Recording(state="failed", frames=len(tl), url=None, filename=None))
+
+    def on_ping(self, msg: M.Ping, now: float) -> None:
+        self.send(M.Pong(t=msg.t, server_time=time.time() * 1000.0))
+
+    def _report_reached(self) -> None:
+        st = self.vs.stream
+        if not st.requests:
+            return
+        req = st.requests[-1]
+        if req is self._reported_request or req.t_reached is None:
+            return
+        self._reported_request = req
+        self.send(M.Reached(label=self.inputs.names[req.label], frames=int(req.frame_reached - req.frame_requested),
+                            latency_s=round(req.latency_s, 4),
+                            response_s=None if req.response_s is None else round(req.response_s, 4)))
+
+
+class _FrameThunk:
+    """A frame waiting in the outbox; encoded only if it is still the newest when sent."""
+
+    __slots__ = ("res", "view")
+    collapse = "frame"
+
+    def __init__(self, res, view):
+        self.res, self.view = res, view
+
+    def __call__(self) -> M.Frame:
+        r = self.res
+        return M.Frame(index=r.index, time=round(r.time_s, 4), label=r.label, cluster=r.cluster, command=r.command,
+                       blend=round(r.blend, 4), skipped=r.skipped, payload=self.view.encode(r.raw))
+
+
+class ViewerServer:
+    """The app state: the model, the sessions, rendered recordings.
+
+    Parameters
+    ----------
+    model : MotionModel
+    options : ServerOptions, optional
+    """
+
+    def __init__(self, model, options: ServerOptions | None = None):
+        self.model = model
+        self.options = options or ServerOptions()
+        view_for(model)                      # fail early for a format the viewer cannot show
+        self.inputs = _Inputs(model)
+        pl = model.planner()                 # shared by all sessions: warm its per-command tables now
+        for name in [None] + self.inputs.requestable:
+            pl.tables(-1 if name is None else self.inputs.label_id(name))
+        self.sessions: dict[str, Session] = {}
+        self._n_sessions = 0
+        self._tmp = Path(tempfile.mkdtemp(prefix="mimic-viewer-"))
+        self._downloads: dict[str, Path] = {}
+        self.app = self._build_app()
+
+    def close(self) -> None:
+        shutil.rmtree(self._tmp, ignore_errors=True)
+
+    # -- recordings
+    def render_download(self, tl) -> tuple[str, str]:
+        from ..formats import adapter_for_name
+
+        ad = adapter_for_name(self.model.format_)
+        suffix = ad.output_suffixes[0]
+        token = secrets.token_urlsafe(12)
+        name = f"mimic-recording-{time.strftime('%Y%m%d-%H%M%S')}{suffix}"
+        path = self._tmp / token / name
+        path.parent.mkdir(parents=True)
+        self.model.render(tl, path)
+        self._downloads[token] = path
+        while len(self._downloads) > self.options.max_downloads:
+            old = next(iter(self._downloads))
+            shutil.rmtree(self._downloads.pop(old).parent, ignore_errors=True)
+        return f"/download/{token}/{name}", name
+
+    # -- app
+    def _build_app(self):
+        from starlette.applications import Starlette
+        from starlette.middleware import Middleware
+        from starlette.middleware.trustedhost import TrustedHostMiddleware
+        from starlette.responses import FileResponse, JSONResponse, PlainTextResponse
+        from starlette.routing import Mount, Route, WebSocketRoute
+        from starlette.staticfiles import StaticFiles
+
+        async def index(request):
+            return FileResponse(STATIC_DIR / "index.html", headers={"Cache-Control": "no-store"})
+
+        async def protocol(request):
+            return JSONResponse(M.schema())
+
+        async def download(request):
+            p = self._downloads.get(request.path_params["token"])
+            if p is None or p.name != request.path_params["name"] or not p.is_file():
+                return PlainTextResponse("no such recording", status_code=404)
+            return FileResponse(p, filename=p.name)
+
+        middleware = []
+        if not self.options.allow_remote:
+            middleware.append(Middleware(TrustedHostMiddleware,
+                                         allowed_hosts=["localhost", "127.0.0.1", "::1", "[::1]", "testserver"]))
+        return Starlette(routes=[Route("/", index), Route("/protocol.json", protocol),
+                                 Route("/download/{token}/{name}", download),
+                                 WebSocketRoute("/ws", self._websocket),
+                                 Mount("/static", StaticFiles(directory=STATIC_DIR), name="static")],
+                         middleware=middleware)
+
+    def _origin_ok(self, ws) -> bool:
+        origin = ws.headers.get("origin")
+        if origin is None or self.options.allow_remote:
+            return True
+        m = re.match(r"^https?://([^/]+)$", origin)
+        return bool(m) and m.group(1) == ws.headers.get("host")
+
+    async def _websocket(self, ws) -> None:
+        if not self._origin_ok(ws):           # another site's page must not drive this server
+            await ws.close(code=1008)
+            return
+        await ws.accept()
+        if len(self.sessions) >= self.options.max_sessions:
+            await ws.send_text(M.Error(code="server_full", message="too many viewer sessions", ref=None).to_json())
+            await ws.close(code=1013)
+            return
+        seed = self.options.seed + self._n_sessions
+        q = ws.query_params.get("seed")
+        if q is not None:
+            if not re.fullmatch(r"\d{1,9}", q):
+                await ws.send_text(M.Error(code="bad_seed", message="seed must be a whole number", ref=None).to_json())
+                await ws.close(code=1008)
+                return
+            seed = int(q)
+        self._n_sessions += 1
+        sid = f"s{self._n_sessions}-{secrets.token_hex(3)}"
+        sess = Session(self, ws, sid, seed)
+        self.sessions[sid] = sess
+        try:
+            await ws.send_text(sess.hello().to_json())
+            tasks = [asyncio.create_task(sess.clock()), asyncio.create_task(sess.sender())]
+            recv = asyncio.create_task(sess.receiver())
+            done, _ = await asyncio.wait(tasks + [recv], return_when=asyncio.FIRST_COMPLETED)
+            for t in tasks + [recv]:
+                t.cancel()
+            for t in tasks + [recv]:
+                with contextlib.suppress(asyncio.CancelledError, Exception):
+                    await t
+            for t in done:
+                if not t.cancelled() and t.exception() is not None and not _is_disconnect(t.exception()):
+                    log.error("session %s ended: %r", sid, t.exception())
+        finally:
+            sess.closed = True
+            self.sessions.pop(sid, None)
+            with contextlib.suppress(Exception):
+                await ws.close()
+
+
+def _is_disconnect(exc: BaseException) -> bool:
+    from starlette.websockets import WebSocketDisconnect
+
+    return isinstance(exc, (WebSocketDisconnect, ConnectionError, RuntimeError))
+
+
+def create_app(model, **options):
+    """A starlette app serving ``model`` (keyword arguments: :class:`ServerOptions` fields)."""
+    return ViewerServer(model, ServerOptions(**options)).app
+
+
+def bind_socket(host: str, port: int, allow_remote: bool = False) -> socket.socket:
+    """Bind the listening socket (MimicError if the host is not loopback and remote use was not allowed)."""
+    if not allow_remote and not is_loopback(host):
+        raise MimicError(f"--host {host} is not a loopback address; the viewer serves 127.0.0.1 only "
+                         "unless --allow-remote is given")
+    if not (0 <= int(port) <= 65535):
+        raise MimicError(f"--port must be 0..65535, got {port}")
+    h = host.strip("[]")
+    family = socket.AF_INET6 if ":" in h else socket.AF_INET
+    sock = socket.socket(family, socket.SOCK_STREAM)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    try:
+        sock.bind((h if h != "localhost" else "127.0.0.1", int(port)))
+    except OSError as exc:
+        sock.close()
+        raise MimicError(f"cannot listen on {host}:{port}: {exc.strerror or exc}") from None
+    sock.listen(128)
+    sock.set_inheritable(True)
+    return sock
+
+
+def serve(model, host: str = "127.0.0.1", port: int = 8765, open_browser: bool = True, allow_remote: bool = False,
+          ready=None, **options) -> None:
+    """Run the viewer until interrupted.
+
+    Parameters
+    ----------
+    model : MotionModel
+    host, port : where to listen (port 0: any free port)
+    open_browser : open the default browser on the page once listening
+    allow_remote : permit a non-loopback ``host``
+    ready : callable(url) or None
+        Called once the server listens (default: print the URL).
+    **options : :class:`ServerOptions` fields
+    """
+    import uvicorn
+
+    sock = bind_socket(host, port, allow_remote)
+    real_port = sock.getsockname()[1]
+    shown = host if ":" not in host.strip("[]") else f"[{host.strip('[]')}]"
+    url = f"http://{shown}:{real_port}/"
+    vs = ViewerServer(model, ServerOptions(allow_remote=allow_remote, **options))
+    config = uvicorn.Config(vs.app, log_level="warning", ws_max_size=1 << 20, ws_ping_interval=20.0,
+                            lifespan="off")
+    server = uvicorn.Server(config)
+
+    def announce():
+        while not server.started and not server.should_exit:
+            time.sleep(0.05)
+        if server.started:
+            (ready or (lambda u: print(f"mimic viewer on {u}  (Ctrl-C stops)", flush=True)))(url)
+            if open_browser:
+                with contextlib.suppress(Exception):
+                    webbrowser.open(url)
+
+    threading.Thread(target=announce, daemon=True).start()
+    try:
+        server.run(sockets=[sock])
+    finally:
+        sock.close()
+        vs.close()
+
+
+class BackgroundServer:
+    """A viewer server on a loopback port in a background thread (tests, benchmarks, screenshots).
+
+    Use as a context manager; ``url`` is the page's address.
+    """
+
+    def __init__(self, model, host: str = "127.0.0.1", port: int = 0, **options):
+        import uvicorn
+
+        if not is_loopback(host):
+            raise MimicError("a background viewer server listens on loopback addresses only")
+        self.sock = bind_socket(host, port)
+        self.port = self.sock.getsockname()[1]
+        self.url = f"http://{host}:{self.port}/"
+        self.viewer = ViewerServer(model, ServerOptions(**options))
+        self._server = uvicorn.Server(uvicorn.Config(self.viewer.app, log_level="warning", ws_max_size=1 << 20,
+                                                     lifespan="off"))
+        self._thread = threading.Thread(target=self._server.run, kwargs={"sockets": [self.sock]}, daemon=True)
+
+    def __enter__(self) -> "BackgroundServer":
+        self._thread.start()
+        t0 = time.monotonic()
+        while not self._server.started:
+            if not self._thread.is_alive() or time.monotonic() - t0 > 10:
+                raise RuntimeError("the viewer server did not start")
+            time.sleep(0.02)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._server.should_exit = True
+        self._thread.join(timeout=10)
+        self.sock.close()
+        self.viewer.close()
