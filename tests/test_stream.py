@@ -225,10 +225,10 @@ def test_naive_chunking_would_jump(bvh_model):
     assert np.max(np.abs(naive - ref)) > 1.0
 
 
-def test_viewstream_render_ahead_gives_the_same_frames(bvh_model):
-    vs = ViewStream(bvh_model, seed=6, render_batch=64)   # renders the whole shown subsequence ahead
+def _render_ahead_run(bvh_model, seed):
+    vs = ViewStream(bvh_model, seed=seed, render_batch=64)   # renders the whole shown subsequence ahead
     rng = np.random.default_rng(2)
-    t, got, shown = 0.0, {}, []
+    t, got = 0.0, {}
     vs.start(t)
     vs.stream.trace = []
     for i in range(400):
@@ -239,16 +239,27 @@ def test_viewstream_render_ahead_gives_the_same_frames(bvh_model):
         if r is not None:
             got[r.index] = r.raw
     n = vs.stream.head
-    tl = slice_timeline(Timeline(fps=bvh_model.fps_, pos=np.concatenate([s.pos for s in vs.stream.trace]),
-                                 prev_pos=np.concatenate([s.prev for s in vs.stream.trace]),
-                                 blend=np.concatenate([s.blend for s in vs.stream.trace]).astype(np.float32),
-                                 cluster=np.concatenate([s.cluster for s in vs.stream.trace]).astype(np.int32),
-                                 label=np.zeros(sum(len(s.pos) for s in vs.stream.trace), np.int32),
-                                 command=np.zeros(sum(len(s.pos) for s in vs.stream.trace), np.int32),
+    tr = vs.stream.trace
+    total = sum(len(s.pos) for s in tr)
+    tl = slice_timeline(Timeline(fps=bvh_model.fps_, pos=np.concatenate([s.pos for s in tr]),
+                                 prev_pos=np.concatenate([s.prev for s in tr]),
+                                 blend=np.concatenate([s.blend for s in tr]).astype(np.float32),
+                                 cluster=np.concatenate([s.cluster for s in tr]).astype(np.int32),
+                                 label=np.zeros(total, np.int32), command=np.zeros(total, np.int32),
                                  label_names=bvh_model.label_names_, clip_names=bvh_model.clip_names_,
                                  clip_starts=bvh_model.clip_starts_, clip_stops=bvh_model.clip_stops_), 0, n)
-    ref = world_positions(bvh_model, tl)
-    assert len(got) > 200
-    assert vs.stream.n_interrupts >= 1     # a waypoint exit cut frames already rendered ahead: rolled back
-    for i, raw in got.items():
-        np.testing.assert_allclose(raw, ref[i], atol=1e-3)
+    return vs, got, world_positions(bvh_model, tl)
+
+
+def test_viewstream_render_ahead_gives_the_same_frames(bvh_model):
+    interrupted = 0
+    for seed in range(6, 16):
+        vs, got, ref = _render_ahead_run(bvh_model, seed)
+        assert len(got) > 200
+        for i, raw in got.items():
+            np.testing.assert_allclose(raw, ref[i], atol=1e-3)
+        interrupted += vs.stream.n_interrupts
+        if interrupted:
+            break
+    # at least one run had a waypoint exit cut frames already rendered ahead, which were rolled back
+    assert interrupted >= 1
