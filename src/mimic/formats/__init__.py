@@ -15,8 +15,8 @@ def register(cls: type[FormatAdapter]) -> type[FormatAdapter]:
 
 
 def _load_builtin() -> None:
-    # Imported lazily so that a format's heavy dependency (PyAV, ezc3d ...)
-    # is only loaded when that format is used.
+    # Imported on first use of the registry, not at package import, so that
+    # `import mimic` and the core stages stay light.
     from . import bvh, c3d, landmarks, video  # noqa: F401
 
 
