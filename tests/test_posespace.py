@@ -53,7 +53,7 @@ def test_gram_solver_agrees_with_covariance_solver_on_wide_data():
     a = PoseSpace(energy=0.97, solver="covariance").fit(X)
     g = PoseSpace(energy=0.97, solver="gram").fit(X)
     assert a.n_components_ == g.n_components_
-    assert g.total_variance_ == pytest.approx(a.total_variance_, rel=1e-9)
-    np.testing.assert_allclose(g.explained_variance_, a.explained_variance_, rtol=1e-8)
+    assert g.total_variance_ == pytest.approx(a.total_variance_, rel=1e-6)   # float32 products
+    np.testing.assert_allclose(g.explained_variance_, a.explained_variance_, rtol=1e-5)
     np.testing.assert_allclose(np.abs(a.components_ @ g.components_.T), np.eye(a.n_components_), atol=1e-6)
     np.testing.assert_allclose(np.abs(g.transform(X)), np.abs(a.transform(X)), atol=1e-3)

@@ -118,6 +118,8 @@ def concat_clips(parts: list[FrameSet]) -> FrameSet:
     """
     if not parts:
         raise MimicError("no input files")
+    if len(parts) == 1:
+        return parts[0]          # no copy of a (possibly video-sized) single clip
     fmt = parts[0].format
     fps = parts[0].fps
     for p in parts[1:]:

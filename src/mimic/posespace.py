@@ -125,9 +125,11 @@ class PoseSpace:
         n, D = X.shape
         mu = self.mean_
         G = np.zeros((n, n), dtype=np.float64)
+        mu32 = mu.astype(np.float32)
         for a in range(0, D, _BLOCK_COLS):
-            B = np.asarray(X[:, a:a + _BLOCK_COLS], dtype=np.float64) - mu[a:a + _BLOCK_COLS]
-            G += B @ B.T
+            # float32 products (twice the speed), summed per block into float64
+            B = np.asarray(X[:, a:a + _BLOCK_COLS], dtype=np.float32) - mu32[a:a + _BLOCK_COLS]
+            G += (B @ B.T).astype(np.float64)
         total = float(np.trace(G)) / (n - 1)
         ev, U = np.linalg.eigh(G)
         order = np.argsort(ev)[::-1]
@@ -140,9 +142,10 @@ class PoseSpace:
             d = min(d, int(self.max_components))
         ev, U = ev[:d], U[:, :d]
         V = np.empty((D, d), dtype=np.float64)
+        U32 = U.astype(np.float32)
         for a in range(0, D, _BLOCK_COLS):
-            B = np.asarray(X[:, a:a + _BLOCK_COLS], dtype=np.float64) - mu[a:a + _BLOCK_COLS]
-            V[a:a + _BLOCK_COLS] = B.T @ U
+            B = np.asarray(X[:, a:a + _BLOCK_COLS], dtype=np.float32) - mu32[a:a + _BLOCK_COLS]
+            V[a:a + _BLOCK_COLS] = B.T @ U32
         V /= np.sqrt(ev)
         s = np.sign(V[np.abs(V).argmax(axis=0), np.arange(V.shape[1])])
         s[s == 0] = 1

@@ -23,7 +23,9 @@
 with ``rms_radius = sqrt(total variance of the pose space)``, so one value
 means the same across data sets.  ``"auto"`` picks, per Nc, the smallest θ
 for which the cut-point graph is strongly connected over ``min_coverage``
-of its transitions, reaches every label, and from every cluster some
+of its transitions, has at least ``min_cut_points`` cut points and a mean
+subsequence no longer than 4 × ``target_segment_s``, reaches every label,
+and from every cluster some
 subsequence of every label can start within ``max_reach_s`` of playing time
 along the shortest route (good transitions need small θ, control needs
 connectivity), and picks the Nc that best trades a mean
@@ -205,8 +207,11 @@ def _waypoints(Z: np.ndarray, cut_frames: np.ndarray, theta_abs: float) -> np.nd
     """
     from scipy.spatial import cKDTree
 
-    dist, idx = cKDTree(Z[cut_frames]).query(Z, k=1, workers=-1)
-    out = np.where(dist < WAYPOINT_RADIUS * theta_abs, idx, -1).astype(np.int64)
+    # exact nearest cut point; the distance bound prunes the search (frames beyond it get inf) and the
+    # sliding-midpoint tree (balanced_tree=False) queries these clustered points faster: ~3x at 1M frames
+    radius = WAYPOINT_RADIUS * theta_abs
+    dist, idx = cKDTree(Z[cut_frames], balanced_tree=False).query(Z, k=1, workers=-1, distance_upper_bound=radius)
+    out = np.where(dist < radius, idx, -1).astype(np.int64)
     out[cut_frames] = np.arange(len(cut_frames))
     return out
 
@@ -256,10 +261,22 @@ def _relabel(medoids: np.ndarray, medoid_cluster: np.ndarray, cut_frames: np.nda
     return reps, lut[cut_cluster]
 
 
+def _medoid_grid(n: int) -> np.ndarray:
+    """Candidate Nc values of the automatic choice for ``n`` frames (5 on a geometric grid).
+
+    The grid starts at n/200 but no higher than 50, so that large sets still get a real grid
+    (not Nc ≈ n/200, which reaches the CLARA sample size at 1M frames); it ends at n/8, at most 300.
+    """
+    lo = max(8, min(int(round(n / 200)), 50))
+    hi = max(lo + 1, min(int(n / 8), 300))
+    return np.unique(np.round(np.geomspace(lo, hi, 5)).astype(int))
+
+
 def segment(Z: np.ndarray, clip_starts: np.ndarray, clip_stops: np.ndarray, labels: np.ndarray | None = None,
             *, fps: float = 30.0, n_medoids: int | str = "auto", theta: float | str = "auto",
             seed: int = 0, min_gap: int = 4, min_cluster_size: int = 2, min_coverage: float = 0.9,
-            target_segment_s: float = 0.5, max_reach_s: float = 3.0, max_full: int = 5000, clara_draws: int = 3,
+            target_segment_s: float = 0.5, max_reach_s: float = 3.0, min_cut_points: int = 8,
+            max_full: int = 5000, clara_draws: int = 3,
             progress=None) -> Segmentation:
     """Find medoids, cut points and clusters in pose space.
 
@@ -309,14 +326,10 @@ def segment(Z: np.ndarray, clip_starts: np.ndarray, clip_stops: np.ndarray, labe
     km = _Medoids(Z, seed, max_full, clara_draws)
 
     if n_medoids == "auto":
-        # the grid starts at n/200 but no higher than 50, so that large sets still get a real grid
-        # (not Nc ≈ n/200, which reaches the CLARA sample size at 1M frames)
-        lo = max(8, min(int(round(n / 200)), 50))
-        hi = max(lo + 1, min(int(n / 8), 300))
-        ks = np.unique(np.round(np.geomspace(lo, hi, 5)).astype(int))
+        ks = _medoid_grid(n)
     else:
         ks = np.array([n_medoids])
-    thetas = np.geomspace(0.02, 0.8, 20) if theta == "auto" else np.array([float(theta)])
+    thetas = np.geomspace(0.02, 1.5, 24) if theta == "auto" else np.array([float(theta)])
 
     tries = []
     if progress:
@@ -344,7 +357,10 @@ def segment(Z: np.ndarray, clip_starts: np.ndarray, clip_stops: np.ndarray, labe
             score = (st["labels_covered"], min(st["coverage"], min_coverage), -reach_s)
             if fallback is None or score > fallback[0]:
                 fallback = (score, cand)
-            if st["coverage"] >= min_coverage and st["labels_covered"] >= n_labels and reach_s <= max_reach_s:
+            # a graph of a handful of cut points is "connected" but only loops: ask for enough of them
+            enough = len(cf) >= max(min_cut_points, n / (fps * 4 * target_segment_s))
+            if (enough and st["coverage"] >= min_coverage and st["labels_covered"] >= n_labels
+                    and reach_s <= max_reach_s):
                 chosen = cand
                 break
         ok = chosen is not None
