@@ -106,7 +106,7 @@ def fit(inputs: List[Path] = typer.Argument(..., help="Input files (BVH, C3D ...
         theta: str = typer.Option("auto", help="Cut-point threshold relative to the pose space's rms radius, or 'auto'."),
         alpha: float = typer.Option(0.25, help="Kernel width factor α (σ_i = α√λ_i)."),
         energy: float = typer.Option(0.95, help="PCA energy to keep."),
-        neighbours: int = typer.Option(64, help="Nearest kernels per PDF query (Nn)."),
+        neighbours: int = typer.Option(128, help="Nearest kernels per PDF query (Nn)."),
         lookahead: int = typer.Option(3, help="Trellis lookahead m."),
         seed: int = typer.Option(0, help="Random seed."),
         labels: Optional[Path] = typer.Option(None, help="CSV file,start_s,end_s,label overriding file-stem labels."),
@@ -271,8 +271,12 @@ def demo_model(progress=None):
     names = ["142_02.bvh", "142_03.bvh", "142_08.bvh", "142_09.bvh", "142_11.bvh"]
     paths = [Path(str(root / n)) for n in names]
     labels = Path(str(root / "labels.csv"))
-    h = hashlib.sha256(__version__.encode())
-    for p in paths + [labels]:
+    from .model import FORMAT_VERSION
+
+    # the cache key covers the data, the parameters and the library's own code, so a changed
+    # mimic never serves a model fitted by an older one
+    h = hashlib.sha256(f"{__version__}/{FORMAT_VERSION}/{FitParams()}".encode())
+    for p in paths + [labels] + sorted(Path(__file__).parent.rglob("*.py")):
         h.update(p.read_bytes())
     cache = Path(os.environ.get("MIMIC_CACHE", Path.home() / ".cache" / "mimic"))
     cached = cache / f"demo-{h.hexdigest()[:16]}.npz"

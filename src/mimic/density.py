@@ -38,7 +38,7 @@ class PoseDensity:
     n_kernels_ : int
     """
 
-    def __init__(self, alpha: float = 0.25, n_neighbours: int = 64):
+    def __init__(self, alpha: float = 0.25, n_neighbours: int = 128):
         self.alpha = alpha
         self.n_neighbours = n_neighbours
 

@@ -42,7 +42,7 @@ class FitParams:
 
     energy: float = 0.95             # PCA energy kept (§V)
     alpha: float = 0.25              # kernel width factor (§VI)
-    neighbours: int = 64             # Nn kernels per kd-tree query (eq. 4)
+    neighbours: int = 128            # Nn kernels per kd-tree query (eq. 4); see docs/benchmarks.md
     medoids: int | str = "auto"      # Nc, or "auto"
     theta: float | str = "auto"      # cut-point threshold relative to the pose space's rms radius
     velocity_weight: float = 0.5     # second-order term (0 = the paper's pose-only space)

@@ -376,14 +376,17 @@ def segment(Z: np.ndarray, clip_starts: np.ndarray, clip_stops: np.ndarray, labe
 
     # choose Nc: among the connected tries, trade the distance of the mean subsequence length from
     # the target against θ (small θ = good blends), both in log units; unconnected tries only if none is
-    connected = [t for t in tries if t["connected"]] or tries
-    th_min = min(t["theta"] for t in connected)
+    connected = [t for t in tries if t["connected"]]
+    if connected:
+        th_min = min(t["theta"] for t in connected)
 
-    def cost(t):
-        seg = max(t["mean_segment_s"], 1e-6)
-        return abs(np.log(seg / target_segment_s)) + np.log(max(t["theta"], 1e-9) / max(th_min, 1e-9))
+        def cost(t):
+            seg = max(t["mean_segment_s"], 1e-6)
+            return abs(np.log(seg / target_segment_s)) + np.log(max(t["theta"], 1e-9) / max(th_min, 1e-9))
 
-    pick = min(connected, key=cost)
+        pick = min(connected, key=cost)
+    else:   # no Nc meets every criterion: take the most usable graph
+        pick = max(tries, key=lambda t: (t["labels_covered"], min(t["coverage"], min_coverage), t["cut_points"]))
     for t in tries:
         t["chosen"] = t is pick
     k, med, (th, mc, cf, cc, cd, st), _, _ = pick["_cand"]

@@ -34,9 +34,12 @@ def adapter_for_path(path: str | Path, output: bool = False) -> FormatAdapter:
             if getattr(cls, "reads_folders", False):
                 return cls()
     suffix = Path(path).suffix.lower()
-    for cls in _REGISTRY.values():
-        if suffix in (cls.output_suffixes if output else cls.suffixes):
-            return cls()
+    # for an output suffix several adapters may write (.mp4: video, face landmarks), the one that also
+    # reads it owns it; the name breaks ties, so the answer never depends on import order
+    owners = [c for c in _REGISTRY.values() if suffix in (c.output_suffixes if output else c.suffixes)]
+    owners.sort(key=lambda c: (suffix not in c.suffixes, c.name))
+    if owners:
+        return owners[0]()
     known = sorted({s for c in _REGISTRY.values() for s in (c.output_suffixes if output else c.suffixes)})
     raise MimicError(f"{path}: unsupported file type {suffix or '(none)'!r} (supported: {', '.join(known)})")
 

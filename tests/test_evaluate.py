@@ -1,0 +1,393 @@
+"""Evaluation metrics on hand-made cases with known answers, and `mimic evaluate` on a bundled walk."""
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from mimic import MimicError, Timeline
+from mimic.evaluate import (accel_magnitudes, clipwise, command_compliance, command_latencies, contact_thresholds, copied_runs,
+                            evaluate_mocap, foot_joints, frame_change, jerk_magnitudes, latency_summary, novelty,
+                            read_timeline_csv, repetition, root_jumps, root_steps, skating, stalls, transition_mask,
+                            transition_spans)
+
+FPS = 30.0
+
+
+def make_timeline(pos, blend=None, label=None, command=None, prev=None, clips=((0, 1000),), labels=("a", "b")):
+    T = len(pos)
+    pos = np.asarray(pos, dtype=np.float64)
+    blend = np.zeros(T, np.float32) if blend is None else np.asarray(blend, np.float32)
+    prev = np.where(blend > 0, 0.0, np.nan) if prev is None else np.asarray(prev, np.float64)
+    return Timeline(fps=FPS, pos=pos, prev_pos=prev, blend=blend, cluster=np.zeros(T, np.int32),
+                    label=np.zeros(T, np.int32) if label is None else np.asarray(label, np.int32),
+                    command=np.full(T, -1, np.int32) if command is None else np.asarray(command, np.int32),
+                    label_names=list(labels), clip_names=[f"c{i}" for i in range(len(clips))],
+                    clip_starts=np.array([c[0] for c in clips]), clip_stops=np.array([c[1] for c in clips]))
+
+
+# --------------------------------------------------------------------------- kinematics
+
+def test_constant_velocity_joint_has_zero_acceleration_and_jerk():
+    t = np.arange(50) / FPS
+    P = np.stack([np.stack([1.3 * t, -0.4 * t + 2, 0.7 * t], 1), np.zeros((50, 3))], 1)   # (50, 2, 3)
+    a = accel_magnitudes(P, FPS)
+    j = jerk_magnitudes(P, FPS)
+    assert a.shape == (48, 2) and j.shape == (47, 2)
+    np.testing.assert_allclose(a, 0.0, atol=1e-9)
+    np.testing.assert_allclose(j, 0.0, atol=1e-6)
+
+
+def test_known_polynomial_gives_known_acceleration_and_jerk():
+    # x(t) = c t^3: acceleration 6 c t, jerk 6 c (both exact for these stencils)
+    c = 2.5
+    t = np.arange(40) / FPS
+    P = np.zeros((40, 1, 3))
+    P[:, 0, 0] = c * t ** 3
+    np.testing.assert_allclose(jerk_magnitudes(P, FPS)[:, 0], 6 * c, rtol=1e-6)
+    np.testing.assert_allclose(accel_magnitudes(P, FPS)[:, 0], 6 * c * t[1:-1], rtol=1e-9, atol=1e-9)
+
+
+def test_clipwise_never_differences_across_a_clip_boundary():
+    # two clips each at constant velocity, but with a huge offset between them
+    P = np.zeros((20, 1, 3))
+    P[:10, 0, 0] = np.arange(10)
+    P[10:, 0, 0] = 1000 + np.arange(10)
+    assert accel_magnitudes(P, FPS).max() > 1e5                   # naive: a spike at the boundary
+    acc = clipwise(accel_magnitudes, P, [0, 10], [10, 20], FPS)
+    assert acc.shape == (16, 1) and np.allclose(acc, 0.0)
+
+
+def test_transition_spans_and_mask():
+    blend = np.zeros(20)
+    blend[5:8] = [0.75, 0.5, 0.25]
+    pos = np.arange(20.0)
+    pos[5:] += 100                                          # the jump happens inside the blend: no extra cut
+    assert transition_spans(blend, pos) == [(5, 8)]
+    pos2 = pos.copy()
+    pos2[15:] -= 50                                         # an unblended jump backwards: a hard cut
+    assert transition_spans(blend, pos2) == [(5, 8), (15, 16)]
+    m = transition_mask([(5, 8)], 20, 3)                    # widened to frames 4..8; stencils k..k+2
+    assert m.shape == (18,)
+    assert list(np.flatnonzero(m)) == [2, 3, 4, 5, 6, 7, 8]
+
+
+def test_transition_frames_show_a_blend_spike_that_all_frames_dilute():
+    # joint moving at constant velocity, with a positional step at frame 30 (as a bad transition would)
+    n = 200
+    P = np.zeros((n, 1, 3))
+    P[:, 0, 0] = np.arange(n) * 0.1
+    P[30:, 0, 0] += 1.0
+    blend = np.zeros(n)
+    blend[30:33] = [0.75, 0.5, 0.25]
+    tl = make_timeline(np.arange(n, dtype=float), blend=blend)
+    src = np.zeros((300, 1, 3))
+    src[:, 0, 0] = np.arange(300) * 0.1 + 0.01 * np.sin(np.arange(300))
+    rep = evaluate_mocap(P, FPS, ["Hips"], src, [0], [300], tl)
+    tr, al = rep["acceleration"]["transition"], rep["acceleration"]["all"]
+    spike = 1.0 * FPS ** 2                                  # |Δ²x| = 1 unit at the step
+    assert tr["n"] == 7 and tr["output"]["p99"] == pytest.approx(spike, rel=1e-6)
+    assert al["output"]["p50"] < 1e-6 < spike               # 2 spike values in 198 frames: diluted
+    assert tr["ratio"]["p99"] > 10
+    # every spike value lies inside the transition mask
+    acc = accel_magnitudes(P, FPS)[:, 0]
+    assert np.all(acc[~transition_mask(transition_spans(blend), n, 3)] < 1e-6)
+
+
+# --------------------------------------------------------------------------- feet
+
+def test_stationary_foot_has_zero_skating():
+    n = 60
+    F = np.zeros((n, 1, 3))
+    F[:, 0] = [3.0, 0.5, -2.0]              # y-up: height 0.5, not moving
+    sk = skating(F, FPS, np.array([1.0]), np.array([5.0]))
+    assert sk["contact_share"] == 1.0
+    assert sk["mean_speed"] == 0.0 and sk["slide_per_s"] == 0.0
+
+
+def test_sliding_foot_skates_at_its_speed_and_lifted_foot_is_not_in_contact():
+    n = 60
+    t = np.arange(n) / FPS
+    F = np.zeros((n, 2, 3))
+    F[:, 0, 0] = 2.0 * t                     # foot 0: on the ground, sliding at 2 units/s along x
+    F[:, 1, 1] = 10.0                        # foot 1: lifted high (and still)
+    F[:, 1, 2] = 1.0 * t
+    sk = skating(F, FPS, np.array([1.0, 1.0]), np.array([5.0, 5.0]))
+    assert sk["contact_share"] == pytest.approx(0.5)
+    assert sk["mean_speed"] == pytest.approx(2.0)
+    assert sk["slide_per_s"] == pytest.approx(2.0)
+    # a z-up file: height is z
+    Fz = F[:, :, [0, 2, 1]]
+    assert skating(Fz, FPS, np.array([1.0, 1.0]), np.array([5.0, 5.0]), up="z")["mean_speed"] == pytest.approx(2.0)
+
+
+def test_contact_thresholds_come_from_the_source():
+    rng = np.random.default_rng(0)
+    h = np.concatenate([np.full(500, 0.1), rng.uniform(2, 10, 500)])[:, None]         # half stance, half swing
+    v = np.concatenate([rng.uniform(0, 1, 500), rng.uniform(20, 40, 500)])[:, None]
+    h_thr, v_thr = contact_thresholds(h, v, height_q=30, speed_q=50)
+    assert h_thr[0] == pytest.approx(0.1)
+    assert 1 < v_thr[0] < 20                         # the median falls between stance and swing speeds
+
+
+def test_fast_slide_escapes_contact_but_not_the_height_only_figure():
+    F = np.zeros((30, 1, 3))
+    F[:, 0, 0] = np.arange(30) * 0.5                 # on the ground, 15 units/s
+    sk = skating(F, FPS, np.array([1.0]), np.array([5.0]))
+    assert sk["contact_share"] == 0.0 and sk["low_mean_speed"] == pytest.approx(15.0)
+
+
+def test_foot_joints_by_name():
+    names = ["Hips", "LeftUpLeg", "LeftLeg", "LeftFoot", "LeftToeBase", "RightFoot", "RightToeBase", "Head"]
+    assert foot_joints(names) == [3, 4, 5, 6]
+
+
+# --------------------------------------------------------------------------- root
+
+def test_inserted_root_jump_is_detected_and_clean_copy_is_not():
+    rng = np.random.default_rng(1)
+    n = 600
+    src = np.cumsum(np.c_[np.full(n, 0.5), np.zeros(n), 0.05 * rng.normal(size=n)], axis=0)
+    out = src[100:400].copy()
+    rep_clean = root_jumps(root_steps(out), root_steps(src))
+    assert rep_clean["jumps"] == 0
+    out[150:] += [0.0, 0.0, 8.0]                         # teleport: step 150 goes 149 -> 150
+    rep = root_jumps(root_steps(out), root_steps(src))
+    assert rep["jumps"] == 1 and rep["jump_frames"] == [150]
+    assert rep["max_ratio"] > 10
+
+
+# --------------------------------------------------------------------------- novelty, latency, stalls
+
+def test_longest_copied_run_on_a_hand_made_timeline():
+    # clip 0 is frames 0..99, clip 1 frames 100..199
+    pos = [10, 11, 12, 13,            # run of 4 in clip 0
+           50, 51, 52, 53, 54, 55, 56,  # jump -> run of 7 ... but 55, 56 are blended
+           99, 100, 101]             # 99 -> 100 crosses into clip 1: breaks the run
+    blend = np.zeros(len(pos))
+    blend[9:11] = [0.6, 0.3]
+    runs = copied_runs(np.array(pos, float), blend, np.array([0, 100]))
+    assert list(runs) == [4, 5, 1, 2]
+    tl = make_timeline(pos, blend=blend, clips=((0, 100), (100, 200)))
+    nv = novelty(tl, 200)
+    assert nv["longest_copy_frames"] == 5 and nv["longest_copy_s"] == pytest.approx(5 / FPS)
+    assert nv["distinct_source_frames"] == len(pos) and nv["source_share"] == pytest.approx(len(pos) / 200)
+    assert nv["transition_share"] == pytest.approx(2 / len(pos))
+    # spans: the blend (9, 11), and the hard cuts at 4 (13 -> 50) and 11 (56 -> 99)
+    assert nv["transitions"] == 3
+
+
+@pytest.mark.parametrize("k", [0, 1, 7, 45])
+def test_latency_is_k_over_fps(k):
+    T = 300
+    command = np.full(T, -1)
+    command[100:] = 1
+    label = np.zeros(T, int)
+    label[100 + k:] = 1
+    lat = command_latencies(command, label, FPS)
+    assert len(lat) == 1 and lat[0]["latency_frames"] == k
+    assert lat[0]["latency_s"] == pytest.approx(k / FPS)
+    s = latency_summary(lat)
+    assert s["median_s"] == pytest.approx(k / FPS) and s["success"] == 1.0
+
+
+def test_unreached_and_censored_commands():
+    T = 600
+    command = np.full(T, 0)
+    command[100:] = 1                     # never shown; 500 frames = 16.7 s window: a failure
+    command[590:] = 0                     # label 0 is shown: reached at once, window 10 frames
+    label = np.zeros(T, int)
+    lat = command_latencies(command, label, FPS)
+    assert [d["latency_frames"] for d in lat] == [0, None, 0]
+    s = latency_summary(lat)
+    assert s["reached"] == 2 and s["censored"] == 0 and s["success"] == pytest.approx(2 / 3)
+    # a command cut short by the next one before 5 s is censored, not failed
+    command2 = command.copy()
+    command2[130:] = 0
+    s2 = latency_summary(command_latencies(command2, label, FPS))
+    assert s2["censored"] == 1 and s2["success"] == 1.0
+
+
+def test_command_compliance_is_the_share_of_commanded_frames_on_label():
+    command = np.array([-1, -1, 0, 0, 0, 0, 1, 1, 1, 1])
+    label = np.array([1, 1, 1, 0, 0, 0, 0, 0, 1, 1])
+    assert command_compliance(command, label) == pytest.approx(5 / 8)
+    assert command_compliance(np.full(4, -1), np.zeros(4)) is None
+
+
+def test_repetition_flags_a_trapped_loop_but_not_a_forward_walk():
+    fps = 10.0
+    walk = np.arange(300.0)
+    assert repetition(walk, fps)["longest_s"] == 0.0
+    loop = np.concatenate([np.arange(100.0), np.tile(np.arange(200.0, 220.0), 10)])  # a 2 s lap, 10 times
+    rp = repetition(loop, fps, window_s=5.0)
+    assert rp["longest_s"] == pytest.approx(18.0)        # every frame after the first lap
+    assert rp["longest_start_s"] == pytest.approx(12.0)
+    assert repetition(loop, fps, window_s=1.0)["longest_s"] == 0.0   # lap longer than the window
+
+
+def test_stalls_are_runs_of_a_repeated_source_frame():
+    pos = np.array([1, 2, 3, 3, 3, 3, 4, 5, 5, 6], float)
+    s = stalls(pos, FPS)
+    assert s["runs"] == 2 and s["frames"] == 4 and s["longest_s"] == pytest.approx(4 / FPS)
+    assert stalls(np.arange(10.0), FPS)["runs"] == 0
+
+
+def test_frame_change():
+    f = np.zeros((3, 2, 2))
+    f[1] = 1.0
+    f[2] = 3.0
+    np.testing.assert_allclose(frame_change(f), [1.0, 2.0])
+
+
+# --------------------------------------------------------------------------- timeline CSV
+
+def test_timeline_csv_round_trip(tmp_path):
+    pos = np.array([5, 6, 7, 40.5, 41.25, 42, 43, 150, 151], float)
+    blend = np.array([0, 0, 0, 0.75, 0.5, 0.25, 0, 0, 0], np.float32)
+    prev = np.array([np.nan, np.nan, np.nan, 8, 9, 10, np.nan, np.nan, np.nan])
+    tl = make_timeline(pos, blend=blend, prev=prev, label=[0, 0, 0, 1, 1, 1, 1, 0, 0],
+                       command=[-1, -1, 1, 1, 1, 1, 1, 0, 0], clips=((0, 100), (100, 200)))
+    p = tmp_path / "t.csv"
+    p.write_text(tl.to_csv())
+    back = read_timeline_csv(p, fps=FPS, label_names=["a", "b"], clip_names=["c0", "c1"], clip_starts=[0, 100],
+                             clip_stops=[100, 200])
+    np.testing.assert_allclose(back.pos, pos)
+    np.testing.assert_allclose(back.prev_pos, prev)
+    np.testing.assert_allclose(back.blend, blend, atol=1e-4)
+    np.testing.assert_array_equal(back.label, tl.label)
+    np.testing.assert_array_equal(back.command, tl.command)
+    with pytest.raises(MimicError, match="not in the model"):
+        read_timeline_csv(p, fps=FPS, label_names=["a"], clip_names=["c0", "c1"], clip_starts=[0, 100],
+                          clip_stops=[100, 200])
+    p.write_text("frame,time\n0,0\n")
+    with pytest.raises(MimicError, match="header"):
+        read_timeline_csv(p, fps=FPS, label_names=["a"], clip_names=["c0"], clip_starts=[0], clip_stops=[100])
+
+
+# --------------------------------------------------------------------------- CLI on a bundled walk
+
+def _mimic(*args, cwd):
+    return subprocess.run([sys.executable, "-m", "mimic.cli", *map(str, args)], capture_output=True, text=True,
+                          cwd=cwd, timeout=120)
+
+
+def _run(capsys, monkeypatch, *args):
+    """Run the CLI in-process; returns (exit code, stdout, stderr)."""
+    from mimic.cli import main
+
+    monkeypatch.setattr(sys, "argv", ["mimic", *map(str, args)])
+    code = 0
+    try:
+        main()
+    except SystemExit as exc:
+        code = exc.code
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+@pytest.fixture(scope="module")
+def synthesized(tmp_path_factory):
+    from importlib import resources
+    from pathlib import Path
+
+    root = Path(str(resources.files("mimic") / "data" / "cmu"))
+    d = tmp_path_factory.mktemp("eval")
+    r = _mimic("fit", root / "142_02.bvh", root / "142_08.bvh", "-o", d / "m.npz", "--medoids", "56",
+               "--theta", "0.25", "-q", cwd=d)
+    assert r.returncode == 0, r.stderr
+    r = _mimic("synth", d / "m.npz", "-o", d / "out.bvh", "--seconds", "20", "--command", "142_08@2",
+               "--command", "142_02@9", "--command", "142_08@15", "--timeline", d / "tl.csv", "--seed", "3", cwd=d)
+    assert r.returncode == 0, r.stderr
+    return d
+
+
+def test_cli_evaluate_json_on_a_synthesized_bundled_walk(synthesized, capsys, monkeypatch):
+    d = synthesized
+    code, out, err = _run(capsys, monkeypatch, "evaluate", d / "m.npz", d / "out.bvh", "--timeline", d / "tl.csv",
+                          "--json")
+    assert code == 0, err
+    rep = json.loads(out)
+    assert rep["format"] == "bvh" and rep["frames"] == 600 and rep["seconds"] == pytest.approx(20, abs=0.01)
+    q = rep["quality"]
+    for key in ("acceleration", "jerk"):
+        for part in ("all", "transition"):
+            dist = q[key][part]
+            assert dist["n"] > 0 and dist["output"]["p50"] <= dist["output"]["p99"] <= dist["output"]["p99.9"]
+            assert dist["source"]["p99"] > 0
+    assert set(q["foot_skating"]["joints"]) == {"LeftFoot", "LeftToeBase", "RightFoot", "RightToeBase"}
+    assert q["root"]["jumps"] == 0            # blends and root re-integration keep the root continuous
+    assert rep["responsiveness"]["commands"] == 3
+    assert [c["label"] for c in rep["responsiveness"]["per_command"]] == ["142_08", "142_02", "142_08"]
+    nv = rep["novelty"]
+    assert 0 < nv["longest_copy_frames"] <= 600 and 0 < nv["source_share"] <= 1
+    assert rep["stalls"]["runs"] == 0
+    # the timeline's transitions are what synth reported
+    tl_rows = (d / "tl.csv").read_text().splitlines()[1:]
+    blend = np.array([float(row.split(",")[4]) for row in tl_rows])
+    assert nv["transitions"] == len(transition_spans(blend))
+
+
+def test_cli_evaluate_table_and_errors(synthesized, capsys, monkeypatch):
+    d = synthesized
+    code, out, err = _run(capsys, monkeypatch, "evaluate", d / "m.npz", d / "out.bvh", "--timeline", d / "tl.csv")
+    assert code == 0, err
+    for word in ("acceleration", "jerk", "foot skating", "root trajectory", "novelty", "responsiveness",
+                 "transition", "latency median"):
+        assert word in out
+    code, out, err = _run(capsys, monkeypatch, "evaluate", d / "m.npz", d / "out.bvh")   # no timeline: quality only
+    assert code == 0 and "--timeline" in out and "latency median" not in out
+    short = d / "short.csv"
+    short.write_text("\n".join((d / "tl.csv").read_text().splitlines()[:100]) + "\n")
+    code, out, err = _run(capsys, monkeypatch, "evaluate", d / "m.npz", d / "out.bvh", "--timeline", short)
+    assert code == 2 and err.count("\n") == 1 and "timeline has 99 frames" in err
+    code, out, err = _run(capsys, monkeypatch, "evaluate", d / "m.npz", d / "missing.bvh")
+    assert code == 2 and "no such output file" in err
+
+
+# --------------------------------------------------------------------------- plots
+
+def test_cli_plot_writes_the_pngs(synthesized, capsys, monkeypatch):
+    pytest.importorskip("matplotlib")
+    d = synthesized
+    code, out, err = _run(capsys, monkeypatch, "plot", d / "m.npz", "--out", d / "plots", "--timeline", d / "tl.csv")
+    assert code == 0, err
+    names = {"pose_space.png", "distance_to_medoid.png", "transition_matrix.png", "responsiveness.png"}
+    assert {p.name for p in (d / "plots").iterdir()} == names
+    for n in names:
+        assert (d / "plots" / n).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_plot_without_matplotlib_is_a_clear_error(monkeypatch, tmp_path):
+    import mimic.plot as mp
+
+    for mod in [m for m in sys.modules if m == "matplotlib" or m.startswith("matplotlib.")]:
+        monkeypatch.delitem(sys.modules, mod)
+    monkeypatch.setitem(sys.modules, "matplotlib", None)          # makes `import matplotlib` raise ImportError
+    with pytest.raises(MimicError, match=r"pip install 'mimic-motion\[plot\]'"):
+        mp.plot_model(object(), tmp_path)
+
+
+def test_evaluate_video_output_against_its_source(tmp_path):
+    from importlib import resources
+    from pathlib import Path
+
+    from mimic import FitParams, MotionModel
+    from mimic.evaluate import evaluate
+    from mimic.formats import read_inputs
+
+    root = Path(str(resources.files("mimic") / "data" / "video"))
+    fs = read_inputs([root / "fire_front.mp4"], size=(32, 24))
+    m = MotionModel(FitParams()).fit(fs)
+    tl = m.synthesize(6, seed=1)
+    m.render(tl, tmp_path / "o.mp4")
+    rep = evaluate(m, tmp_path / "o.mp4", tl)
+    fc = rep["quality"]["frame_change"]
+    assert rep["frames"] == len(tl) and fc["all"]["n"] == len(tl) - 1
+    assert fc["all"]["source"]["p50"] > 0
+    assert fc["transition"]["n"] > 0
+    # the output's frame changes are those of the decoded file: within a few grey levels of the source scale
+    assert 0 < fc["all"]["output"]["p50"] < 255
+    with pytest.raises(MimicError, match="timeline has"):
+        evaluate(m, tmp_path / "o.mp4", m.synthesize(3, seed=1))
