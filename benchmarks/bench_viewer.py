@@ -8,7 +8,7 @@ bounded in count and time.
     python benchmarks/bench_viewer.py --quick         # shorter runs
     python benchmarks/bench_viewer.py --skip-video    # no 185x140 video model fit
 
-Figures are printed as one Markdown table; docs/benchmarks-viewer.md records a run.
+Figures are printed as one Markdown table; docs/benchmarks.md (section 5) records a run.
 """
 from __future__ import annotations
 

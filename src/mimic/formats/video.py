@@ -423,7 +423,7 @@ def encode_mp4(frames, out, fps: float, width: int, height: int, *, crf: int = 1
     preset : str
         x264 speed preset ("ultrafast" … "veryslow").  The default,
         "ultrafast", is what keeps decode + render above 600 frames/s at
-        185×140 on 2 cores (benchmarks-video.md); "veryfast" makes files
+        185×140 on 2 cores (docs/benchmarks.md, section 3); "veryfast" makes files
         about 40 % smaller at about half the speed.
     threads : int or None
         Encoder threads (default: up to 2).  With x264's macroblock-tree
@@ -455,7 +455,7 @@ def encode_mp4(frames, out, fps: float, width: int, height: int, *, crf: int = 1
         if st.codec_context.codec.name == "libx264":
             # mbtree made x264's output differ between identical runs now and then: off, for repeatable files
             st.options = {"crf": str(int(crf)), "preset": str(preset), "x264-params": "no-mbtree=1"}
-        # frame threads: slice threads slowed small frames down (benchmarks-video.md)
+        # frame threads: slice threads slowed small frames down (docs/benchmarks.md, section 3)
         st.codec_context.thread_type = "FRAME"
         st.codec_context.thread_count = int(threads or min(2, os.cpu_count() or 1))
         tb = Fraction(1, 1) / rate
