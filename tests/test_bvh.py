@@ -20,19 +20,7 @@ ODD = FIX / "odd.bvh"
 WALK = DATA / "142_02.bvh"
 
 
-def Rx(d):
-    c, s = math.cos(math.radians(d)), math.sin(math.radians(d))
-    return np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
-
-
-def Ry(d):
-    c, s = math.cos(math.radians(d)), math.sin(math.radians(d))
-    return np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
-
-
-def Rz(d):
-    c, s = math.cos(math.radians(d)), math.sin(math.radians(d))
-    return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+from oracles import Rx, Ry, Rz  # noqa: E402
 
 
 def timeline(fs, pos, prev=None, blend=None, fps=None):

@@ -273,18 +273,10 @@ def _mimic(*args, cwd):
                           cwd=cwd, timeout=120)
 
 
-def _run(capsys, monkeypatch, *args):
+def _run(cli, *args):
     """Run the CLI in-process; returns (exit code, stdout, stderr)."""
-    from mimic.cli import main
-
-    monkeypatch.setattr(sys, "argv", ["mimic", *map(str, args)])
-    code = 0
-    try:
-        main()
-    except SystemExit as exc:
-        code = exc.code
-    out = capsys.readouterr()
-    return code, out.out, out.err
+    r = cli(*args)
+    return r.returncode, r.stdout, r.stderr
 
 
 @pytest.fixture(scope="module")
@@ -303,9 +295,9 @@ def synthesized(tmp_path_factory):
     return d
 
 
-def test_cli_evaluate_json_on_a_synthesized_bundled_walk(synthesized, capsys, monkeypatch):
+def test_cli_evaluate_json_on_a_synthesized_bundled_walk(synthesized, cli):
     d = synthesized
-    code, out, err = _run(capsys, monkeypatch, "evaluate", d / "m.npz", d / "out.bvh", "--timeline", d / "tl.csv",
+    code, out, err = _run(cli, "evaluate", d / "m.npz", d / "out.bvh", "--timeline", d / "tl.csv",
                           "--json")
     assert code == 0, err
     rep = json.loads(out)
@@ -329,29 +321,29 @@ def test_cli_evaluate_json_on_a_synthesized_bundled_walk(synthesized, capsys, mo
     assert nv["transitions"] == len(transition_spans(blend))
 
 
-def test_cli_evaluate_table_and_errors(synthesized, capsys, monkeypatch):
+def test_cli_evaluate_table_and_errors(synthesized, cli):
     d = synthesized
-    code, out, err = _run(capsys, monkeypatch, "evaluate", d / "m.npz", d / "out.bvh", "--timeline", d / "tl.csv")
+    code, out, err = _run(cli, "evaluate", d / "m.npz", d / "out.bvh", "--timeline", d / "tl.csv")
     assert code == 0, err
     for word in ("acceleration", "jerk", "foot skating", "root trajectory", "novelty", "responsiveness",
                  "transition", "latency median"):
         assert word in out
-    code, out, err = _run(capsys, monkeypatch, "evaluate", d / "m.npz", d / "out.bvh")   # no timeline: quality only
+    code, out, err = _run(cli, "evaluate", d / "m.npz", d / "out.bvh")   # no timeline: quality only
     assert code == 0 and "--timeline" in out and "latency median" not in out
     short = d / "short.csv"
     short.write_text("\n".join((d / "tl.csv").read_text().splitlines()[:100]) + "\n")
-    code, out, err = _run(capsys, monkeypatch, "evaluate", d / "m.npz", d / "out.bvh", "--timeline", short)
+    code, out, err = _run(cli, "evaluate", d / "m.npz", d / "out.bvh", "--timeline", short)
     assert code == 2 and err.count("\n") == 1 and "timeline has 99 frames" in err
-    code, out, err = _run(capsys, monkeypatch, "evaluate", d / "m.npz", d / "missing.bvh")
+    code, out, err = _run(cli, "evaluate", d / "m.npz", d / "missing.bvh")
     assert code == 2 and "no such output file" in err
 
 
 # --------------------------------------------------------------------------- plots
 
-def test_cli_plot_writes_the_pngs(synthesized, capsys, monkeypatch):
+def test_cli_plot_writes_the_pngs(synthesized, cli, monkeypatch):
     pytest.importorskip("matplotlib")
     d = synthesized
-    code, out, err = _run(capsys, monkeypatch, "plot", d / "m.npz", "--out", d / "plots", "--timeline", d / "tl.csv")
+    code, out, err = _run(cli, "plot", d / "m.npz", "--out", d / "plots", "--timeline", d / "tl.csv")
     assert code == 0, err
     names = {"pose_space.png", "distance_to_medoid.png", "transition_matrix.png", "responsiveness.png"}
     assert {p.name for p in (d / "plots").iterdir()} == names

@@ -32,29 +32,6 @@ def run(*args):
                           timeout=120)
 
 
-class Result:
-    def __init__(self, returncode, stdout, stderr):
-        self.returncode, self.stdout, self.stderr = returncode, stdout, stderr
-
-
-@pytest.fixture
-def cli(monkeypatch, capsys):
-    """The CLI in this process (fast): returns a function like :func:`run`."""
-    from mimic.cli import main
-
-    def call(*args):
-        capsys.readouterr()
-        monkeypatch.setattr(sys, "argv", ["mimic", *map(str, args)])
-        code = 0
-        try:
-            main()
-        except SystemExit as exc:
-            code = exc.code
-        out = capsys.readouterr()
-        return Result(code, out.out, out.err)
-    return call
-
-
 # --------------------------------------------------------------------------- reading
 
 def test_registry_picks_landmarks_for_npz_npy_csv():

@@ -17,19 +17,7 @@ unit_vec4 = st.lists(st.floats(-1, 1, allow_nan=False), min_size=4, max_size=4).
     lambda v: np.linalg.norm(v) > 1e-3).map(lambda v: np.array(v) / np.linalg.norm(v))
 
 
-def Rx(d):
-    c, s = math.cos(math.radians(d)), math.sin(math.radians(d))
-    return np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
-
-
-def Ry(d):
-    c, s = math.cos(math.radians(d)), math.sin(math.radians(d))
-    return np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
-
-
-def Rz(d):
-    c, s = math.cos(math.radians(d)), math.sin(math.radians(d))
-    return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+from oracles import Rx, Ry, Rz  # noqa: E402
 
 
 HAND = {"X": Rx, "Y": Ry, "Z": Rz}

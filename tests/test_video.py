@@ -26,29 +26,6 @@ SHORT = DATA / "fire_short.mp4"                      # 240 real frames, 64x60, 3
 BUNDLED = Path(str(resources.files("mimic") / "data" / "video" / "fire_front.mp4"))   # 720 frames, 128x122
 
 
-class Result:
-    def __init__(self, returncode, stdout, stderr):
-        self.returncode, self.stdout, self.stderr = returncode, stdout, stderr
-
-
-@pytest.fixture
-def cli(monkeypatch, capsys):
-    """The mimic CLI in this process: call(*args) -> Result(returncode, stdout, stderr)."""
-    from mimic.cli import main
-
-    def call(*args):
-        capsys.readouterr()
-        monkeypatch.setattr(sys, "argv", ["mimic", *map(str, args)])
-        code = 0
-        try:
-            main()
-        except SystemExit as exc:
-            code = exc.code
-        out = capsys.readouterr()
-        return Result(code, out.out, out.err)
-    return call
-
-
 @pytest.fixture(scope="module")
 def short():
     frames, fps, meta = read_video_frames(SHORT)
