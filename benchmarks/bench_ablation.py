@@ -40,9 +40,8 @@ import time
 
 import numpy as np
 
-from mimic import FitParams, MotionModel
 from mimic.evaluate import evaluate_mocap, evaluate_timeline, latency_summary
-from mimic.formats import read_inputs
+from mimic.demo import fit_demo  # the demo model, fitted afresh (a cached one may be older)
 from mimic.formats.bvh import Skeleton, forward_kinematics, render_channels
 
 CONDITIONS = [
@@ -55,16 +54,6 @@ CONDITIONS = [
 ]
 
 
-def fit_demo():
-    """The demo model of ``mimic demo`` (the five bundled walks, default FitParams), fitted afresh
-    (not from the cache: a cached model may come from older code)."""
-    from importlib import resources
-    from pathlib import Path
-
-    root = Path(str(resources.files("mimic") / "data" / "cmu"))
-    names = ["142_02.bvh", "142_03.bvh", "142_08.bvh", "142_09.bvh", "142_11.bvh"]
-    fs = read_inputs([root / n for n in names], labels_csv=root / "labels.csv")
-    return MotionModel(FitParams()).fit(fs)
 
 
 def command_script(labels: list[str], seconds: float, every: float, seed: int) -> list[tuple[float, str]]:

@@ -45,21 +45,10 @@ import numpy as np
 from scipy.spatial import cKDTree
 from scipy.special import logsumexp
 
-from mimic import FitParams, MotionModel
 from mimic.density import PoseDensity
-from mimic.formats import read_inputs
+from mimic.demo import fit_demo  # the demo model, fitted afresh (a cached one may be older)
 
 
-def fit_demo():
-    """The demo model of ``mimic demo`` (the five bundled walks, default FitParams), fitted afresh
-    (not from the cache: a cached model may come from older code)."""
-    from importlib import resources
-    from pathlib import Path
-
-    root = Path(str(resources.files("mimic") / "data" / "cmu"))
-    names = ["142_02.bvh", "142_03.bvh", "142_08.bvh", "142_09.bvh", "142_11.bvh"]
-    fs = read_inputs([root / n for n in names], labels_csv=root / "labels.csv")
-    return MotionModel(FitParams()).fit(fs)
 
 
 def median_time(fn, repeats):

@@ -5,7 +5,6 @@ import sys
 from importlib import resources
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 DATA = Path(str(resources.files("mimic") / "data" / "cmu"))

@@ -1,6 +1,5 @@
 """MotionModel end to end on a format-free frame set: fit, save/load, determinism, errors."""
 import json
-import zipfile
 
 import numpy as np
 import pytest

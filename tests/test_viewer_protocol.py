@@ -4,7 +4,6 @@ import re
 import struct
 import subprocess
 import sys
-import time
 from dataclasses import FrozenInstanceError, fields
 from pathlib import Path
 

@@ -261,18 +261,11 @@ def serve(model_path: Path = typer.Argument(..., metavar="MODEL", help="Model fi
 
 def demo_model(progress=None):
     """Fit (or load from the cache) the model of the bundled CMU walks."""
-    from importlib import resources
-
     from . import __version__
-    from .formats import read_inputs
-    from .model import FitParams, MotionModel
+    from .demo import demo_paths, fit_demo
+    from .model import FORMAT_VERSION, FitParams, MotionModel
 
-    root = resources.files("mimic") / "data" / "cmu"
-    names = ["142_02.bvh", "142_03.bvh", "142_08.bvh", "142_09.bvh", "142_11.bvh"]
-    paths = [Path(str(root / n)) for n in names]
-    labels = Path(str(root / "labels.csv"))
-    from .model import FORMAT_VERSION
-
+    paths, labels = demo_paths()
     # the cache key covers the data, the parameters and the library's own code, so a changed
     # mimic never serves a model fitted by an older one
     h = hashlib.sha256(f"{__version__}/{FORMAT_VERSION}/{FitParams()}".encode())
@@ -285,8 +278,7 @@ def demo_model(progress=None):
             return MotionModel.load(cached), cached, True
         except MimicError:
             pass
-    fs = read_inputs(paths, labels_csv=labels)
-    model = MotionModel(FitParams()).fit(fs, progress=progress)
+    model = fit_demo(progress=progress)
     try:
         model.save(cached)
     except OSError:

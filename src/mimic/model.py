@@ -17,7 +17,7 @@ from __future__ import annotations
 import json
 import math
 import zipfile
-from dataclasses import dataclass, field, asdict
+from dataclasses import dataclass, asdict
 from pathlib import Path
 
 import numpy as np
@@ -26,7 +26,7 @@ from .control import symbol_cluster_probs
 from .density import PoseDensity
 from .dynamics import augment_with_velocity
 from .errors import MimicError
-from .formats import Source, adapter_for_name, adapter_for_path, atomic_output
+from .formats import Source, adapter_for_name, atomic_output
 from .frames import FrameSet
 from .planner import Planner
 from .posespace import PoseSpace
