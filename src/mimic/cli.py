@@ -95,7 +95,8 @@ def _summary(model) -> str:
             f"cut points {i['cut_points']}, subsequences {i['subsequences']} "
             f"(mean {i['mean_subsequence_s']:.2f} s)\nlabels: {labels}\n"
             "longest wait for a label along the shortest route: "
-            + ", ".join(f"{k} {v:.1f} s" for k, v in i["worst_wait_s"].items()))
+            + ", ".join(f"{k} {v:.1f} s" if v is not None else f"{k} not from everywhere"
+                        for k, v in i["worst_wait_s"].items()))
 
 
 @app.command()

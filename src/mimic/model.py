@@ -272,13 +272,13 @@ class MotionModel:
         """Per label: the longest playing time from any subsequence start until that label can show.
 
         An upper bound on command latency along the shortest route, before
-        waypoint exits shorten it (``inf``: unreachable).
+        waypoint exits shorten it (None: not reachable from every subsequence).
         """
         out = {}
         for i, name in enumerate(self.label_names_):
             if np.any(self.symbol_probs_[i] > 0):
                 g = pl.goal_time(i)
-                out[name] = round(float(g.max() / self.fps_), 3) if np.all(np.isfinite(g)) else float("inf")
+                out[name] = round(float(g.max() / self.fps_), 3) if np.all(np.isfinite(g)) else None
         return out
 
     # -- persistence ---------------------------------------------------------------
