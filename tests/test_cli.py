@@ -121,6 +121,11 @@ BAD = {
     "model-not-npz": lambda d, m: ["synth", WALKS[0], "-o", d / "out.bvh", "--seconds", "3"],
     "model-missing": lambda d, m: ["info", d / "none.npz"],
     "wrong-output-format": lambda d, m: ["synth", m, "-o", d / "out.c3d", "--seconds", "3"],
+    "usage-missing-output": lambda d, m: ["fit", WALKS[0]],
+    "usage-unknown-option": lambda d, m: ["synth", m, "-o", d / "out.bvh", "--seconds", "3", "--speed", "2"],
+    "usage-extra-argument": lambda d, m: ["info", m, m],
+    "usage-not-a-number": lambda d, m: ["synth", m, "-o", d / "out.bvh", "--seconds", "three"],
+    "usage-unknown-command": lambda d, m: ["fitt", WALKS[0]],
 }
 
 

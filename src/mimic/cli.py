@@ -335,14 +335,15 @@ def main() -> None:
     except OSError as exc:
         print(f"mimic: error: {exc.filename or ''}{': ' if exc.filename else ''}{exc.strerror or exc}", file=sys.stderr)
         sys.exit(2)
-    except Exception as exc:  # click usage errors
-        import click
-
-        if isinstance(exc, click.exceptions.ClickException):
-            exc.show()
-            sys.exit(exc.exit_code)
-        if isinstance(exc, click.exceptions.Abort):
-            sys.exit(1)
+    except Exception as exc:
+        # the command-line parser's own errors (typer may vendor click, so match by shape, not class)
+        if hasattr(exc, "exit_code") and hasattr(exc, "format_message"):
+            if type(exc).__name__ == "Abort":
+                sys.exit(1)
+            ctx = getattr(exc, "ctx", None)
+            where = f" (see '{ctx.command_path} --help')" if ctx is not None else ""
+            print(f"mimic: error: {exc.format_message()}{where}", file=sys.stderr)
+            sys.exit(2 if exc.exit_code not in (0, 1) else exc.exit_code)
         raise
 
 
