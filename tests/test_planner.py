@@ -197,10 +197,11 @@ def test_velocity_interpolation_warps_time_inside_the_blend_only():
 
 
 def test_waypoints_cut_a_long_subsequence_short_under_a_command():
-    # cluster 0's only subsequence is the long 10 -> 300 of clip 0 (label 0), which leads into a loop
-    # that never reaches label 1; frame 150 is a waypoint of cut point 3 (clip 1, cluster 1, label 1).
+    # cluster 0's only subsequence is the long 10 -> 300 of clip 0 (label 0); label 1 (clip 1) starts
+    # from cluster 2 at the earliest, i.e. after those 290 frames.  Frame 150 is a waypoint of cut
+    # point 3 (clip 1's first cut, cluster 2), from which a label-1 subsequence starts at once.
     labels = np.r_[np.zeros(400), np.ones(200)].astype(np.int32)
-    clips = [(400, [(10, 0), (300, 2), (350, 2)]), (200, [(10, 1), (40, 1), (70, 1), (100, 1), (130, 0)])]
+    clips = [(400, [(10, 0), (300, 2), (350, 2)]), (200, [(10, 2), (40, 1), (70, 1), (100, 1), (130, 0)])]
     without = make_planner(clips, n_labels=2, frame_labels=labels)
     waypoint = np.full(600, -1)
     waypoint[without.cut_frames] = np.arange(len(without.cut_frames))
@@ -220,7 +221,7 @@ def test_waypoints_cut_a_long_subsequence_short_under_a_command():
 
     slow = [frames_to_label1(without, s) for s in range(20)]
     fast = [frames_to_label1(with_wp, s) for s in range(20)]
-    assert max(fast) <= 150 and min(slow) >= 1000
+    assert max(fast) <= 150 and min(slow) >= 290
     # leaving early keeps the stream continuous: the exit frame is the last frame shown from clip 0
     st_ = with_wp.stream(seed=0, start_cut=0, command=1)
     pos, *_ = st_.next_segment()
@@ -229,7 +230,7 @@ def test_waypoints_cut_a_long_subsequence_short_under_a_command():
 
 def test_interrupt_leaves_early_when_a_command_arrives_mid_segment():
     labels = np.r_[np.zeros(400), np.ones(200)].astype(np.int32)
-    clips = [(400, [(10, 0), (300, 2), (350, 2)]), (200, [(10, 1), (40, 1), (70, 1), (100, 1), (130, 0)])]
+    clips = [(400, [(10, 0), (300, 2), (350, 2)]), (200, [(10, 2), (40, 1), (70, 1), (100, 1), (130, 0)])]
     base = make_planner(clips, n_labels=2, frame_labels=labels)
     waypoint = np.full(600, -1)
     waypoint[base.cut_frames] = np.arange(len(base.cut_frames))
@@ -243,3 +244,16 @@ def test_interrupt_leaves_early_when_a_command_arrives_mid_segment():
     assert len(cut[0]) < len(seg[0]) and cut[0][-1] == 200
     assert st_.frame == 200 and st_.cut == 3
     np.testing.assert_array_equal(cut[0], seg[0][: len(cut[0])])   # what was planned before stays
+
+
+def test_a_closed_set_of_clusters_cannot_trap_the_stream():
+    # clusters 0 and 1 alternate in clip 0; clip 1 goes 0 -> 2 and then loops on 2 for ever (a trap:
+    # endless, but 0 and 1 are never reachable again)
+    clips = [(200, [(10, 0), (40, 1), (70, 0), (100, 1), (130, 0), (160, 1)]),
+             (200, [(10, 0), (40, 2), (70, 2), (100, 2), (130, 2), (160, 2)])]
+    pl = make_planner(clips)
+    assert list(pl.live) == [True, True, False]
+    st_ = pl.stream(seed=1)
+    for _ in range(300):
+        st_.next_segment()
+        assert pl.cut_cluster[st_.cut] != 2

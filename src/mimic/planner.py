@@ -29,7 +29,9 @@ step probabilities ``Q[k, l] = Σ_{t: k→l} q_t``, the Viterbi values
 the probability of the best continuation; the next triplet is sampled by
 eq. 6 from ``q_t · V_{m-1}(l_t)``.  ``m = 1`` is exactly the paper's greedy
 eq. 5–6.  Clusters from which no endless walk exists (only clip ends ahead)
-are removed beforehand, so the stream never reaches a dead end.
+are removed beforehand, and so are clusters outside the largest strongly
+connected component, so the stream never reaches a dead end and no closed
+set of clusters can trap it.
 
 All tables (per command and lookahead) are computed once and cached; a
 decision at run time is a random number and a binary search.
@@ -121,6 +123,17 @@ class Planner:
         if not np.any(ok):
             raise MimicError("the cut-point graph has no cycle: every path runs into the end of a clip; "
                              "try a larger --theta or more --medoids")
+        # keep the strongly connected component with the most subsequences: from anywhere in it every
+        # other cluster of it stays reachable, so no closed set of clusters can trap the stream
+        from scipy.sparse import coo_matrix
+        from scipy.sparse.csgraph import connected_components
+
+        g = coo_matrix((np.ones(int(ok.sum())), (ks[ok], ls[ok])), shape=(self.n_clusters, self.n_clusters))
+        _, comp = connected_components(g.tocsr(), directed=True, connection="strong")
+        inner = ok & (comp[ks] == comp[ls])
+        big = np.bincount(comp[ks[inner]], minlength=comp.max() + 1).argmax()
+        live = comp == big
+        ok = live[ks] & live[ls]
         start, end, ks, ls = start[ok], end[ok], ks[ok], ls[ok]
         order = np.argsort(ks, kind="stable")
         self.t_start, self.t_end = start[order], end[order]
