@@ -121,6 +121,8 @@ BAD = {
     "model-not-npz": lambda d, m: ["synth", WALKS[0], "-o", d / "out.bvh", "--seconds", "3"],
     "model-missing": lambda d, m: ["info", d / "none.npz"],
     "wrong-output-format": lambda d, m: ["synth", m, "-o", d / "out.c3d", "--seconds", "3"],
+    "points-on-bvh": lambda d, m: ["fit", WALKS[0], "-o", d / "out.npz", "--points", "contour44"],
+    "size-on-bvh": lambda d, m: ["fit", WALKS[0], "-o", d / "out.npz", "--size", "64x64"],
     "usage-missing-output": lambda d, m: ["fit", WALKS[0]],
     "usage-unknown-option": lambda d, m: ["synth", m, "-o", d / "out.bvh", "--seconds", "3", "--speed", "2"],
     "usage-extra-argument": lambda d, m: ["info", m, m],

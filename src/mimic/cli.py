@@ -142,6 +142,10 @@ def fit(inputs: List[Path] = typer.Argument(..., help="Input files (BVH, C3D ...
                 raise MimicError("--labels and --audio both set the labels; give one of them")
             fs = read_with_audio(inputs, audio, fps=fps, points=points, n_classes=audio_classes, seed=seed)
         else:
+            if points is not None:
+                from .formats import adapter_for_path
+                if any(adapter_for_path(p).name != "landmarks" for p in inputs):
+                    raise MimicError("--points applies to landmark inputs only")
             fs = read_inputs(inputs, fps=fps, labels_csv=labels, **({"points": points} if points else {}), **vopts)
         model = MotionModel(params).fit(fs, progress=prog)
         model.save(output)
