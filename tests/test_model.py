@@ -4,21 +4,15 @@ import json
 import numpy as np
 import pytest
 
-from mimic import FitParams, FrameSet, MimicError, MotionModel
+import viewer_fixtures
+from mimic import FitParams, MimicError, MotionModel
 
 
 def styles_frameset():
-    """Three 'styles' of cyclic motion in 20-D; style b shares a pose region with a and c."""
-    rng = np.random.default_rng(0)
-    A = rng.normal(size=(3, 20))
-    parts = []
-    for r, w in [(1.0, 0.21), (1.2, 0.25), (0.9, 0.18)]:
-        t = np.arange(500) * w
-        base = np.stack([r * np.cos(t), r * np.sin(t), 0.3 * np.sin(2 * t)], 1)
-        parts.append(base @ A + rng.normal(scale=0.02, size=(500, 20)))
-    return FrameSet(features=np.concatenate(parts), fps=30, clip_starts=[0, 500, 1000], clip_stops=[500, 1000, 1500],
-                    clip_names=["a", "b", "c"], labels=np.repeat([0, 1, 2], 500), label_names=["a", "b", "c"],
-                    format="none", source={"x": np.arange(1500.0)}, source_meta={"k": 1})
+    """The viewer tests' three cyclic styles, with a source_meta entry to round-trip."""
+    fs = viewer_fixtures.styles_frameset()
+    fs.source_meta = {"k": 1}
+    return fs
 
 
 @pytest.fixture(scope="module")

@@ -1,4 +1,4 @@
-"""Small models shared by the viewer and stream tests (no bundled data needed)."""
+"""Small models shared by the model, stream and viewer tests (no bundled data needed)."""
 import math
 from pathlib import Path
 
