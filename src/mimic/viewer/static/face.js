@@ -82,12 +82,7 @@ export function createView(stage, hello, api) {
     micButton.classList.remove("on");
   }
 
-  const micButton = document.createElement("button");
-  micButton.type = "button";
-  micButton.id = "microphone";
-  micButton.textContent = "microphone";
-  micButton.title = "drive the listener with your voice";
-  api.hud.addControl(micButton);
+  const micButton = api.hud.addButton("microphone", "microphone", "drive the listener with your voice");
   micButton.addEventListener("click", async () => {
     if (view.audioSource === "microphone" && source) { stopSource(); return; }
     stopSource();

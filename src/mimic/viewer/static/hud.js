@@ -7,6 +7,14 @@ const FIGURES = [
   ["skipped", "skipped · collapsed"], ["rtt", "round trip"], ["input", "input"],
 ];
 
+function makeButton(text, title) {
+  const b = document.createElement("button");
+  b.type = "button";
+  b.textContent = text;
+  b.title = title;
+  return b;
+}
+
 export class Hud {
   constructor(root, api) {
     this.root = root;
@@ -44,26 +52,29 @@ export class Hud {
     this.root.querySelector("#hud-model").textContent = `${m.view} · ${m.fps} fps · ${m.labels.length} labels`;
     this.controls.textContent = "";
     m.requestable.forEach((label, i) => {
-      const b = document.createElement("button");
-      b.type = "button";
+      const b = makeButton(i < 9 ? `${i + 1} ${label}` : label,
+                           i < 9 ? `request ${label} (key ${i + 1})` : `request ${label}`);
       b.dataset.label = label;
-      b.textContent = i < 9 ? `${i + 1} ${label}` : label;
-      b.title = i < 9 ? `request ${label} (key ${i + 1})` : `request ${label}`;
       b.addEventListener("click", () => this.api.request(label, "button"));
       this.controls.append(b);
       this.buttons.set(label, b);
     });
     if (m.requestable.length) {
-      const b = document.createElement("button");
-      b.type = "button";
-      b.textContent = "0 free";
-      b.title = "clear the request (key 0)";
+      const b = makeButton("0 free", "clear the request (key 0)");
       b.addEventListener("click", () => this.api.request(null, "button"));
       this.controls.append(b);
     }
   }
 
   addControl(el) { this.root.querySelector("#hud-buttons").append(el); }
+
+  /** A control button in the HUD (views use it for their input devices). */
+  addButton(id, text, title) {
+    const b = makeButton(text, title);
+    b.id = id;
+    this.addControl(b);
+    return b;
+  }
 
   frame(m) {
     const now = performance.now();

@@ -88,12 +88,7 @@ export function createView(stage, hello, api) {
   canvas.addEventListener("pointermove", pointer);
 
   // webcam → grey frames for the wave-gesture detector
-  const camButton = document.createElement("button");
-  camButton.type = "button";
-  camButton.id = "camera";
-  camButton.textContent = "webcam gestures";
-  camButton.title = "wave left or right in front of the webcam";
-  api.hud.addControl(camButton);
+  const camButton = api.hud.addButton("camera", "webcam gestures", "wave left or right in front of the webcam");
   let camTimer = null, camStream = null;
   camButton.addEventListener("click", async () => {
     if (camTimer !== null) {
