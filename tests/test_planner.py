@@ -196,17 +196,25 @@ def test_velocity_interpolation_warps_time_inside_the_blend_only():
     assert np.all(inb[frac]), "fractional source positions outside a transition"
 
 
-def test_waypoints_cut_a_long_subsequence_short_under_a_command():
-    # cluster 0's only subsequence is the long 10 -> 300 of clip 0 (label 0); label 1 (clip 1) starts
-    # from cluster 2 at the earliest, i.e. after those 290 frames.  Frame 150 is a waypoint of cut
-    # point 3 (clip 1's first cut, cluster 2), from which a label-1 subsequence starts at once.
-    labels = np.r_[np.zeros(400), np.ones(200)].astype(np.int32)
-    clips = [(400, [(10, 0), (300, 2), (350, 2)]), (200, [(10, 2), (40, 1), (70, 1), (100, 1), (130, 0)])]
-    without = make_planner(clips, n_labels=2, frame_labels=labels)
+# Cluster 0's only subsequence is the long 10 -> 300 of clip 0 (label 0); label 1 (clip 1) starts from
+# cluster 2 at the earliest, i.e. after those 290 frames.  Cut point 3 is clip 1's first cut (cluster 2),
+# from which a label-1 subsequence starts at once.
+WP_LABELS = np.r_[np.zeros(400), np.ones(200)].astype(np.int32)
+WP_CLIPS = [(400, [(10, 0), (300, 2), (350, 2)]), (200, [(10, 2), (40, 1), (70, 1), (100, 1), (130, 0)])]
+
+
+def waypoint_planners(frame):
+    """The planner over WP_CLIPS without waypoints, and with ``frame`` a waypoint of cut point 3."""
+    without = make_planner(WP_CLIPS, n_labels=2, frame_labels=WP_LABELS)
     waypoint = np.full(600, -1)
     waypoint[without.cut_frames] = np.arange(len(without.cut_frames))
-    waypoint[150] = 3                                    # frame 150 looks like cut point 3 (cluster 1)
-    with_wp = make_planner(clips, n_labels=2, frame_labels=labels, waypoint_cut=waypoint, exit_margin=5)
+    waypoint[frame] = 3
+    return without, make_planner(WP_CLIPS, n_labels=2, frame_labels=WP_LABELS, waypoint_cut=waypoint, exit_margin=5)
+
+
+def test_waypoints_cut_a_long_subsequence_short_under_a_command():
+    labels = WP_LABELS
+    without, with_wp = waypoint_planners(150)
 
     def frames_to_label1(pl, seed):
         st_ = pl.stream(seed=seed, start_cut=0, command=1)
@@ -229,13 +237,7 @@ def test_waypoints_cut_a_long_subsequence_short_under_a_command():
 
 
 def test_interrupt_leaves_early_when_a_command_arrives_mid_segment():
-    labels = np.r_[np.zeros(400), np.ones(200)].astype(np.int32)
-    clips = [(400, [(10, 0), (300, 2), (350, 2)]), (200, [(10, 2), (40, 1), (70, 1), (100, 1), (130, 0)])]
-    base = make_planner(clips, n_labels=2, frame_labels=labels)
-    waypoint = np.full(600, -1)
-    waypoint[base.cut_frames] = np.arange(len(base.cut_frames))
-    waypoint[200] = 3
-    pl = make_planner(clips, n_labels=2, frame_labels=labels, waypoint_cut=waypoint, exit_margin=5)
+    _, pl = waypoint_planners(200)
     st_ = pl.stream(seed=0, start_cut=0, command=-1)
     seg = st_.next_segment()                      # cluster 0 offers only the long 10 -> 300
     assert st_._last[:2] == (10, 300)
