@@ -109,30 +109,19 @@ class Planner:
         start = np.flatnonzero(has_next)            # cut index of each triplet's start
         end = start + 1                             # cut index of its end
         ks, ls = cc[start], cc[end]
-        # live clusters: an endless walk exists from them
-        live = np.ones(self.n_clusters, dtype=bool)
-        while True:
-            ok = live[ks] & live[ls]
-            has_out = np.zeros(self.n_clusters, dtype=bool)
-            has_out[ks[ok]] = True
-            new_live = live & has_out
-            if np.array_equal(new_live, live):
-                break
-            live = new_live
-        ok = live[ks] & live[ls]
-        if not np.any(ok):
-            raise MimicError("the cut-point graph has no cycle: every path runs into the end of a clip; "
-                             "try a larger --theta or more --medoids")
-        # keep the strongly connected component with the most subsequences: from anywhere in it every
-        # other cluster of it stays reachable, so no closed set of clusters can trap the stream
+        # live clusters: the strongly connected component with the most subsequences.  From anywhere in
+        # it every other cluster of it stays reachable, so the stream never runs into a clip's end
+        # (dead-end clusters are components without inner edges) and no closed set of clusters traps it
         from scipy.sparse import coo_matrix
         from scipy.sparse.csgraph import connected_components
 
-        g = coo_matrix((np.ones(int(ok.sum())), (ks[ok], ls[ok])), shape=(self.n_clusters, self.n_clusters))
+        g = coo_matrix((np.ones(len(ks)), (ks, ls)), shape=(self.n_clusters, self.n_clusters))
         _, comp = connected_components(g.tocsr(), directed=True, connection="strong")
-        inner = ok & (comp[ks] == comp[ls])
-        big = np.bincount(comp[ks[inner]], minlength=comp.max() + 1).argmax()
-        live = comp == big
+        inner = comp[ks] == comp[ls]
+        if not np.any(inner):
+            raise MimicError("the cut-point graph has no cycle: every path runs into the end of a clip; "
+                             "try a larger --theta or more --medoids")
+        live = comp == np.bincount(comp[ks[inner]], minlength=comp.max() + 1).argmax()
         ok = live[ks] & live[ls]
         start, end, ks, ls = start[ok], end[ok], ks[ok], ls[ok]
         order = np.argsort(ks, kind="stable")
