@@ -40,7 +40,7 @@ import time
 
 import numpy as np
 
-from mimic.evaluate import evaluate_mocap, evaluate_timeline, latency_summary
+from mimic.evaluation.metrics import evaluate_mocap, evaluate_timeline, latency_summary
 from mimic.demo import fit_demo  # the demo model, fitted afresh (a cached one may be older)
 from mimic.formats.bvh import Skeleton, forward_kinematics, render_channels
 
@@ -81,7 +81,7 @@ def main() -> None:
           f"numpy {np.__version__}")
     model = fit_demo()
     print(f"model: the demo model (five bundled walks, default FitParams); {len(model.labels_)} source frames at "
-          f"{model.fps_:g} fps, {len(model.cut_frames_)} cut points, {len(model.medoids_)} clusters, "
+          f"{model.fps_:g} fps, {len(model.segmentation_.cut_frames)} cut points, {len(model.segmentation_.medoids)} clusters, "
           f"labels {', '.join(model.label_names_)}")
     skel = Skeleton.from_meta(model.source_meta_["skeleton"])
     S = forward_kinematics(skel, model.source_["channels"])
@@ -95,7 +95,7 @@ def main() -> None:
     for name, opts in CONDITIONS:
         opts = dict(opts)
         m = opts.pop("lookahead", None)
-        pl = model.planner(lookahead=m if m is not None else model.params.lookahead, **opts)
+        pl = model.planner(lookahead=m if m is not None else model.lookahead, **opts)
         runs = []
         for seed in range(args.first_seed, args.first_seed + args.seeds):
             cmds = command_script(model.label_names_, args.seconds, args.every, seed)

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mimic import FitParams, MotionModel
+from mimic import MotionModel
 from mimic.formats import read_inputs
 from mimic.formats.bvh import render_channels
 
@@ -47,12 +47,12 @@ def main() -> None:
 
     t_read, fs = median_time(lambda: read_inputs(files, labels_csv=root / "labels.csv"), args.repeats)
     print(f"read 5 bundled walks: {fs.n_frames} frames at {fs.fps:g} fps, median {t_read * 1000:.0f} ms")
-    t_fit, model = median_time(lambda: MotionModel(FitParams()).fit(fs), args.repeats)
+    t_fit, model = median_time(lambda: MotionModel().fit(fs), args.repeats)
     i = model.info()
     print(f"fit (auto Nc and theta): median {t_fit:.2f} s over {args.repeats} runs -> medoids {i['medoids']}, "
           f"theta {i['theta']:.3f}, cut points {i['cut_points']}, subsequences {i['subsequences']}")
-    fixed = FitParams(medoids=i["medoids"], theta=i["theta"])
-    t_fix, _ = median_time(lambda: MotionModel(fixed).fit(fs), args.repeats)
+    fixed = dict(medoids=i["medoids"], theta=i["theta"])
+    t_fix, _ = median_time(lambda: MotionModel(**fixed).fit(fs), args.repeats)
     print(f"fit (fixed Nc={i['medoids']}, theta={i['theta']:.3f}): median {t_fix:.2f} s")
 
     labels = model.label_names_

@@ -49,9 +49,11 @@ from pathlib import Path
 
 import numpy as np
 
-from mimic.audio import AudioCodebook, align_to_video, audio_commands, mfcc_file, read_with_audio
+from mimic.inputs.audio import audio_commands, read_with_audio
+from mimic.inputs.codebook import AudioCodebook, align_to_video
+from mimic.inputs.mfcc import mfcc_file
 from mimic.formats.landmarks import CONTOUR44_GROUPS, landmarks_from_timeline
-from mimic.model import FitParams, MotionModel
+from mimic.model import MotionModel
 
 ROOT = Path(__file__).resolve().parents[1]
 SHARED = Path(os.environ.get("MIMIC_SHARED_DATA", ROOT.parent / "shared" / "data"))
@@ -129,7 +131,7 @@ def main() -> None:
         sf.write(tmp / "test.wav", x[s_split:], sr)
         fs = read_with_audio([tmp / "train.npz"], [tmp / "train.wav"])
         t0 = time.perf_counter()
-        model = MotionModel(FitParams()).fit(fs)
+        model = MotionModel().fit(fs)
         fit_s = time.perf_counter() - t0
         dur, cmds = audio_commands(model, tmp / "test.wav")
         from mimic.formats import adapter_for_name

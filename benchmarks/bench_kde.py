@@ -159,9 +159,9 @@ def main() -> None:
     model = fit_demo()
     Z = np.asarray(model.Z_, dtype=np.float64)
     group = np.repeat(np.arange(len(model.clip_starts_)), model.clip_stops_ - model.clip_starts_)
-    window = int(round(model.params.pdf_exclude_s * model.fps_))
-    alpha = model.params.alpha
-    cuts = np.asarray(model.cut_frames_, dtype=np.int64)
+    window = int(round(model.pdf_exclude_s * model.fps_))
+    alpha = model.alpha
+    cuts = np.asarray(model.segmentation_.cut_frames, dtype=np.int64)
     run_case("bundled walks as they are", Z, group, cuts, window, args.queries, args.nn, args.repeats, alpha)
     Yt, gt, s = tile(Z, group, args.n, args.jitter)
     reps = int(np.ceil(args.n / len(Z)))

@@ -75,7 +75,7 @@ def build_frameset(n: int, noise: float, seed: int = 0, dims: int = 30):
 
 
 def child(n: int, noise: float) -> None:
-    from mimic import FitParams, MotionModel
+    from mimic import MotionModel
 
     t0 = time.perf_counter()
     fs, n0 = build_frameset(n, noise)
@@ -88,7 +88,7 @@ def child(n: int, noise: float) -> None:
         print(f"  [N={n}] {marks[-1][0] - t1:7.1f} s  {msg}", file=sys.stderr, flush=True)
 
     t1 = time.perf_counter()
-    model = MotionModel(FitParams()).fit(fs, progress=progress)
+    model = MotionModel().fit(fs, progress=progress)
     t_fit = time.perf_counter() - t1
     marks.append((time.perf_counter(), "end"))
     stages: dict[str, float] = {}

@@ -95,7 +95,7 @@ def machine() -> dict:
 def build_long_video(out: Path, n: int = 3000, size=(185, 140)) -> str:
     """Loop real frames into an n-frame H.264 video of the given size; return a description."""
     import av
-    from mimic.formats.video import encode_mp4
+    from mimic.formats.mp4 import write_mp4
 
     src = SHARED / "candle_tealight.mp4"
     if not src.is_file():
@@ -119,7 +119,7 @@ def build_long_video(out: Path, n: int = 3000, size=(185, 140)) -> str:
     # H.264 needs an even width: the file is 186x140 (last column repeated); the fit reads it back with
     # size=185x140, i.e. decode + swscale resize, the work a user's `--size 185x140` does.
     padded = (np.concatenate([f, f[:, -1:]], axis=1) if W % 2 else f for f in loop)
-    encode_mp4(padded, out, 30.0, W + W % 2, H, crf=18, preset="veryfast")
+    write_mp4(out, padded, 30.0, W + W % 2, H, crf=18, preset="veryfast")
     return (f"{src.name} ({len(frames)} frames) centre-cropped to {W}:{H}, scaled to {W}x{H} and looped "
             f"{n / len(frames):.2f} times (plain concatenation) to {n} frames; stored as H.264 crf 18 at "
             f"{W + W % 2}x{H} (last column repeated) and read back with size {W}x{H}")
@@ -129,7 +129,7 @@ def _child_fit(path: str, model_out: str, trace: bool) -> None:
     """Runs in a fresh process: time read + fit, print JSON."""
     import tracemalloc
     from mimic.formats import read_inputs
-    from mimic.model import FitParams, MotionModel
+    from mimic.model import MotionModel
 
     if trace:
         tracemalloc.start()
@@ -141,7 +141,7 @@ def _child_fit(path: str, model_out: str, trace: bool) -> None:
         res["tracemalloc_read_peak_mb"] = tracemalloc.get_traced_memory()[1] / 2 ** 20
         res["tracemalloc_after_read_mb"] = tracemalloc.get_traced_memory()[0] / 2 ** 20
         tracemalloc.reset_peak()
-    model = MotionModel(FitParams(**PAPER)).fit(fs)
+    model = MotionModel(**PAPER).fit(fs)
     t2 = time.perf_counter()
     res.update({"read_s": t1 - t0, "fit_s": t2 - t1, "frames": fs.n_frames, "features": int(fs.features.shape[1])})
     if trace:
@@ -222,7 +222,7 @@ def frame_change(a: np.ndarray, b: np.ndarray) -> float:
 def bench_quality(seconds: float = 60.0) -> list[dict]:
     from mimic.formats import read_inputs
     from mimic.formats.video import compose_frames
-    from mimic.model import FitParams, MotionModel
+    from mimic.model import MotionModel
 
     out = []
     for name, path, size, params in QUALITY_SETS:
@@ -230,7 +230,7 @@ def bench_quality(seconds: float = 60.0) -> list[dict]:
             out.append({"clip": name, "skipped": f"{path} not found"})
             continue
         fs = read_inputs([path], size=size)
-        model = MotionModel(FitParams(**params)).fit(fs)
+        model = MotionModel(**params).fit(fs)
         F = model.source_["frames"]
         src = []
         for a, b in zip(fs.clip_starts, fs.clip_stops):

@@ -113,8 +113,8 @@ async def many(url, n, seconds):
 
 
 def fit_models(tmp: Path, skip_video: bool) -> dict[str, Path]:
-    from mimic import FitParams, MotionModel
-    from mimic.cli import demo_model
+    from mimic import MotionModel
+    from mimic.demo import demo_model
 
     out = {}
     t = time.perf_counter()
@@ -128,7 +128,7 @@ def fit_models(tmp: Path, skip_video: bool) -> dict[str, Path]:
         t = time.perf_counter()
         video = ROOT / "src" / "mimic" / "data" / "video" / "fire_front.mp4"
         fs = read_inputs([video], size=(185, 140), fps=10, auto_labels="sector:4")
-        vm = MotionModel(FitParams(energy=0.8, seed=0)).fit(fs)
+        vm = MotionModel(energy=0.8, seed=0).fit(fs)
         vm.fps_ = 25.0            # play the frames at the paper's 25 fps (the clock follows the model's fps)
         out["video"] = tmp / "fire185.npz"
         vm.save(out["video"])

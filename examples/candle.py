@@ -106,7 +106,7 @@ def main(argv=None) -> int:
     from mimic.errors import MimicError
     from mimic.formats import read_inputs
     from mimic.formats.video import compose_frames
-    from mimic.model import FitParams, MotionModel
+    from mimic.model import MotionModel
 
     try:
         t0 = time.perf_counter()
@@ -114,7 +114,7 @@ def main(argv=None) -> int:
         t_read = time.perf_counter() - t0
         med = a.medoids if a.medoids == "auto" else int(a.medoids)
         th = a.theta if a.theta == "auto" else float(a.theta)
-        model = MotionModel(FitParams(medoids=med, theta=th, seed=a.seed)).fit(fs)
+        model = MotionModel(medoids=med, theta=th, seed=a.seed).fit(fs)
         t_fit = time.perf_counter() - t0 - t_read
     except MimicError as exc:
         print(f"candle.py: {exc}", file=sys.stderr)

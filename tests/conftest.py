@@ -1,8 +1,12 @@
-"""Fixtures shared by the test modules."""
+"""Fixtures shared by the test modules (tests/ mirrors src/mimic/)."""
 import sys
 from dataclasses import dataclass
+from pathlib import Path
 
 import pytest
+
+# the shared helpers (oracles.py, fixture_models.py) are importable from every test folder
+sys.path.insert(0, str(Path(__file__).parent))
 
 
 @dataclass

@@ -4,20 +4,20 @@ import json
 import numpy as np
 import pytest
 
-import viewer_fixtures
-from mimic import FitParams, MimicError, MotionModel
+import fixture_models
+from mimic import MimicError, MotionModel
 
 
 def styles_frameset():
     """The viewer tests' three cyclic styles, with a source_meta entry to round-trip."""
-    fs = viewer_fixtures.styles_frameset()
+    fs = fixture_models.styles_frameset()
     fs.source_meta = {"k": 1}
     return fs
 
 
 @pytest.fixture(scope="module")
 def model():
-    return MotionModel(FitParams(seed=1)).fit(styles_frameset())
+    return MotionModel(seed=1).fit(styles_frameset())
 
 
 def test_fit_reports_a_connected_model(model):

@@ -23,8 +23,7 @@ def make_planner(clips, n_labels=1, frame_labels=None, **kw):
         off += n
     cf, cc = np.array(cf), np.array(cc)
     nc = cc.max() + 1
-    clip_of = np.searchsorted(np.array(starts), cf, side="right") - 1
-    P = transition_matrix(cc, clip_of, nc, nominal=0.01)
+    P = transition_matrix(cc, cf, np.array(starts), nc, nominal=0.01)
     labels = np.zeros(off, np.int32) if frame_labels is None else np.asarray(frame_labels, np.int32)
     W = symbol_cluster_probs(labels[cf], cc, n_labels, nc)
     logp = np.zeros(len(cf)) if "cut_logp" not in kw else kw.pop("cut_logp")

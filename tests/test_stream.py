@@ -3,21 +3,15 @@ import numpy as np
 import pytest
 
 from mimic import MimicError
-from mimic.stream import MocapView, Outbox, SynthesisStream, ViewStream, slice_timeline
+from mimic.stream import SynthesisStream, ViewStream
 from mimic.timeline import Timeline
 
-
-from viewer_fixtures import bvh_walk_model, styles_model
+from fixture_models import styles_model
 
 
 @pytest.fixture(scope="module")
 def model():
     return styles_model()
-
-
-@pytest.fixture(scope="module")
-def bvh_model(tmp_path_factory):
-    return bvh_walk_model(tmp_path_factory.mktemp("bvh"))
 
 
 # --------------------------------------------------------------------------- planning
@@ -41,7 +35,7 @@ def test_without_commands_the_stream_equals_planner_synthesize(model, horizon_s)
 
 def test_buffer_stays_bounded_and_ahead(model):
     st = SynthesisStream(model, seed=1, horizon_s=0.5)
-    longest = int(np.max(np.diff(model.cut_frames_)))
+    longest = int(np.max(np.diff(model.segmentation_.cut_frames)))
     for i in range(300):
         st.take(1 + i % 3, now=0.0)
         assert st.horizon <= st.buffered <= st.horizon + longest + 1
@@ -142,7 +136,7 @@ def test_bad_request_and_horizon(model):
 # --------------------------------------------------------------------------- clock and collapse
 
 def test_a_late_tick_collapses_to_the_newest_frame(model):
-    vs = ViewStream(model, view=False, seed=2)
+    vs = ViewStream(model, None, seed=2)
     assert vs.tick(10.0).index == 0
     assert vs.tick(10.0) is None                       # nothing new due yet
     r = vs.tick(10.0 + 10 / 30)                         # 10 frames became due at once
@@ -153,24 +147,8 @@ def test_a_late_tick_collapses_to_the_newest_frame(model):
     assert vs.tick(10.0 + 100.0 + 1 / 30 + 1e-6).index == 12
 
 
-def test_outbox_keeps_the_newest_frame_and_every_event():
-    ob = Outbox(max_events=5)
-    for i in range(100):
-        ob.put(("frame", i), key="frame")
-        if i % 40 == 0:
-            ob.put(("ack", i))
-    ob.put(("status", 1), key="status")
-    ob.put(("status", 2), key="status")
-    out = ob.pop_all()
-    assert out == [("ack", 0), ("ack", 40), ("ack", 80), ("frame", 99), ("status", 2)]
-    assert ob.collapsed == 100 and len(ob) == 0
-    for i in range(8):
-        ob.put(("ev", i))
-    assert [e[1] for e in ob.pop_all()] == [3, 4, 5, 6, 7] and ob.dropped_events == 3
-
-
 def test_recording_returns_what_was_shown(model):
-    vs = ViewStream(model, view=False, seed=4)
+    vs = ViewStream(model, None, seed=4)
     t = 0.0
     vs.tick(t)
     vs.start_recording()
@@ -182,84 +160,3 @@ def test_recording_returns_what_was_shown(model):
     rec = vs.stop_recording()
     assert len(rec) == shown[-1] - shown[0] + 2        # every frame advanced, skipped or not
     assert vs.stop_recording() is None
-
-
-# --------------------------------------------------------------------------- mocap payloads
-
-def world_positions(model, tl):
-    from mimic.formats.bvh import Skeleton, forward_kinematics, render_channels
-
-    src = model.source()
-    sk = Skeleton.from_meta(src.meta["skeleton"])
-    return forward_kinematics(sk, render_channels(src, tl), include_end_sites=True)
-
-
-def test_chunked_mocap_render_equals_one_render_of_the_whole_stream(bvh_model):
-    st = SynthesisStream(bvh_model, seed=3, horizon_s=0.3)
-    view = MocapView(bvh_model.source())
-    rng = np.random.default_rng(1)
-    parts, frames = [], []
-    for i in range(60):
-        if i % 9 == 4:
-            st.request(int(rng.integers(0, 2)), now=0.0)
-        chunk = st.take(int(rng.integers(1, 9)), now=0.0)
-        parts.append(chunk)
-        frames.extend(view.render(chunk))
-    tl = Timeline.concat(parts)
-    ref = world_positions(bvh_model, tl)
-    got = np.stack(frames)
-    assert got.shape == ref.shape and got.dtype == np.float32
-    assert len(tl.transitions()) >= 3
-    height = float(np.ptp(ref[0, :, 1]))
-    np.testing.assert_allclose(got, ref, atol=1e-4 * height)
-    travel = np.linalg.norm(ref[-1, 0, [0, 2]] - ref[0, 0, [0, 2]])
-    assert travel > height                     # it really walked on across chunks
-
-
-def test_naive_chunking_would_jump(bvh_model):
-    """Guard of the test above: rendering chunks independently does not give continuous root motion."""
-    st = SynthesisStream(bvh_model, seed=3, horizon_s=0.3)
-    chunks = [st.take(10, now=0.0) for _ in range(12)]
-    naive = np.concatenate([world_positions(bvh_model, c) for c in chunks])
-    ref = world_positions(bvh_model, Timeline.concat(chunks))
-    assert np.max(np.abs(naive - ref)) > 1.0
-
-
-def _render_ahead_run(bvh_model, seed):
-    vs = ViewStream(bvh_model, seed=seed, render_batch=64)   # renders the whole shown subsequence ahead
-    rng = np.random.default_rng(2)
-    t, got = 0.0, {}
-    vs.start(t)
-    vs.stream.trace = []
-    for i in range(400):
-        t += float(rng.choice([1, 1, 1, 2, 5])) / bvh_model.fps_
-        if i % 7 == 3:
-            vs.request(i % 2, t)
-        r = vs.tick(t)
-        if r is not None:
-            got[r.index] = r.raw
-    n = vs.stream.head
-    tr = vs.stream.trace
-    total = sum(len(s.pos) for s in tr)
-    tl = slice_timeline(Timeline(fps=bvh_model.fps_, pos=np.concatenate([s.pos for s in tr]),
-                                 prev_pos=np.concatenate([s.prev for s in tr]),
-                                 blend=np.concatenate([s.blend for s in tr]).astype(np.float32),
-                                 cluster=np.concatenate([s.cluster for s in tr]).astype(np.int32),
-                                 label=np.zeros(total, np.int32), command=np.zeros(total, np.int32),
-                                 label_names=bvh_model.label_names_, clip_names=bvh_model.clip_names_,
-                                 clip_starts=bvh_model.clip_starts_, clip_stops=bvh_model.clip_stops_), 0, n)
-    return vs, got, world_positions(bvh_model, tl)
-
-
-def test_viewstream_render_ahead_gives_the_same_frames(bvh_model):
-    interrupted = 0
-    for seed in range(6, 16):
-        vs, got, ref = _render_ahead_run(bvh_model, seed)
-        assert len(got) > 200
-        for i, raw in got.items():
-            np.testing.assert_allclose(raw, ref[i], atol=1e-3)
-        interrupted += vs.stream.n_interrupts
-        if interrupted:
-            break
-    # at least one run had a waypoint exit cut frames already rendered ahead, which were rolled back
-    assert interrupted >= 1

@@ -22,17 +22,17 @@ ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--d
 
 
 def models():
-    from mimic import FitParams, MotionModel
-    from mimic.audio import read_with_audio
-    from mimic.cli import demo_model
+    from mimic import MotionModel
+    from mimic.inputs.audio import read_with_audio
+    from mimic.demo import demo_model
     from mimic.formats import read_inputs
 
     data = Path(str(resources.files("mimic") / "data"))
     demo, _, _ = demo_model()
-    fire = MotionModel(FitParams(energy=0.9)).fit(read_inputs([data / "video" / "fire_front.mp4"], size=(185, 140),
+    fire = MotionModel(energy=0.9).fit(read_inputs([data / "video" / "fire_front.mp4"], size=(185, 140),
                                                               fps=10, auto_labels="sector:4"))
     tracks = sorted(glob.glob(str(data / "face" / "grid" / "*_mediapipe468.npz")))
-    face = MotionModel(FitParams()).fit(read_with_audio(tracks, [t.replace("_mediapipe468.npz", ".wav") for t in tracks],
+    face = MotionModel().fit(read_with_audio(tracks, [t.replace("_mediapipe468.npz", ".wav") for t in tracks],
                                                         n_classes=8))
     wav = tracks[0].replace("_mediapipe468.npz", ".wav")
     return demo, fire, face, wav
@@ -44,7 +44,7 @@ def main() -> None:
     args = ap.parse_args()
     from playwright.sync_api import sync_playwright
 
-    from mimic.viewer.server import BackgroundServer
+    from mimic.viewer.testing import BackgroundServer
 
     os.environ.setdefault("MIMIC_CACHE", tempfile.mkdtemp())
     demo, fire, face, wav = models()

@@ -7,8 +7,8 @@ steered live by user symbols.  Output is rebuilt from the original frames.
 """
 from .errors import MimicError
 from .frames import FrameSet
-from .model import FitParams, MotionModel
+from .model import MotionModel
 from .timeline import Timeline
 
 __version__ = "0.1.0"
-__all__ = ["FitParams", "FrameSet", "MimicError", "MotionModel", "Timeline", "__version__"]
+__all__ = ["FrameSet", "MimicError", "MotionModel", "Timeline", "__version__"]

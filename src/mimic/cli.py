@@ -4,9 +4,7 @@ Every user error is one line on stderr and exit code 2.
 """
 from __future__ import annotations
 
-import hashlib
 import json
-import os
 import sys
 import time
 from pathlib import Path
@@ -15,6 +13,7 @@ from typing import List, Optional
 import typer
 
 from .errors import MimicError
+from .params import PARAMS
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   help="MIMiC: interactive example-based motion synthesis.")
@@ -23,16 +22,6 @@ app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_
 def _console():
     from rich.console import Console
     return Console(stderr=True, highlight=False)
-
-
-def _parse_auto(value: str, name: str, kind):
-    if value.strip().lower() == "auto":
-        return "auto"
-    try:
-        v = kind(value)
-    except ValueError:
-        raise MimicError(f"--{name} must be {'a whole number' if kind is int else 'a number'} or 'auto', got {value!r}") from None
-    return v
 
 
 def _parse_commands(commands: list[str]) -> list[tuple[float, str]]:
@@ -52,7 +41,7 @@ def _video_options(inputs, size, auto_labels, labels) -> dict:
     """--size / --auto-labels for the video adapter (an error with any other input)."""
     opts = {k: v for k, v in (("size", size), ("auto_labels", auto_labels)) if v is not None}
     if opts:
-        from .formats import adapter_for_path
+        from .formats.registry import adapter_for_path
         if any(adapter_for_path(p).name != "video" for p in inputs):
             raise MimicError("--size and --auto-labels apply to video inputs only")
         if auto_labels is not None and labels is not None:
@@ -99,55 +88,60 @@ def _summary(model) -> str:
                         for k, v in i["worst_wait_s"].items()))
 
 
+def _param(name: str):
+    """A ``mimic fit`` option whose default and help come from the parameter table."""
+    p = PARAMS[name]
+    return typer.Option(p.default, p.option, help=p.help)
+
+
 @app.command()
 def fit(inputs: List[Path] = typer.Argument(..., help="Input files (BVH, C3D ...); one clip each."),
         output: Path = typer.Option(..., "-o", "--output", help="Model file to write (.npz)."),
         fps: Optional[float] = typer.Option(None, help="Resample inputs to this frame rate."),
-        medoids: str = typer.Option("auto", help="Number of k-medoids Nc, or 'auto'."),
-        theta: str = typer.Option("auto", help="Cut-point threshold relative to the pose space's rms radius, or 'auto'."),
-        alpha: float = typer.Option(0.25, help="Kernel width factor α (σ_i = α√λ_i)."),
-        energy: float = typer.Option(0.95, help="PCA energy to keep."),
-        neighbours: int = typer.Option(128, help="Nearest kernels per PDF query (Nn)."),
-        lookahead: int = typer.Option(3, help="Trellis lookahead m."),
-        seed: int = typer.Option(0, help="Random seed."),
+        medoids: str = _param("medoids"),
+        theta: str = _param("theta"),
+        alpha: float = _param("alpha"),
+        energy: float = _param("energy"),
+        neighbours: int = _param("neighbours"),
+        lookahead: int = _param("lookahead"),
+        seed: int = _param("seed"),
         labels: Optional[Path] = typer.Option(None, help="CSV file,start_s,end_s,label overriding file-stem labels."),
-        velocity_weight: float = typer.Option(0.5, help="Weight of pose velocity in the pose space (0 = paper)."),
-        blend: float = typer.Option(0.2, help="Transition blend length in seconds."),
+        velocity_weight: float = _param("velocity_weight"),
+        blend: float = _param("blend_s"),
         audio: List[Path] = typer.Option([], "--audio", help="Sound file paired with each landmark input, in order: "
                                          "the listener model's audio classes (paper §IX-C)."),
         points: Optional[str] = typer.Option(None, help="Landmark points: contour44, all or a comma list of indices."),
         audio_classes: int = typer.Option(25, help="Audio classes Ns (k-means over the MFCC frames) with --audio."),
         size: Optional[str] = typer.Option(None, "--size", help="Video only: resize frames to WIDTHxHEIGHT (e.g. 185x140)."),
         auto_labels: Optional[str] = typer.Option(None, "--auto-labels", help="Video only: label frames by lean, "
-                                                  "sector:N or brightness:N (mimic.quantise)."),
+                                                  "sector:N or brightness:N (mimic.inputs.quantise)."),
         quiet: bool = typer.Option(False, "-q", "--quiet", help="Print nothing but errors.")):
     """Fit a motion model to recorded motion."""
-    from .formats import read_inputs
-    from .model import FitParams, MotionModel
+    from .formats.registry import read_inputs
+    from .model import MotionModel
+    from .params import validate
 
     if output.suffix.lower() != ".npz":
         raise MimicError(f"{output}: model files end in .npz")
     if fps is not None and not (fps > 0):
         raise MimicError(f"--fps must be positive, got {fps}")
-    params = FitParams(energy=energy, alpha=alpha, neighbours=neighbours,
-                       medoids=_parse_auto(medoids, "medoids", int), theta=_parse_auto(theta, "theta", float),
-                       lookahead=lookahead, seed=seed, velocity_weight=velocity_weight, blend_s=blend)
-    params.validate()
+    params = validate(dict(energy=energy, alpha=alpha, neighbours=neighbours, medoids=medoids, theta=theta,
+                           lookahead=lookahead, seed=seed, velocity_weight=velocity_weight, blend_s=blend), cli=True)
     with _Progress(quiet) as prog:
         prog("reading inputs")
         vopts = _video_options(inputs, size, auto_labels, labels)
         if audio:
-            from .audio import read_with_audio
+            from .inputs.audio import read_with_audio
             if labels is not None:
                 raise MimicError("--labels and --audio both set the labels; give one of them")
             fs = read_with_audio(inputs, audio, fps=fps, points=points, n_classes=audio_classes, seed=seed)
         else:
             if points is not None:
-                from .formats import adapter_for_path
+                from .formats.registry import adapter_for_path
                 if any(adapter_for_path(p).name != "landmarks" for p in inputs):
                     raise MimicError("--points applies to landmark inputs only")
             fs = read_inputs(inputs, fps=fps, labels_csv=labels, **({"points": points} if points else {}), **vopts)
-        model = MotionModel(params).fit(fs, progress=prog)
+        model = MotionModel(**params).fit(fs, progress=prog)
         model.save(output)
     if not quiet:
         print(_summary(model))
@@ -166,17 +160,17 @@ def synth(model_path: Path = typer.Argument(..., metavar="MODEL", help="Model fi
           frames: Optional[Path] = typer.Option(None, "--frames", help="Video only: also write every frame as PNG into this new folder."),
           quiet: bool = typer.Option(False, "-q", "--quiet")):
     """Synthesize new motion from a model, optionally steered by commands."""
-    from .formats import atomic_output
+    from .formats.base import atomic_output
     from .model import MotionModel
 
     cmds = _parse_commands(command)
-    if lookahead is not None and not (1 <= lookahead <= 12):
-        raise MimicError(f"--lookahead must be between 1 and 12, got {lookahead}")
+    if lookahead is not None:
+        PARAMS["lookahead"].check(lookahead, "--lookahead")
     model = MotionModel.load(model_path)
     if frames is not None and model.format_ != "video":
         raise MimicError("--frames writes the PNG frames of a video model only")
     if audio is not None:
-        from .audio import audio_commands
+        from .inputs.audio import audio_commands
         if cmds:
             raise MimicError("--command and --audio both steer the model; give one of them")
         audio_s, cmds = audio_commands(model, audio)
@@ -220,7 +214,8 @@ def evaluate(model_path: Path = typer.Argument(..., metavar="MODEL", help="Model
              timeline: Optional[Path] = typer.Option(None, help="The timeline CSV from 'mimic synth --timeline'."),
              as_json: bool = typer.Option(False, "--json", help="Print JSON.")):
     """Objective quality, novelty and responsiveness of synthesized output."""
-    from .evaluate import evaluate as run_evaluate, print_report
+    from .evaluation.evaluate import evaluate as run_evaluate
+    from .evaluation.report import print_report
     from .model import MotionModel
 
     rep = run_evaluate(MotionModel.load(model_path), output, timeline)
@@ -235,14 +230,14 @@ def plot(model_path: Path = typer.Argument(..., metavar="MODEL", help="Model fil
          out: Path = typer.Option(..., "--out", help="Directory for the PNG files."),
          timeline: Optional[Path] = typer.Option(None, help="A timeline CSV: adds the responsiveness histogram.")):
     """Diagnostic plots: pose space, distance to medoids, transition matrix."""
-    from .evaluate import read_timeline_csv
+    from .evaluation.plot import plot_model
     from .model import MotionModel
-    from .plot import plot_model
+    from .timeline import Timeline
 
     m = MotionModel.load(model_path)
     tl = None
     if timeline is not None:
-        tl = read_timeline_csv(timeline, fps=m.fps_, label_names=m.label_names_, clip_names=m.clip_names_,
+        tl = Timeline.from_csv(timeline, fps=m.fps_, label_names=m.label_names_, clip_names=m.clip_names_,
                                clip_starts=m.clip_starts_, clip_stops=m.clip_stops_)
     for p in plot_model(m, out, tl):
         print(f"wrote {p}")
@@ -264,33 +259,6 @@ def serve(model_path: Path = typer.Argument(..., metavar="MODEL", help="Model fi
     run_viewer(model, host=host, port=port, open_browser=not no_browser, allow_remote=allow_remote, seed=seed)
 
 
-def demo_model(progress=None):
-    """Fit (or load from the cache) the model of the bundled CMU walks."""
-    from . import __version__
-    from .demo import demo_paths, fit_demo
-    from .model import FORMAT_VERSION, FitParams, MotionModel
-
-    paths, labels = demo_paths()
-    # the cache key covers the data, the parameters and the library's own code, so a changed
-    # mimic never serves a model fitted by an older one
-    h = hashlib.sha256(f"{__version__}/{FORMAT_VERSION}/{FitParams()}".encode())
-    for p in paths + [labels] + sorted(Path(__file__).parent.rglob("*.py")):
-        h.update(p.read_bytes())
-    cache = Path(os.environ.get("MIMIC_CACHE", Path.home() / ".cache" / "mimic"))
-    cached = cache / f"demo-{h.hexdigest()[:16]}.npz"
-    if cached.is_file():
-        try:
-            return MotionModel.load(cached), cached, True
-        except MimicError:
-            pass
-    model = fit_demo(progress=progress)
-    try:
-        model.save(cached)
-    except OSError:
-        pass
-    return model, cached, False
-
-
 @app.command()
 def demo(out: Optional[Path] = typer.Option(None, "--out", help="Write the synthesized BVH and timeline here and exit."),
          seconds: float = typer.Option(40.0, help="Length of the demo motion."),
@@ -298,7 +266,8 @@ def demo(out: Optional[Path] = typer.Option(None, "--out", help="Write the synth
          port: int = typer.Option(8765, help="Viewer port (without --out)."),
          no_browser: bool = typer.Option(False, "--no-browser", help="Serve the viewer without opening a browser.")):
     """Style-switching walks from the bundled CMU motion capture: the browser viewer, or files with --out."""
-    from .formats import atomic_output
+    from .demo import demo_model
+    from .formats.base import atomic_output
 
     with _Progress() as prog:
         model, cached, hit = demo_model(prog)

@@ -1,8 +1,12 @@
-"""The bundled demo data set: five CMU walks in four styles (clumsy ×2, happy, joy, marching)."""
+"""The bundled demo: five CMU walks in four styles (clumsy ×2, happy, joy, marching), fitted once and cached."""
 from __future__ import annotations
 
+import hashlib
+import os
 from importlib import resources
 from pathlib import Path
+
+from .errors import MimicError
 
 DEMO_FILES = ("142_02.bvh", "142_03.bvh", "142_08.bvh", "142_09.bvh", "142_11.bvh")
 
@@ -13,16 +17,44 @@ def demo_paths() -> tuple[list[Path], Path]:
     return [root / n for n in DEMO_FILES], root / "labels.csv"
 
 
-def demo_frames(progress=None):
+def demo_frames():
     """The demo walks as one FrameSet, labelled by style."""
-    from .formats import read_inputs
+    from .formats.registry import read_inputs
 
     paths, labels = demo_paths()
     return read_inputs(paths, labels_csv=labels)
 
 
-def fit_demo(params=None, progress=None):
-    """The model of ``mimic demo`` fitted afresh (default FitParams unless given)."""
-    from .model import FitParams, MotionModel
+def fit_demo(progress=None, **params):
+    """The model of ``mimic demo`` fitted afresh (default parameters unless given)."""
+    from .model import MotionModel
 
-    return MotionModel(params or FitParams()).fit(demo_frames(), progress=progress)
+    return MotionModel(**params).fit(demo_frames(), progress=progress)
+
+
+def demo_model(progress=None):
+    """Fit (or load from the cache) the model of the bundled CMU walks: ``(model, cache path, was cached)``."""
+    from . import __version__
+    from .model import MotionModel
+    from .modelfile import FORMAT_VERSION
+    from .params import defaults
+
+    paths, labels = demo_paths()
+    # the cache key covers the data, the parameters and the library's own code, so a changed
+    # mimic never serves a model fitted by an older one
+    h = hashlib.sha256(f"{__version__}/{FORMAT_VERSION}/{defaults()}".encode())
+    for p in paths + [labels] + sorted(Path(__file__).parent.rglob("*.py")):
+        h.update(p.read_bytes())
+    cache = Path(os.environ.get("MIMIC_CACHE", Path.home() / ".cache" / "mimic"))
+    cached = cache / f"demo-{h.hexdigest()[:16]}.npz"
+    if cached.is_file():
+        try:
+            return MotionModel.load(cached), cached, True
+        except MimicError:
+            pass
+    model = fit_demo(progress=progress)
+    try:
+        model.save(cached)
+    except OSError:
+        pass
+    return model, cached, False

@@ -15,9 +15,7 @@ label    : per-frame symbol id into ``label_names`` (-1 = unlabelled).
 """
 from __future__ import annotations
 
-import csv
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
@@ -96,6 +94,22 @@ class FrameSet:
         if not (self.fps > 0):
             raise MimicError(f"fps must be positive, got {self.fps}")
 
+    @classmethod
+    def single_clip(cls, features: np.ndarray, fps: float, name: str, format: str,
+                    source: dict[str, np.ndarray], source_meta: dict, speed: np.ndarray | None = None,
+                    labels: np.ndarray | None = None, label_names: list[str] | None = None) -> "FrameSet":
+        """One clip of ``len(features)`` frames named ``name``: what an adapter's ``read`` returns.
+
+        The name is the file's stem; every frame is labelled with it unless
+        ``labels`` and ``label_names`` are given.
+        """
+        n = len(features)
+        if labels is None:
+            labels, label_names = np.zeros(n, dtype=np.int32), [name]
+        return cls(features=features, fps=fps, clip_starts=[0], clip_stops=[n], clip_names=[name],
+                   labels=labels, label_names=label_names, format=format, source=source,
+                   source_meta=source_meta, speed=speed)
+
     @property
     def n_frames(self) -> int:
         return int(self.features.shape[0])
@@ -162,71 +176,3 @@ def concat_clips(parts: list[FrameSet]) -> FrameSet:
         labels=np.concatenate(labels), label_names=names,
         format=fmt, source=source, source_meta=parts[0].source_meta, speed=speed,
     )
-
-
-def read_label_ranges(path: str | Path) -> list[tuple[str, float, float, str]]:
-    """Read a labels CSV with header ``file,start_s,end_s,label``.
-
-    ``file`` is an input's file name without its folder.  Returns a list of
-    ``(file, start_s, end_s, label)``.
-    """
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except OSError as exc:
-        raise MimicError(f"cannot read labels file {path}: {exc.strerror or exc}") from None
-    rows = list(csv.reader(text.splitlines()))
-    if not rows or [c.strip() for c in rows[0]] != ["file", "start_s", "end_s", "label"]:
-        raise MimicError(f"{path}: labels CSV must start with the header file,start_s,end_s,label")
-    out = []
-    for lineno, row in enumerate(rows[1:], start=2):
-        if not row or all(not c.strip() for c in row):
-            continue
-        if len(row) != 4:
-            raise MimicError(f"{path}:{lineno}: expected 4 columns, got {len(row)}")
-        fname, s, e, lab = (c.strip() for c in row)
-        try:
-            s_f, e_f = float(s), float(e)
-        except ValueError:
-            raise MimicError(f"{path}:{lineno}: start_s and end_s must be numbers") from None
-        if not (e_f > s_f >= 0):
-            raise MimicError(f"{path}:{lineno}: need 0 <= start_s < end_s")
-        if not lab:
-            raise MimicError(f"{path}:{lineno}: empty label")
-        out.append((fname, s_f, e_f, lab))
-    return out
-
-
-def apply_label_ranges(fs: FrameSet, ranges: list[tuple[str, float, float, str]],
-                       file_names: list[str]) -> FrameSet:
-    """Override labels over time ranges; frames outside every range keep their label.
-
-    ``file_names`` gives the input file name (no folder) of each clip.
-    Ranges naming files that are not inputs are ignored (one labels file
-    can serve several fits), but a labels file that names none of the
-    inputs is an error.
-    """
-    known = set(file_names)
-    if not any(fname in known for fname, *_ in ranges):
-        raise MimicError("the labels file names none of the inputs (" + ", ".join(sorted(known)) + ")")
-    names = list(fs.label_names)
-    labels = fs.labels.copy()
-    for fname, s, e, lab in ranges:
-        if fname not in known:
-            continue
-        if lab not in names:
-            names.append(lab)
-        for c, fn in enumerate(file_names):
-            if fn != fname:
-                continue
-            a, b = int(fs.clip_starts[c]), int(fs.clip_stops[c])
-            t = np.arange(b - a) / fs.fps
-            sel = (t >= s) & (t < e)
-            labels[a:b][sel] = names.index(lab)
-    # drop label names no frame carries any more (e.g. file stems fully overridden)
-    used = np.unique(labels[labels >= 0])
-    lut = np.full(len(names) + 1, -1, dtype=np.int32)
-    lut[used] = np.arange(len(used))
-    fs.labels = lut[labels]
-    fs.label_names = [names[i] for i in used]
-    return fs

@@ -4,152 +4,114 @@
 pose PDF at the cut points → Markov matrix → P(cluster | symbol).
 ``synthesize``: planner → :class:`~mimic.timeline.Timeline`.
 ``render``: the frame set's own adapter writes the timeline from the
-original frames.
-
-Model file: one ``.npz`` holding plain arrays and a JSON metadata record
-(``meta_json``, UTF-8 bytes) with ``format_version``.  It is read with
-``allow_pickle=False``.  The model carries the source payload its adapter
-needs to render (for mocap: every channel of every source frame), so a
-model file is self-contained.
+original frames.  ``save`` / ``load``: :mod:`mimic.modelfile`.
 """
 from __future__ import annotations
 
-import json
+import inspect
 import math
-import zipfile
-from dataclasses import dataclass, asdict
 from pathlib import Path
 
 import numpy as np
 
+from . import modelfile
 from .control import symbol_cluster_probs
+from .cutgraph import subsequences
 from .density import PoseDensity
 from .dynamics import augment_with_velocity
 from .errors import MimicError
-from .formats import Source, adapter_for_name, atomic_output
+from .formats.base import Source
 from .frames import FrameSet
+from .params import PARAMS, defaults, validate
 from .planner import Planner
 from .posespace import PoseSpace
-from .segmentation import segment
+from .segmentation import Segmentation, segment
 from .timeline import Timeline
+from .transitions import transition_matrix
 
-FORMAT_VERSION = 1
-
-
-@dataclass
-class FitParams:
-    """Parameters of :meth:`MotionModel.fit` (defaults follow the paper where it gives one)."""
-
-    energy: float = 0.95             # PCA energy kept (§V)
-    alpha: float = 0.25              # kernel width factor (§VI)
-    neighbours: int = 128            # Nn kernels per kd-tree query (eq. 4); see docs/benchmarks.md
-    medoids: int | str = "auto"      # Nc, or "auto"
-    theta: float | str = "auto"      # cut-point threshold relative to the pose space's rms radius
-    velocity_weight: float = 0.5     # second-order term (0 = the paper's pose-only space)
-    nominal: float = 0.01            # added to every transition count (§VII-B)
-    lookahead: int = 3               # trellis levels m (§VII-D)
-    blend_s: float = 0.2             # length of a blended transition, seconds
-    pdf_exclude_s: float = 0.25      # P′ at a cut point leaves out its own pass within ± this time
-    target_segment_s: float = 0.5    # automatic Nc aims at this mean subsequence duration
-    max_reach_s: float = 3.0         # automatic θ: every label reachable within this playing time
-    goal_tau_s: float = 0.25         # with a command, routes to the goal are preferred by exp(-time / this)
-    min_cluster_size: int = 2        # sparser clusters are pruned
-    pdf_weight: float | None = None  # exponent β on P′ in φ; None: 1/d (per-dimension density), 1.0 = paper
-    seed: int = 0
-
-    def validate(self) -> None:
-        def bad(msg):
-            raise MimicError(msg)
-        if not (0 < self.energy <= 1):
-            bad(f"--energy must be in (0, 1], got {self.energy}")
-        if not (self.alpha > 0 and math.isfinite(self.alpha)):
-            bad(f"--alpha must be positive, got {self.alpha}")
-        if int(self.neighbours) < 1:
-            bad(f"--neighbours must be >= 1, got {self.neighbours}")
-        if int(self.lookahead) < 1 or int(self.lookahead) > 12:
-            bad(f"--lookahead must be between 1 and 12, got {self.lookahead}")
-        if self.velocity_weight < 0:
-            bad(f"velocity weight must be >= 0, got {self.velocity_weight}")
-        if not (self.nominal > 0):
-            bad(f"nominal must be positive, got {self.nominal}")
-        if self.pdf_weight is not None and not (self.pdf_weight >= 0):
-            bad(f"pdf weight must be >= 0, got {self.pdf_weight}")
-        if self.blend_s < 0:
-            bad(f"blend time must be >= 0, got {self.blend_s}")
-        if not isinstance(self.medoids, str) and int(self.medoids) < 2:
-            bad(f"--medoids must be at least 2 or 'auto', got {self.medoids}")
-        if not isinstance(self.theta, str) and not (float(self.theta) > 0):
-            bad(f"--theta must be positive or 'auto', got {self.theta}")
+__all__ = ["MotionModel"]
 
 
 class MotionModel:
-    """The MIMiC motion model plus multimodal controller tables.
+    """The MIMiC motion model plus the multimodal controller's tables.
 
-    Attributes (after ``fit`` or ``load``)
-    --------------------------------------
-    params_ : FitParams
-    fps_ : float
-    Z_ : ndarray (n_frames, d')      pose space (PCA coordinates + scaled velocity)
-    n_components_ : int              PCA dimensions d kept
-    cut_frames_, cut_cluster_, cut_logp_ : ndarray (K,)
-    medoids_ : ndarray (Nc,)
-    transition_ : ndarray (Nc, Nc)
-    symbol_probs_ : ndarray (Ns, Nc)
-    label_names_ : list[str]
+    Parameters
+    ----------
+    **params
+        Keyword parameters of :data:`mimic.params.PARAMS` (``energy``,
+        ``alpha``, ``medoids``, ``theta``, ``seed`` …); the defaults follow the
+        paper where it gives one.  They are checked here, at construction.
+
+    Attributes (after :meth:`fit` or :meth:`load`)
+    ----------------------------------------------
+    pose_space_ : PoseSpace
+        The fitted PCA (eq. 1).
+    segmentation_ : Segmentation
+        Medoids, cut points and clusters (§VII-A).
+    density_ : PoseDensity
+        The pose PDF over ``Z_`` (rebuilt on first use after ``load``).
+    Z_ : ndarray of shape (n_frames, d')
+        Pose space: PCA coordinates plus scaled velocity.
+    velocity_scale_ : float
+    cut_logp_ : ndarray of shape (n_cut,)
+        log P′ at each cut point.
+    transition_ : ndarray of shape (n_clusters, n_clusters)
+    symbol_probs_ : ndarray of shape (n_labels, n_clusters)
+    blend_frames_ : int
+    fps_, format_, labels_, label_names_, clip_starts_, clip_stops_, clip_names_, speed_, source_,
+    source_meta_, n_features_
+        The frame set's bookkeeping and the adapter's source payload.
     """
 
-    def __init__(self, params: FitParams | None = None):
-        self.params = params or FitParams()
+    def __init__(self, **params):
+        self.set_params(**{**defaults(), **params})
+
+    def get_params(self) -> dict:
+        """The parameters, in :data:`~mimic.params.PARAMS` order."""
+        return {name: getattr(self, name) for name in PARAMS}
+
+    def set_params(self, **params) -> "MotionModel":
+        """Check and set parameters (see :data:`~mimic.params.PARAMS`)."""
+        for name, value in validate(params).items():
+            setattr(self, name, value)
+        return self
+
+    def __repr__(self) -> str:
+        changed = {k: v for k, v in self.get_params().items() if v != PARAMS[k].default}
+        return "MotionModel(" + ", ".join(f"{k}={v!r}" for k, v in changed.items()) + ")"
 
     # -- fitting -----------------------------------------------------------------
     def fit(self, fs: FrameSet, progress=None) -> "MotionModel":
-        p = self.params
-        p.validate()
+        """Fit the model to a frame set; ``progress(message)`` is told each stage. Returns self."""
         say = progress or (lambda msg: None)
         say("PCA pose space")
-        pca = PoseSpace(energy=p.energy, random_state=p.seed).fit(fs.features)
+        pca = PoseSpace(energy=self.energy, random_state=self.seed).fit(fs.features)
         Y = pca.transform(fs.features)
-        Z, vscale = augment_with_velocity(Y, fs.clip_starts, fs.clip_stops, p.velocity_weight)
-        blend_frames = int(round(p.blend_s * fs.fps))
-        n_med = p.medoids if isinstance(p.medoids, str) else int(p.medoids)
-        if not isinstance(n_med, str) and n_med >= fs.n_frames // 2:
-            raise MimicError(f"--medoids {n_med} is too many for {fs.n_frames} frames (use fewer than {fs.n_frames // 2})")
-        seg = segment(Z, fs.clip_starts, fs.clip_stops, fs.labels, fps=fs.fps, n_medoids=n_med,
-                      theta=p.theta, seed=p.seed, min_gap=blend_frames + 2,
-                      min_cluster_size=p.min_cluster_size, target_segment_s=p.target_segment_s,
-                      max_reach_s=p.max_reach_s, progress=say)
+        Z, vscale = augment_with_velocity(Y, fs.clip_starts, fs.clip_stops, self.velocity_weight)
+        blend_frames = int(round(self.blend_s * fs.fps))
+        seg = segment(Z, fs.clip_starts, fs.clip_stops, fs.labels, fps=fs.fps, n_medoids=self.medoids,
+                      theta=self.theta, seed=self.seed, min_gap=blend_frames + 2,
+                      min_cluster_size=self.min_cluster_size, target_segment_s=self.target_segment_s,
+                      max_reach_s=self.max_reach_s, progress=say)
         say("pose-space PDF at cut points")
-        dens = PoseDensity(alpha=p.alpha, n_neighbours=p.neighbours).fit(Z)
-        clip_of = fs.clip_of()
-        cut_logp = dens.log_pdf_excluding(seg.cut_frames, clip_of, int(round(p.pdf_exclude_s * fs.fps)))
+        dens = PoseDensity(alpha=self.alpha, n_neighbours=self.neighbours).fit(Z)
+        cut_logp = dens.log_pdf_excluding(seg.cut_frames, fs.clip_of(), int(round(self.pdf_exclude_s * fs.fps)))
         say("transition matrix")
-        from .transitions import transition_matrix
-        P = transition_matrix(seg.cut_cluster, clip_of[seg.cut_frames], seg.n_clusters, p.nominal)
+        P = transition_matrix(seg.cut_cluster, seg.cut_frames, fs.clip_starts, seg.n_clusters, self.nominal)
         W = symbol_cluster_probs(fs.labels[seg.cut_frames], seg.cut_cluster, len(fs.label_names), seg.n_clusters)
 
-        self.fps_ = float(fs.fps)
-        self.format_ = fs.format
+        self.pose_space_ = pca
+        self.segmentation_ = seg
+        self._density = dens
         self.Z_ = Z
-        self.n_components_ = int(pca.n_components_)
-        self.pca_mean_ = pca.mean_.astype(np.float32)
-        self.pca_components_ = pca.components_
-        self.pca_variance_ = pca.explained_variance_
-        self.pca_total_variance_ = float(pca.total_variance_)
         self.velocity_scale_ = float(vscale)
-        self.n_features_ = int(fs.features.shape[1])
-        self.medoids_ = seg.medoids
-        self.cut_frames_ = seg.cut_frames
-        self.cut_cluster_ = seg.cut_cluster
         self.cut_logp_ = cut_logp
-        self.cut_dist_ = seg.cut_dist
-        self.waypoint_cut_ = seg.waypoint_cut
-        self.theta_ = seg.theta
-        self.theta_abs_ = seg.theta_abs
-        self.scale_ = seg.scale
-        self.n_medoids_ = seg.n_medoids
-        self.segmentation_report_ = seg.report
         self.transition_ = P
         self.symbol_probs_ = W
+        self.blend_frames_ = blend_frames
+        self.fps_ = float(fs.fps)
+        self.format_ = fs.format
+        self.n_features_ = int(fs.features.shape[1])
         self.labels_ = fs.labels
         self.label_names_ = list(fs.label_names)
         self.clip_starts_ = fs.clip_starts
@@ -158,32 +120,45 @@ class MotionModel:
         self.speed_ = fs.speed
         self.source_ = dict(fs.source)
         self.source_meta_ = dict(fs.source_meta)
-        self.blend_frames_ = blend_frames
         self._planner = None
         say("planner tables")
         self.planner()
         return self
 
     def _check(self) -> None:
-        if not hasattr(self, "cut_frames_"):
-            raise RuntimeError("MotionModel is not fitted; call fit() or load() first")
+        if not hasattr(self, "segmentation_"):
+            raise MimicError("the motion model is not fitted; call fit() or load() first")
+
+    @property
+    def density_(self) -> PoseDensity:
+        """The pose-space PDF (kept from ``fit``; rebuilt from ``Z_`` on first use after ``load``)."""
+        self._check()
+        if getattr(self, "_density", None) is None:
+            self._density = PoseDensity(alpha=self.alpha, n_neighbours=self.neighbours).fit(self.Z_)
+        return self._density
 
     # -- generation --------------------------------------------------------------
     def planner(self, lookahead: int | None = None, **overrides) -> Planner:
-        """The planner over this model's tables (cached for default settings)."""
+        """The planner over this model's tables (cached for the default settings).
+
+        ``overrides`` are :class:`~mimic.planner.Planner` keyword arguments
+        (ablations: ``use_pdf=False`` …).
+        """
         self._check()
-        if not overrides and lookahead is None and getattr(self, "_planner", None) is not None:
+        default = not overrides and lookahead is None
+        if default and getattr(self, "_planner", None) is not None:
             return self._planner
-        pl = Planner(self.cut_frames_, self.cut_cluster_, self.cut_logp_, self.transition_, self.symbol_probs_,
+        seg = self.segmentation_
+        pl = Planner(seg.cut_frames, seg.cut_cluster, self.cut_logp_, self.transition_, self.symbol_probs_,
                      self.labels_, self.clip_starts_, self.clip_stops_, self.speed_,
-                     lookahead=lookahead or self.params.lookahead, blend_frames=self.blend_frames_,
-                     **{"pdf_weight": self.pdf_weight(), "goal_tau": self.params.goal_tau_s * self.fps_,
-                        "waypoint_cut": self.waypoint_cut_, "exit_margin": 0.5 * self.fps_, **overrides})
-        if not overrides and lookahead is None:
+                     lookahead=lookahead or self.lookahead, blend_frames=self.blend_frames_,
+                     **{"pdf_weight": self.pdf_exponent(), "goal_tau": self.goal_tau_s * self.fps_,
+                        "waypoint_cut": seg.waypoint_cut, "exit_margin": 0.5 * self.fps_, **overrides})
+        if default:
             self._planner = pl
         return pl
 
-    def pdf_weight(self) -> float:
+    def pdf_exponent(self) -> float:
         """Exponent β on P′ in φ = P(Cᶻ|C)·P′(z)^β·ω.
 
         A KDE's log density scales with the dimension: over the cut points of
@@ -192,10 +167,10 @@ class MotionModel:
         the stream becomes repetitive — what eq. 6 exists to avoid.  The
         default β = 1/d uses the per-dimension geometric-mean density.
         """
-        p = self.params.pdf_weight
-        return 1.0 / self.Z_.shape[1] if p is None else float(p)
+        return 1.0 / self.Z_.shape[1] if self.pdf_weight is None else float(self.pdf_weight)
 
     def label_id(self, name: str) -> int:
+        """The id of a requestable label (MimicError if unknown or without a cut point)."""
         if name not in self.label_names_:
             raise MimicError(f"unknown label {name!r}; the model knows: {', '.join(self.label_names_)}")
         i = self.label_names_.index(name)
@@ -213,7 +188,9 @@ class MotionModel:
         """
         self._check()
         if not (seconds > 0 and math.isfinite(seconds)):
-            raise MimicError(f"--seconds must be positive, got {seconds}")
+            raise MimicError(f"seconds must be positive, got {seconds}")
+        if lookahead is not None:
+            lookahead = PARAMS["lookahead"].check(lookahead)
         n = max(1, int(round(seconds * self.fps_)))
         cmds = []
         for t, name in commands or []:
@@ -231,12 +208,15 @@ class MotionModel:
                         clip_starts=self.clip_starts_, clip_stops=self.clip_stops_, **out)
 
     def source(self) -> Source:
+        """The adapter's source payload with the clip layout (what rendering needs)."""
         self._check()
         return Source(self.format_, self.fps_, self.source_, self.source_meta_, self.clip_starts_,
                       self.clip_stops_, self.clip_names_)
 
     def render(self, timeline: Timeline, out: str | Path, **options) -> None:
-        """Write ``timeline`` with this model's format adapter (suffix must match)."""
+        """Write ``timeline`` with this model's format adapter (the suffix must be one it writes)."""
+        from .formats.registry import adapter_for_name
+
         # the model's own adapter decides: two formats may share an output suffix (.mp4: video, landmarks)
         ad = adapter_for_name(self.format_)
         if Path(out).suffix.lower() not in ad.output_suffixes:
@@ -245,27 +225,29 @@ class MotionModel:
 
     # -- inspection --------------------------------------------------------------
     def info(self) -> dict:
+        """Parameters and statistics of the fitted model (JSON-able; ``mimic info``)."""
         self._check()
-        lengths = np.diff(self.cut_frames_)
-        same = np.searchsorted(self.clip_starts_, self.cut_frames_[1:], side="right") == \
-            np.searchsorted(self.clip_starts_, self.cut_frames_[:-1], side="right")
+        seg = self.segmentation_
+        sub = subsequences(seg.cut_frames, self.clip_starts_)
+        lengths = seg.cut_frames[sub + 1] - seg.cut_frames[sub]
         pl = self.planner()
         return {
-            "format": self.format_, "format_version": FORMAT_VERSION,
+            "format": self.format_, "format_version": modelfile.FORMAT_VERSION,
             "frames": int(len(self.labels_)), "fps": self.fps_, "clips": self.clip_names_,
-            "features": self.n_features_, "dims_kept": self.n_components_, "pose_space_dims": int(self.Z_.shape[1]),
-            "energy": self.params.energy, "alpha": self.params.alpha, "neighbours": self.params.neighbours,
-            "velocity_weight": self.params.velocity_weight,
-            "medoids": self.n_medoids_, "medoids_auto": isinstance(self.params.medoids, str),
-            "clusters": int(len(self.medoids_)),
-            "theta": self.theta_, "theta_auto": isinstance(self.params.theta, str), "theta_abs": self.theta_abs_,
-            "cut_points": int(len(self.cut_frames_)), "subsequences": int(same.sum()),
+            "features": self.n_features_, "dims_kept": int(self.pose_space_.n_components_),
+            "pose_space_dims": int(self.Z_.shape[1]),
+            "energy": self.energy, "alpha": self.alpha, "neighbours": self.neighbours,
+            "velocity_weight": self.velocity_weight,
+            "medoids": int(seg.n_medoids), "medoids_auto": isinstance(self.medoids, str),
+            "clusters": int(seg.n_clusters),
+            "theta": float(seg.theta), "theta_auto": isinstance(self.theta, str), "theta_abs": float(seg.theta_abs),
+            "cut_points": int(len(seg.cut_frames)), "subsequences": int(sub.size),
             "playable_subsequences": int(len(pl.t_start)),
-            "mean_subsequence_s": float(lengths[same].mean() / self.fps_) if same.any() else 0.0,
+            "mean_subsequence_s": float(lengths.mean() / self.fps_) if sub.size else 0.0,
             "labels": {n: int((self.labels_ == i).sum()) for i, n in enumerate(self.label_names_)},
             "worst_wait_s": self._worst_wait(pl),
-            "lookahead": self.params.lookahead, "blend_frames": self.blend_frames_,
-            "seed": self.params.seed, "segmentation": self.segmentation_report_,
+            "lookahead": self.lookahead, "blend_frames": self.blend_frames_,
+            "seed": self.seed, "segmentation": seg.report,
         }
 
     def _worst_wait(self, pl: Planner) -> dict:
@@ -282,77 +264,33 @@ class MotionModel:
         return out
 
     # -- persistence ---------------------------------------------------------------
-    _ARRAYS = ("Z_", "pca_mean_", "pca_components_", "pca_variance_", "medoids_", "cut_frames_", "cut_cluster_",
-               "cut_logp_", "cut_dist_", "waypoint_cut_", "transition_", "symbol_probs_", "labels_", "clip_starts_", "clip_stops_")
-
     def save(self, path: str | Path) -> None:
-        """Write the model to one ``.npz`` file (atomically)."""
+        """Write the model to one ``.npz`` file, atomically (:mod:`mimic.modelfile`)."""
         self._check()
-        arrays = {k.rstrip("_"): np.asarray(getattr(self, k)) for k in self._ARRAYS}
-        if self.speed_ is not None:
-            arrays["speed"] = self.speed_
-        for k, v in self.source_.items():
-            arrays[f"source/{k}"] = np.asarray(v)
-        meta = {
-            "format_version": FORMAT_VERSION, "library": "mimic", "format": self.format_, "fps": self.fps_,
-            "params": asdict(self.params), "label_names": self.label_names_, "clip_names": self.clip_names_,
-            "n_components": self.n_components_, "pca_total_variance": self.pca_total_variance_,
-            "velocity_scale": self.velocity_scale_, "n_features": self.n_features_, "theta": self.theta_,
-            "theta_abs": self.theta_abs_, "scale": self.scale_, "n_medoids": self.n_medoids_,
-            "segmentation_report": self.segmentation_report_, "blend_frames": self.blend_frames_,
-            "source_meta": self.source_meta_,
-        }
-        for a in arrays.values():
-            if a.dtype == object:
-                raise TypeError("model arrays must not be object arrays")
-        arrays["meta_json"] = np.frombuffer(json.dumps(meta).encode("utf-8"), dtype=np.uint8)
-        path = Path(path)
-        with atomic_output(path) as tmp:
-            with open(tmp, "wb") as fh:
-                np.savez(fh, **arrays)
+        modelfile.save(self, path)
 
     @classmethod
     def load(cls, path: str | Path) -> "MotionModel":
-        """Read a model written by :meth:`save` (never unpickles)."""
-        path = Path(path)
-        try:
-            with np.load(path, allow_pickle=False) as z:
-                data = {k: z[k] for k in z.files}
-        except FileNotFoundError:
-            raise MimicError(f"{path}: no such model file") from None
-        except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
-            raise MimicError(f"{path}: not a mimic model file ({type(exc).__name__})") from None
-        if "meta_json" not in data:
-            raise MimicError(f"{path}: not a mimic model file (no metadata)")
-        try:
-            meta = json.loads(bytes(data.pop("meta_json")).decode("utf-8"))
-        except (UnicodeDecodeError, json.JSONDecodeError):
-            raise MimicError(f"{path}: corrupt model metadata") from None
-        if meta.get("library") != "mimic":
-            raise MimicError(f"{path}: not a mimic model file")
-        if meta.get("format_version") != FORMAT_VERSION:
-            raise MimicError(f"{path}: model format version {meta.get('format_version')} is not supported "
-                             f"(this mimic reads version {FORMAT_VERSION}); refit the model")
-        missing = [k.rstrip("_") for k in cls._ARRAYS if k.rstrip("_") not in data]
-        if missing:
-            raise MimicError(f"{path}: model file lacks arrays: {', '.join(missing)}")
-        m = cls(FitParams(**meta["params"]))
-        for k in cls._ARRAYS:
-            setattr(m, k, data[k.rstrip("_")])
-        m.speed_ = data.get("speed")
-        m.source_ = {k[len("source/"):]: v for k, v in data.items() if k.startswith("source/")}
-        m.format_ = meta["format"]
-        m.fps_ = float(meta["fps"])
-        m.label_names_ = list(meta["label_names"])
-        m.clip_names_ = list(meta["clip_names"])
-        m.n_components_ = int(meta["n_components"])
-        m.pca_total_variance_ = float(meta["pca_total_variance"])
-        m.velocity_scale_ = float(meta["velocity_scale"])
-        m.n_features_ = int(meta["n_features"])
-        m.theta_, m.theta_abs_, m.scale_ = float(meta["theta"]), float(meta["theta_abs"]), float(meta["scale"])
-        m.n_medoids_ = int(meta["n_medoids"])
-        m.segmentation_report_ = meta["segmentation_report"]
-        m.blend_frames_ = int(meta["blend_frames"])
-        m.source_meta_ = meta["source_meta"]
+        """Read a model written by :meth:`save`, checked against the schema first (never unpickles)."""
+        meta, arrays, source = modelfile.load(path)
+        m = cls(**meta["params"])
+        m.pose_space_ = PoseSpace(energy=m.energy, random_state=m.seed)
+        m.segmentation_ = object.__new__(Segmentation)
+        m.speed_ = None
+        values = {a.attr: arrays[a.key] for a in modelfile.ARRAYS if a.key in arrays}
+        values.update({s.attr: meta[s.key] for s in modelfile.META if s.key != "params"})
+        for attr, v in values.items():
+            *parents, last = attr.split(".")
+            obj = m
+            for part in parents:
+                obj = getattr(obj, part)
+            setattr(obj, last, v)
+        m.source_ = source
+        m._density = None
         m._planner = None
         return m
+
+
+MotionModel.__init__.__signature__ = inspect.Signature(
+    [inspect.Parameter("self", inspect.Parameter.POSITIONAL_OR_KEYWORD)]
+    + [inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY, default=p.default) for name, p in PARAMS.items()])

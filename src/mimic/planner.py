@@ -40,7 +40,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from .cutgraph import live_clusters, route_times, subsequences
 from .errors import MimicError
+
+#: Deepest trellis: the tables are cached per (command, lookahead), and beyond a few levels the
+#: Viterbi values no longer change the choice (the walk's horizon is seconds, not minutes).
+MAX_LOOKAHEAD = 12
 
 
 class Planner:
@@ -61,7 +66,7 @@ class Planner:
     clip_starts, clip_stops : ndarray of shape (n_clips,)
     speed : ndarray of shape (n_frames,) or None
         Scalar speed per frame for velocity interpolation (§IX-A).
-    lookahead : int >= 1
+    lookahead : int in 1 .. MAX_LOOKAHEAD
     blend_frames : int >= 0
     pdf_weight, goal_floor, goal_tau : float
         See the module docstring; ``use_pdf=False`` / ``use_transitions=False``
@@ -82,8 +87,8 @@ class Planner:
         self.clip_starts = np.asarray(clip_starts, dtype=np.int64)
         self.clip_stops = np.asarray(clip_stops, dtype=np.int64)
         self.speed = None if speed is None else np.asarray(speed, dtype=np.float64)
-        if int(lookahead) < 1:
-            raise MimicError(f"lookahead must be >= 1, got {lookahead}")
+        if not 1 <= int(lookahead) <= MAX_LOOKAHEAD:
+            raise MimicError(f"lookahead must be between 1 and {MAX_LOOKAHEAD}, got {lookahead}")
         if int(blend_frames) < 0:
             raise MimicError(f"blend frames must be >= 0, got {blend_frames}")
         self.lookahead = int(lookahead)
@@ -103,25 +108,13 @@ class Planner:
     # -- graph -------------------------------------------------------------------
     def _build_triplets(self) -> None:
         cf, cc = self.cut_frames, self.cut_cluster
-        clip = np.searchsorted(self.clip_starts, cf, side="right") - 1
-        has_next = np.zeros(len(cf), dtype=bool)
-        has_next[:-1] = clip[1:] == clip[:-1]
-        start = np.flatnonzero(has_next)            # cut index of each triplet's start
-        end = start + 1                             # cut index of its end
+        start = subsequences(cf, self.clip_starts)   # cut index of each triplet's start
+        end = start + 1                              # cut index of its end
         ks, ls = cc[start], cc[end]
-        # live clusters: the strongly connected component with the most subsequences.  From anywhere in
-        # it every other cluster of it stays reachable, so the stream never runs into a clip's end
-        # (dead-end clusters are components without inner edges) and no closed set of clusters traps it
-        from scipy.sparse import coo_matrix
-        from scipy.sparse.csgraph import connected_components
-
-        g = coo_matrix((np.ones(len(ks)), (ks, ls)), shape=(self.n_clusters, self.n_clusters))
-        _, comp = connected_components(g.tocsr(), directed=True, connection="strong")
-        inner = comp[ks] == comp[ls]
-        if not np.any(inner):
+        live, has_cycle = live_clusters(self.n_clusters, ks, ls)
+        if not has_cycle:
             raise MimicError("the cut-point graph has no cycle: every path runs into the end of a clip; "
-                             "try a larger --theta or more --medoids")
-        live = comp == np.bincount(comp[ks[inner]], minlength=comp.max() + 1).argmax()
+                             "try a larger theta or more medoids")
         ok = live[ks] & live[ls]
         start, end, ks, ls = start[ok], end[ok], ks[ok], ls[ok]
         order = np.argsort(ks, kind="stable")
@@ -140,9 +133,6 @@ class Planner:
         weighted by subsequence duration) from its end cluster to a cluster
         where such a subsequence starts.  ``inf`` where none is reachable.
         """
-        from scipy.sparse import csr_matrix
-        from scipy.sparse.csgraph import dijkstra
-
         key = ("goal", int(command))
         if key in self._cache:
             return self._cache[key]
@@ -150,12 +140,8 @@ class Planner:
         if not np.any(shows):
             return np.full(len(self.t_start), np.inf)
         dur = (self.cut_frames[self.t_end] - self.cut_frames[self.t_start]).astype(np.float64)
-        n = self.n_clusters
-        W = np.full((n, n), np.inf)
-        np.minimum.at(W, (self.t_from, self.t_to), dur)
-        G = csr_matrix(np.where(np.isfinite(W), W, 0.0))
         goals = np.unique(self.t_from[shows])
-        D = dijkstra(G.T, indices=goals, min_only=True)
+        D = route_times(self.n_clusters, self.t_from, self.t_to, dur, goals)
         self._cache[key] = np.where(shows, 0.0, dur + D[self.t_to])
         return self._cache[key]
 
@@ -215,6 +201,8 @@ class Planner:
     def tables(self, command: int, lookahead: int | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Per-triplet choice CDF (grouped by start cluster) and the weights behind it."""
         m = self.lookahead if lookahead is None else int(lookahead)
+        if not 1 <= m <= MAX_LOOKAHEAD:
+            raise MimicError(f"lookahead must be between 1 and {MAX_LOOKAHEAD}, got {lookahead}")
         key = (int(command), m)
         if key not in self._cache:
             q = self._normalised(self.log_phi(command))
@@ -304,6 +292,22 @@ class PlannerStream:
         self.frame = int(planner.cut_frames[self.cut])
         self.cluster = int(planner.cut_cluster[self.cut])
         self._last = None       # (source frames of the last segment, its end state) for interrupt()
+
+    @property
+    def last(self) -> tuple | None:
+        """The last subsequence planned, ``(y, z, triplet)`` (what :meth:`interrupt` may shorten), or None."""
+        return self._last
+
+    def resume(self, cut: int, frame: int, last: tuple | None = None) -> None:
+        """Continue from source ``frame`` standing for cut point ``cut``.
+
+        A re-plan goes back to where an already shown segment ends; ``last``
+        is that segment's :attr:`last` record, so that :meth:`interrupt` can
+        still leave it early.
+        """
+        self.cut, self.frame = int(cut), int(frame)
+        self.cluster = int(self.p.cut_cluster[self.cut])
+        self._last = last
 
     def first(self) -> tuple[np.ndarray, ...]:
         """The starting frame (the start cut point itself)."""

@@ -39,9 +39,7 @@ import os
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.sparse import coo_matrix, csr_matrix
-from scipy.sparse.csgraph import connected_components, dijkstra
-
+from .cutgraph import live_clusters, route_times, subsequences
 from .errors import MimicError
 
 _BLOCK = 2048
@@ -216,35 +214,26 @@ def _waypoints(Z: np.ndarray, cut_frames: np.ndarray, theta_abs: float) -> np.nd
     return out
 
 
-def _graph_stats(cut_frames: np.ndarray, cut_cluster: np.ndarray, clip_of: np.ndarray,
+def _graph_stats(cut_frames: np.ndarray, cut_cluster: np.ndarray, clip_starts: np.ndarray,
                  labels: np.ndarray, n_clusters: int) -> dict:
-    """Connectivity of the cut-point graph (consecutive cut points in a clip)."""
-    K = len(cut_frames)
-    if K < 2:
+    """Connectivity and controllability of the cut-point graph (:mod:`mimic.cutgraph`)."""
+    sub = subsequences(cut_frames, clip_starts)
+    if sub.size == 0:
         return {"coverage": 0.0, "labels_covered": 0, "n_transitions": 0}
-    same = clip_of[cut_frames[1:]] == clip_of[cut_frames[:-1]]
-    a, b = cut_cluster[:-1][same], cut_cluster[1:][same]
-    if a.size == 0:
-        return {"coverage": 0.0, "labels_covered": 0, "n_transitions": 0}
-    g = coo_matrix((np.ones(a.size), (a, b)), shape=(n_clusters, n_clusters)).tocsr()
-    _, comp = connected_components(g, directed=True, connection="strong")
-    sizes = np.bincount(comp[a][comp[a] == comp[b]], minlength=comp.max() + 1)
-    big = int(sizes.argmax())
-    in_big = (comp[a] == big) & (comp[b] == big)
-    start_frames = cut_frames[:-1][same]
-    dur = cut_frames[1:][same] - start_frames
-    tlab = labels[(start_frames + cut_frames[1:][same]) // 2]      # label shown by each subsequence
+    a, b = cut_cluster[sub], cut_cluster[sub + 1]
+    live, _ = live_clusters(n_clusters, a, b)
+    in_big = live[a] & live[b]
+    start_frames = cut_frames[sub]
+    dur = cut_frames[sub + 1] - start_frames
+    tlab = labels[(start_frames + cut_frames[sub + 1]) // 2]      # label shown by each subsequence
     lab = tlab[in_big]
-    # worst case, over the clusters of the big component and the labels, of the shortest playing
+    # worst case, over the clusters of the live component and the labels, of the shortest playing
     # time (frames) until a subsequence of that label can start: how controllable the graph is
-    W = np.full((n_clusters, n_clusters), np.inf)
-    np.minimum.at(W, (a[in_big], b[in_big]), dur[in_big].astype(float))
-    G = csr_matrix(np.where(np.isfinite(W), W, 0.0))
-    nodes = np.flatnonzero(comp == big)
+    nodes = np.flatnonzero(live)
     reach = 0.0
     for r in np.unique(lab[lab >= 0]):
         goals = np.unique(a[in_big][lab == r])
-        d = dijkstra(G.T, indices=goals, min_only=True)
+        d = route_times(n_clusters, a[in_big], b[in_big], dur[in_big].astype(float), goals)
         reach = max(reach, float(np.max(d[nodes])))
     return {"coverage": float(in_big.mean()), "labels_covered": int(np.unique(lab[lab >= 0]).size),
             "n_transitions": int(a.size), "reach_frames": reach,
@@ -313,8 +302,8 @@ def segment(Z: np.ndarray, clip_starts: np.ndarray, clip_stops: np.ndarray, labe
         n_medoids = int(n_medoids)
         if n_medoids < 2:
             raise MimicError(f"medoids must be at least 2, got {n_medoids}")
-        if n_medoids >= n:
-            raise MimicError(f"medoids ({n_medoids}) must be fewer than the frames ({n})")
+        if n_medoids >= n // 2:
+            raise MimicError(f"medoids ({n_medoids}) must be fewer than half the frames ({n // 2} of {n})")
     if not isinstance(theta, str) and not (theta > 0):
         raise MimicError(f"theta must be positive, got {theta}")
     if n < 8:
@@ -351,7 +340,7 @@ def segment(Z: np.ndarray, clip_starts: np.ndarray, clip_stops: np.ndarray, labe
             mc = _merge_close(Z, med, th_abs)
             cf, cc, cd = _cut_points(near_idx, near_dist, mc, clip_of, clip_starts, clip_stops,
                                      th_abs, min_gap, min_cluster_size)
-            st = _graph_stats(cf, cc, clip_of, labels, int(mc.max()) + 1)
+            st = _graph_stats(cf, cc, clip_starts, labels, int(mc.max()) + 1)
             cand = (th, mc, cf, cc, cd, st)
             reach_s = st.get("reach_frames", np.inf) / fps
             score = (st["labels_covered"], min(st["coverage"], min_coverage), -reach_s)
@@ -393,7 +382,7 @@ def segment(Z: np.ndarray, clip_starts: np.ndarray, clip_stops: np.ndarray, labe
     for t in tries:
         del t["_cand"]
     if len(cf) < 2:
-        raise MimicError("segmentation found fewer than 2 cut points; try a larger --theta or fewer --medoids")
+        raise MimicError("segmentation found fewer than 2 cut points; try a larger theta or fewer medoids")
     reps, cc = _relabel(med, mc, cf, cc)
     report = {"k_medoids": km.method, "tries": tries, "auto_medoids": n_medoids == "auto",
               "auto_theta": theta == "auto", "coverage": st["coverage"], "labels_covered": st["labels_covered"],

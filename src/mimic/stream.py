@@ -1,12 +1,16 @@
-"""Real-time synthesis for one viewer session: clock, controller state, planner, views.
+"""Real-time synthesis for one viewer session: the planning buffer and the clock that drains it.
 
 Data flow (one session)::
 
     command ──► SynthesisStream ──(planned subsequences, ≤ horizon ahead)──►
-        take(n) ──► Timeline chunk ──► View.render ──► raw frame ──► View.encode ──► bytes
+        take(n) ──► Timeline chunk ──► view.render ──► raw frame ──► view.encode ──► bytes
                                                                         ▲
     ViewStream.tick(now): how many frames the real-time clock says are due;
     all of them advance the stream, only the newest one is encoded.
+
+The views (:mod:`mimic.viewer.views`) and the network outbox
+(:mod:`mimic.viewer.messages`) are the viewer's; this module only needs a
+view object with ``render_with_states`` and ``restore``.
 
 Vocabulary
 ----------
@@ -44,19 +48,17 @@ shown frame whose source label is the requested one).  Times come from the
 """
 from __future__ import annotations
 
-import io
 import math
 import time
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from .errors import MimicError
 from .timeline import Timeline
 
-__all__ = ["SynthesisStream", "Request", "ViewStream", "TickResult", "Outbox", "View", "MocapView",
-           "VideoView", "FaceView", "view_for", "slice_timeline"]
+__all__ = ["SynthesisStream", "Request", "ViewStream", "TickResult"]
 
 
 # --------------------------------------------------------------------------- planning
@@ -71,7 +73,7 @@ class _Segment:
     end_cut: int            # planner cut index of the stream's state at the end
     command: int            # command it was planned under
     end_frame: int = -1     # source frame where it ends (the cut point or one of its waypoints)
-    last: tuple | None = None   # the planner stream's record of it (for PlannerStream.interrupt)
+    last: tuple | None = None   # the planner stream's record of it (PlannerStream.last, for interrupt)
 
     @property
     def stop(self) -> int:
@@ -170,7 +172,7 @@ class SynthesisStream:
         pos, prev, blend, cl = self._ps.next_segment()
         ps = self._ps
         self._segments.append(_Segment(self.planned_until, pos, prev, blend, cl, ps.cut, ps.command, int(ps.frame),
-                                       getattr(ps, "_last", None)))
+                                       ps.last))
 
     def _fill(self) -> None:
         while self.buffered < self.horizon:
@@ -198,13 +200,10 @@ class SynthesisStream:
             self.n_dropped_frames += dropped
             last = keep[-1]
             ps = self._ps
-            ps.cut, ps.frame = int(last.end_cut), int(last.end_frame)
-            ps.cluster = int(self.planner.cut_cluster[last.end_cut])
+            ps.resume(int(last.end_cut), int(last.end_frame), last.last)
             ps.command = label
-            if hasattr(ps, "_last"):
-                ps._last = last.last
             shown = self.head - last.start
-            if hasattr(ps, "interrupt") and last.last is not None and 0 < shown < len(last.pos):
+            if last.last is not None and 0 < shown < len(last.pos):
                 # the subsequence on screen may be left early at a waypoint that reaches the label sooner
                 seg = (last.pos, last.prev, last.blend, last.cluster)
                 cut = ps.interrupt(shown, seg)
@@ -282,205 +281,6 @@ class SynthesisStream:
         return [(s.start, s.stop, s.command) for s in self._segments]
 
 
-def slice_timeline(tl: Timeline, a: int, b: int) -> Timeline:
-    """Frames ``a:b`` of a timeline."""
-    return Timeline(fps=tl.fps, pos=tl.pos[a:b], prev_pos=tl.prev_pos[a:b], blend=tl.blend[a:b],
-                    cluster=tl.cluster[a:b], label=tl.label[a:b], command=tl.command[a:b],
-                    label_names=tl.label_names, clip_names=tl.clip_names, clip_starts=tl.clip_starts,
-                    clip_stops=tl.clip_stops)
-
-
-# --------------------------------------------------------------------------- views
-
-class View:
-    """Turns consecutive timeline chunks into per-frame view payloads.
-
-    Subclasses set ``kind`` and implement :meth:`render` (every frame of a
-    chunk, keeping any rolling state) and :meth:`encode` (one raw frame to
-    the bytes of a ``frame`` message).  ``render`` is called with the
-    chunks of one stream in order; ``setup`` is the static description sent
-    in the ``hello`` message.
-    """
-
-    kind = ""
-
-    def setup(self) -> dict:
-        return {}
-
-    def render(self, chunk: Timeline) -> list:
-        raise NotImplementedError
-
-    def render_with_states(self, chunk: Timeline) -> tuple[list, list]:
-        """``render`` plus the rolling state after each frame (for :meth:`restore`)."""
-        return self.render(chunk), [None] * len(chunk)
-
-    def restore(self, state) -> None:
-        """Go back to a state from :meth:`render_with_states` (None: the state before any frame)."""
-
-    def encode(self, raw) -> bytes:
-        raise NotImplementedError
-
-
-def _up_to_y(up: str) -> np.ndarray:
-    """Rotation from file axes to a Y-up world (the BVH adapter's analysis frame)."""
-    if str(up).lower() == "z":
-        return np.array([[1.0, 0, 0], [0, 0, 1.0], [0, -1.0, 0]])
-    return np.eye(3)
-
-
-class MocapView(View):
-    """BVH models: world positions of joints and end sites, float32 ``(P, 3)``, Y up.
-
-    Each chunk is rendered with the BVH adapter (:func:`~mimic.formats.bvh.render_channels`)
-    together with the last frame of the previous chunk; the chunk is then
-    turned about the vertical and shifted so that this overlap frame lands
-    where it was shown before.  ``render_channels`` starts every timeline at
-    its first source frame's position and heading and integrates root
-    motion from there, so the re-aligned chunks join into exactly the motion
-    one render of the whole stream would give (tested).
-    """
-
-    kind = "mocap"
-
-    def __init__(self, source):
-        from .formats import bvh
-        from .ops import rotations as rot
-
-        self._bvh, self._rot = bvh, rot
-        self.source = source
-        self.skeleton = bvh.Skeleton.from_meta(source.meta["skeleton"])
-        self.C = _up_to_y(source.meta.get("up", "y"))
-        self.parents = list(self.skeleton.parents) + list(self.skeleton.end_parents)
-        self.names = list(self.skeleton.names) + [f"{self.skeleton.names[p]}_end" for p in self.skeleton.end_parents]
-        ch0 = np.asarray(source.arrays["channels"][:1], dtype=np.float64)
-        P0 = self._fk(ch0)[0][0]
-        self.height = float(P0[:, 1].max() - P0[:, 1].min()) or 1.0
-        self._last: Timeline | None = None
-        self._last_R0: np.ndarray | None = None
-        self._last_root: np.ndarray | None = None
-
-    def _fk(self, ch):
-        P, G = self._bvh.forward_kinematics(self.skeleton, ch, include_end_sites=True, return_rotations=True)
-        return P @ self.C.T, self.C @ G[:, 0] @ self.C.T
-
-    def setup(self) -> dict:
-        return {"parents": self.parents, "names": self.names, "height": self.height, "up": "y",
-                "dtype": "float32", "shape": [len(self.parents), 3]}
-
-    def render(self, chunk: Timeline) -> list[np.ndarray]:
-        return self.render_with_states(chunk)[0]
-
-    def render_with_states(self, chunk: Timeline) -> tuple[list, list]:
-        tl = chunk if self._last is None else Timeline.concat([self._last, chunk])
-        off = 0 if self._last is None else 1
-        ch = self._bvh.render_channels(self.source, tl)
-        P, R0 = self._fk(ch)
-        if self._last is not None:
-            a = float(self._rot.heading_angle(self._last_R0 @ R0[0].T))
-            Ry = self._rot.yaw_R(a)
-            P = (P - P[0, 0]) @ Ry.T + self._last_root
-            R0 = Ry[None] @ R0
-        states = [(slice_timeline(tl, i, i + 1), R0[i], P[i, 0].copy()) for i in range(off, len(tl))]
-        self.restore(states[-1])
-        return list(P[off:].astype(np.float32)), states
-
-    def restore(self, state) -> None:
-        self._last, self._last_R0, self._last_root = state if state is not None else (None, None, None)
-
-    def encode(self, raw: np.ndarray) -> bytes:
-        return np.ascontiguousarray(raw, dtype="<f4").tobytes()
-
-
-class VideoView(View):
-    """Video models: RGB frames, sent as JPEG (Pillow)."""
-
-    kind = "video"
-
-    def __init__(self, source, render_frames, quality: int = 80):
-        self.source = source
-        self._render = render_frames
-        self.quality = int(quality)
-        h, w = self._probe()
-        self.height, self.width = h, w
-
-    def _probe(self) -> tuple[int, int]:
-        fr = self._render(self.source, _one_frame_timeline(self.source))
-        return int(fr.shape[1]), int(fr.shape[2])
-
-    def setup(self) -> dict:
-        return {"width": self.width, "height": self.height, "encoding": "jpeg"}
-
-    def render(self, chunk: Timeline) -> list[np.ndarray]:
-        return list(np.asarray(self._render(self.source, chunk)))
-
-    def encode(self, raw: np.ndarray) -> bytes:
-        from PIL import Image
-
-        img = np.asarray(raw)
-        if img.dtype != np.uint8:
-            img = np.clip(img, 0, 255).astype(np.uint8)
-        if img.ndim == 2:
-            img = np.repeat(img[..., None], 3, axis=2)
-        buf = io.BytesIO()
-        Image.fromarray(img[..., :3]).save(buf, format="JPEG", quality=self.quality)
-        return buf.getvalue()
-
-
-class FaceView(View):
-    """Landmark models: 2D points, float32 ``(P, 2)`` in image pixels."""
-
-    kind = "face"
-
-    def __init__(self, source, render_points, edges=None, size=None):
-        self.source = source
-        self._render = render_points
-        self.edges = [] if edges is None else [[int(a), int(b)] for a, b in edges]
-        pts = np.asarray(self._render(self.source, _one_frame_timeline(self.source)))[0]
-        self.n_points = int(pts.shape[0])
-        self.size = size
-
-    def setup(self) -> dict:
-        return {"n_points": self.n_points, "edges": self.edges, "size": self.size, "dtype": "float32",
-                "shape": [self.n_points, 2]}
-
-    def render(self, chunk: Timeline) -> list[np.ndarray]:
-        pts = np.asarray(self._render(self.source, chunk), dtype=np.float32)
-        return list(pts[..., :2])
-
-    def encode(self, raw: np.ndarray) -> bytes:
-        return np.ascontiguousarray(raw, dtype="<f4").tobytes()
-
-
-def _one_frame_timeline(source) -> Timeline:
-    st = np.asarray(source.clip_starts, dtype=np.int64)
-    return Timeline(fps=float(source.fps), pos=np.array([float(st[0])]), prev_pos=np.array([np.nan]),
-                    blend=np.zeros(1, np.float32), cluster=np.zeros(1, np.int32), label=np.zeros(1, np.int32),
-                    command=np.full(1, -1, np.int32), label_names=[], clip_names=list(source.clip_names),
-                    clip_starts=st, clip_stops=np.asarray(source.clip_stops, dtype=np.int64))
-
-
-def view_for(model) -> View:
-    """The view of a model's format (raises MimicError for a format the viewer cannot show)."""
-    src = model.source()
-    fmt = model.format_
-    if fmt == "bvh":
-        return MocapView(src)
-    if fmt == "video":
-        from .formats import video
-
-        def render_frames(source, tl):
-            return np.stack(list(video.compose_frames(source.arrays["frames"], tl)))
-
-        return VideoView(src, render_frames)
-    if fmt == "landmarks":
-        from .formats import landmarks
-
-        size = np.asarray(src.arrays["frame_size"]).reshape(-1, 2).max(axis=0)
-        return FaceView(src, landmarks.landmarks_from_timeline, edges=src.meta.get("edges", []),
-                        size=[int(size[0]), int(size[1])])
-    raise MimicError(f"the viewer cannot show {fmt!r} models (it shows bvh, video and landmarks models)")
-
-
 # --------------------------------------------------------------------------- session
 
 @dataclass
@@ -503,9 +303,9 @@ class ViewStream:
     Parameters
     ----------
     model : MotionModel
-    view : View or None
-        Default: :func:`view_for` the model.  ``False`` renders nothing
-        (``raw`` is None; for tests and benchmarks of the planner alone).
+    view : view or None
+        Renders the frames (a :mod:`mimic.viewer.views` view); None renders
+        nothing (``raw`` is None; for tests and benchmarks of the planner alone).
     seed, horizon_s, lookahead
         See :class:`SynthesisStream`.
     rate : float or None
@@ -519,12 +319,12 @@ class ViewStream:
         Longest recording kept (older frames are dropped).
     """
 
-    def __init__(self, model, view=None, seed: int = 0, horizon_s: float = 0.5, lookahead: int | None = None,
+    def __init__(self, model, view, seed: int = 0, horizon_s: float = 0.5, lookahead: int | None = None,
                  rate: float | None = None, max_catchup_s: float = 1.0, render_batch: int = 16,
                  record_limit_s: float = 600.0):
         self.model = model
         self.stream = SynthesisStream(model, seed=seed, horizon_s=horizon_s, lookahead=lookahead)
-        self.view = view_for(model) if view is None else (view or None)
+        self.view = view or None
         self.rate = float(rate or model.fps_)
         if not (self.rate > 0 and math.isfinite(self.rate)):
             raise MimicError(f"frame rate must be positive, got {rate}")
@@ -594,7 +394,7 @@ class ViewStream:
             # render the rest of the chunk plus frames ahead inside the committed segment
             start = self.stream.head - rest
             ahead = max(0, min(self.stream.committed_until(), start + max(self.render_batch, rest)) - self.stream.head)
-            tl = chunk if have == 0 else slice_timeline(chunk, have, n)
+            tl = chunk if have == 0 else chunk.slice(have, n)
             if ahead:
                 tl = Timeline.concat([tl, self.stream.peek(ahead)])
             frames, states = self.view.render_with_states(tl)
@@ -640,44 +440,3 @@ class ViewStream:
         if not parts:
             return None
         return Timeline.concat(parts)
-
-
-# --------------------------------------------------------------------------- outbox
-
-@dataclass
-class Outbox:
-    """Messages waiting to be sent to one client, stale ones collapsed.
-
-    A message with a collapse key replaces any unsent message with the same
-    key (a slow client gets the newest frame, not a growing queue); other
-    messages queue in order, at most ``max_events`` of them (older ones
-    beyond that are dropped and counted).
-    """
-
-    max_events: int = 64
-    _keyed: dict = field(default_factory=dict)
-    _events: deque = field(default_factory=deque)
-    collapsed: int = 0
-    dropped_events: int = 0
-
-    def put(self, item, key: str | None = None) -> None:
-        if key is not None:
-            if key in self._keyed:
-                self.collapsed += 1
-                del self._keyed[key]         # re-insert: keeps order of arrival among keys
-            self._keyed[key] = item
-        else:
-            self._events.append(item)
-            while len(self._events) > self.max_events:
-                self._events.popleft()
-                self.dropped_events += 1
-
-    def __len__(self) -> int:
-        return len(self._keyed) + len(self._events)
-
-    def pop_all(self) -> list:
-        """Everything pending: events first (in order), then the newest of each key."""
-        out = list(self._events) + list(self._keyed.values())
-        self._events.clear()
-        self._keyed.clear()
-        return out

@@ -16,8 +16,17 @@ from __future__ import annotations
 import csv
 import io
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
+
+from .errors import MimicError
+
+__all__ = ["Timeline", "COLUMNS"]
+
+#: The timeline CSV's columns, in order (written by :meth:`Timeline.to_csv`, read by :meth:`Timeline.from_csv`).
+COLUMNS = ("frame", "time_s", "source_clip", "source_frame", "blend", "cluster", "label", "command",
+           "blend_clip", "blend_frame", "source_pos")
 
 
 @dataclass
@@ -82,8 +91,7 @@ class Timeline:
         """CSV with a header row; one row per output frame."""
         buf = io.StringIO()
         w = csv.writer(buf, lineterminator="\n")
-        w.writerow(["frame", "time_s", "source_clip", "source_frame", "blend", "cluster", "label",
-                    "command", "blend_clip", "blend_frame", "source_pos"])
+        w.writerow(COLUMNS)
         fi = self.frame_index()
         ci = self.clip()
         has_prev = ~np.isnan(self.prev_pos)
@@ -101,6 +109,91 @@ class Timeline:
                         f"{float(self.blend[t]):.4f}", int(self.cluster[t]), lab, cmd, bc, bf,
                         f"{float(self.pos[t]):.3f}"])
         return buf.getvalue()
+
+    @classmethod
+    def from_csv(cls, path: str | Path, *, fps: float, label_names: list[str], clip_names: list[str],
+                 clip_starts, clip_stops) -> "Timeline":
+        """Read a timeline CSV written by :meth:`to_csv` (``mimic synth --timeline``) back.
+
+        Parameters
+        ----------
+        path : str or Path
+        fps, label_names, clip_names, clip_starts, clip_stops
+            The model's (labels and clips are named in the CSV).
+
+        Returns
+        -------
+        Timeline
+            ``pos`` from ``source_pos``; ``prev_pos`` from ``blend_clip`` and
+            ``blend_frame`` (NaN where empty).
+        """
+        path = Path(path)
+        try:
+            text = path.read_text(encoding="utf-8")
+        except FileNotFoundError:
+            raise MimicError(f"{path}: no such timeline file") from None
+        except (OSError, UnicodeDecodeError) as exc:
+            raise MimicError(f"cannot read timeline {path}: {getattr(exc, 'strerror', None) or exc}") from None
+        rows = list(csv.reader(text.splitlines()))
+        if not rows or tuple(c.strip() for c in rows[0]) != COLUMNS:
+            raise MimicError(f"{path}: a timeline CSV starts with the header {','.join(COLUMNS)}")
+        rows = [r for r in rows[1:] if r and any(c.strip() for c in r)]
+        if not rows:
+            raise MimicError(f"{path}: the timeline has no frames")
+        clip_starts = np.asarray(clip_starts, dtype=np.int64)
+        clip_stops = np.asarray(clip_stops, dtype=np.int64)
+        clip_ix = {n: i for i, n in enumerate(clip_names)}
+        lab_ix = {n: i for i, n in enumerate(label_names)}
+        T = len(rows)
+        pos = np.empty(T)
+        prev = np.full(T, np.nan)
+        blend = np.zeros(T, dtype=np.float32)
+        cluster = np.zeros(T, dtype=np.int32)
+        label = np.full(T, -1, dtype=np.int32)
+        command = np.full(T, -1, dtype=np.int32)
+        for t, r in enumerate(rows):
+            where = f"{path}:{t + 2}"
+            if len(r) != len(COLUMNS):
+                raise MimicError(f"{where}: expected {len(COLUMNS)} columns, got {len(r)}")
+            d = dict(zip(COLUMNS, (c.strip() for c in r)))
+            try:
+                if int(d["frame"]) != t:
+                    raise MimicError(f"{where}: frame {d['frame']} out of order (expected {t})")
+                pos[t] = float(d["source_pos"])
+                blend[t] = float(d["blend"])
+                cluster[t] = int(d["cluster"])
+                sf = int(d["source_frame"])
+            except ValueError:
+                raise MimicError(f"{where}: malformed number") from None
+            if d["source_clip"] not in clip_ix:
+                raise MimicError(f"{where}: clip {d['source_clip']!r} is not in the model")
+            c = clip_ix[d["source_clip"]]
+            if not (np.isfinite(pos[t]) and clip_starts[0] <= pos[t] <= clip_stops[-1] - 1):
+                raise MimicError(f"{where}: source_pos {d['source_pos']} is outside the model's frames")
+            if int(round(pos[t])) != clip_starts[c] + sf:
+                raise MimicError(f"{where}: source_pos does not match source_clip/source_frame (wrong model?)")
+            for key, arr in (("label", label), ("command", command)):
+                if d[key]:
+                    if d[key] not in lab_ix:
+                        raise MimicError(f"{where}: label {d[key]!r} is not in the model")
+                    arr[t] = lab_ix[d[key]]
+            if d["blend_clip"]:
+                if d["blend_clip"] not in clip_ix:
+                    raise MimicError(f"{where}: clip {d['blend_clip']!r} is not in the model")
+                try:
+                    prev[t] = clip_starts[clip_ix[d["blend_clip"]]] + int(d["blend_frame"])
+                except ValueError:
+                    raise MimicError(f"{where}: malformed blend_frame") from None
+        return cls(fps=float(fps), pos=pos, prev_pos=prev, blend=blend, cluster=cluster, label=label,
+                        command=command, label_names=list(label_names), clip_names=list(clip_names),
+                        clip_starts=clip_starts, clip_stops=clip_stops)
+
+    def slice(self, a: int, b: int) -> "Timeline":
+        """Frames ``a:b``."""
+        return Timeline(fps=self.fps, pos=self.pos[a:b], prev_pos=self.prev_pos[a:b], blend=self.blend[a:b],
+                        cluster=self.cluster[a:b], label=self.label[a:b], command=self.command[a:b],
+                        label_names=self.label_names, clip_names=self.clip_names, clip_starts=self.clip_starts,
+                        clip_stops=self.clip_stops)
 
     @staticmethod
     def concat(parts: list["Timeline"]) -> "Timeline":

@@ -1,77 +1,9 @@
-"""Format adapters, chosen by file suffix."""
+"""Format adapters: one module (or package) per format, each reading files to a FrameSet and
+rendering a Timeline back from the original frames.  :mod:`.registry` chooses one by suffix."""
 from __future__ import annotations
 
-from pathlib import Path
-
-from ..errors import MimicError
 from .base import FormatAdapter, Source, atomic_output
-
-_REGISTRY: dict[str, type[FormatAdapter]] = {}
-
-
-def register(cls: type[FormatAdapter]) -> type[FormatAdapter]:
-    _REGISTRY[cls.name] = cls
-    return cls
-
-
-def _load_builtin() -> None:
-    # Imported on first use of the registry, not at package import, so that
-    # `import mimic` and the core stages stay light.
-    from . import bvh, c3d, landmarks, video  # noqa: F401
-
-
-def adapter_for_name(name: str) -> FormatAdapter:
-    _load_builtin()
-    if name not in _REGISTRY:
-        raise MimicError(f"unknown format {name!r} (known: {', '.join(sorted(_REGISTRY))})")
-    return _REGISTRY[name]()
-
-
-def adapter_for_path(path: str | Path, output: bool = False) -> FormatAdapter:
-    _load_builtin()
-    if not output and Path(path).is_dir():  # image folders (video adapter)
-        for cls in _REGISTRY.values():
-            if getattr(cls, "reads_folders", False):
-                return cls()
-    suffix = Path(path).suffix.lower()
-    # for an output suffix several adapters may write (.mp4: video, face landmarks), the one that also
-    # reads it owns it; the name breaks ties, so the answer never depends on import order
-    owners = [c for c in _REGISTRY.values() if suffix in (c.output_suffixes if output else c.suffixes)]
-    owners.sort(key=lambda c: (suffix not in c.suffixes, c.name))
-    if owners:
-        return owners[0]()
-    known = sorted({s for c in _REGISTRY.values() for s in (c.output_suffixes if output else c.suffixes)})
-    raise MimicError(f"{path}: unsupported file type {suffix or '(none)'!r} (supported: {', '.join(known)})")
-
+from .registry import adapter_for_name, adapter_for_path, read_inputs, register
 
 __all__ = ["FormatAdapter", "Source", "atomic_output", "adapter_for_name", "adapter_for_path", "read_inputs",
            "register"]
-
-
-def read_inputs(paths, fps: float | None = None, labels_csv=None, **options):
-    """Read input files of one format into one multi-clip FrameSet.
-
-    Labels default to each file's stem; ``labels_csv`` (header
-    ``file,start_s,end_s,label``) overrides them per time range.
-    """
-    from ..frames import apply_label_ranges, concat_clips, read_label_ranges
-
-    paths = [Path(p) for p in paths]
-    if not paths:
-        raise MimicError("no input files given")
-    for p in paths:
-        if not (p.is_file() or p.is_dir()):
-            raise MimicError(f"{p}: no such file")
-    adapters = [adapter_for_path(p) for p in paths]
-    if len({a.name for a in adapters}) > 1:
-        raise MimicError("all inputs must be of one format: " + ", ".join(sorted({a.name for a in adapters})))
-    ad = adapters[0]
-    parts = [ad.read(p, fps=fps, **options) for p in paths]
-    ad.check_compatible(parts)
-    fs = concat_clips(parts)
-    names = [p.name for p in paths]
-    if len(set(names)) != len(names):
-        raise MimicError("two inputs share a file name; rename one so labels and clips stay unambiguous")
-    if labels_csv is not None:
-        fs = apply_label_ranges(fs, read_label_ranges(labels_csv), names)
-    return fs

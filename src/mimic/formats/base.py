@@ -1,13 +1,14 @@
-"""The format-adapter interface and helpers shared by all adapters.
+"""The format-adapter interface and the helpers adapters share.
 
 An adapter turns files of one format into a :class:`~mimic.frames.FrameSet`
 and renders a :class:`~mimic.timeline.Timeline` back into that format from
 the original frames.  The motion model never imports an adapter; the
-registry in :mod:`mimic.formats` picks one by file suffix.
+registry (:mod:`mimic.formats.registry`) picks one by file suffix.
 """
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import tempfile
 from dataclasses import dataclass
@@ -16,8 +17,14 @@ from typing import Iterator
 
 import numpy as np
 
+from ..errors import MimicError
 from ..frames import FrameSet
 from ..timeline import Timeline
+
+
+#: Seconds: the time constant that turns velocity features into lengths (the displacement over this
+#: time), so they compare with position features.  Shared by the mocap adapters.
+VELOCITY_TAU_S = 0.1
 
 
 @dataclass
@@ -98,3 +105,58 @@ def stream_rates(timeline: Timeline, which: str = "pos") -> np.ndarray:
         ok = np.isfinite(d) & (d >= 0) & (d <= 3)
         r[1:] = np.where(ok, d, 1.0)
     return r
+
+
+def timeline_streams(timeline: Timeline, n_src: int):
+    """Both streams of a timeline, checked against a source of ``n_src`` frames.
+
+    Returns ``(lo, hi, frac, plo, phi, pfrac, w, has_prev)``: the shown
+    stream's neighbours and fraction (:meth:`Timeline.interp`), the same for
+    the blended-out stream, its weight ``w`` (0 outside transitions) and the
+    mask of frames that have one.
+    """
+    pos = np.asarray(timeline.pos, dtype=np.float64)
+    if not np.all(np.isfinite(pos)):
+        raise MimicError("the timeline has non-finite source positions")
+    prev = np.asarray(timeline.prev_pos, dtype=np.float64)
+    blend = np.asarray(timeline.blend, dtype=np.float64)
+    has_prev = np.isfinite(prev) & (blend > 0)
+    used = np.concatenate([pos, prev[has_prev]])
+    if used.min() < -1e-6 or used.max() > n_src - 1 + 1e-6:
+        bad = used.min() if used.min() < 0 else used.max()
+        raise MimicError(f"the timeline refers to source frame {bad:g}, but the source has {n_src} frames")
+    if len(timeline.clip_stops) and int(timeline.clip_stops[-1]) != n_src:
+        raise MimicError(f"the timeline was made for {int(timeline.clip_stops[-1])} source frames, "
+                         f"but the source has {n_src}")
+    lo, hi, fr = timeline.interp("pos")
+    plo, phi, pfr = timeline.interp("prev_pos")
+    w = np.where(has_prev, np.clip(blend, 0.0, 1.0), 0.0)
+    return lo, hi, fr, plo, phi, pfr, w, has_prev
+
+
+
+def resample_indices(n: int, file_fps: float, fps: float | None) -> tuple[np.ndarray | None, float]:
+    """Frames to keep when reading ``n`` frames at ``file_fps`` as ``fps``.
+
+    Returns ``(indices or None, rate)``.  ``None`` (keep all) when ``fps`` is
+    not given or equals the file's rate within 1e-3 relative (the rate is
+    then ``fps`` exactly, so that files share one rate).  An integer ratio
+    ``file_fps / fps >= 2`` takes every k-th frame; otherwise every frame
+    ``k / fps`` of the new timeline (up to the file's duration) takes the
+    nearest source frame.  Frames are picked, never interpolated.
+    """
+    if fps is None:
+        return None, float(file_fps)
+    if not (fps > 0 and math.isfinite(fps)):
+        raise MimicError(f"fps must be positive, got {fps}")
+    fps = float(fps)
+    if abs(file_fps - fps) <= 1e-3 * fps:
+        return None, fps
+    ratio = file_fps / fps
+    k = round(ratio)
+    if k >= 2 and abs(ratio - k) <= 1e-3 * ratio:
+        return np.arange(0, n, k), fps
+    dur = (n - 1) / file_fps
+    t = np.arange(int(math.floor(dur * fps + 1e-9)) + 1) / fps
+    return np.minimum(np.rint(t * file_fps).astype(np.int64), n - 1), fps
+

@@ -37,9 +37,9 @@ import numpy as np
 from ..errors import MimicError
 from ..frames import FrameSet
 from ..timeline import Timeline
-from . import register
-from .base import FormatAdapter, Source, atomic_output, stream_rates
-from .bvh import TAU, _streams, _up_matrix, public_mode, resample_indices
+from ..ops.skeleton import up_matrix
+from .base import VELOCITY_TAU_S as TAU
+from .base import FormatAdapter, Source, atomic_output, resample_indices, stream_rates, timeline_streams
 
 __all__ = ["C3DAdapter", "read_c3d_points"]
 
@@ -132,7 +132,6 @@ def _fill_gaps(X: np.ndarray, missing: np.ndarray, keep: np.ndarray) -> np.ndarr
     return X
 
 
-@register
 class C3DAdapter(FormatAdapter):
     """C3D motion capture marker files (``.c3d``)."""
 
@@ -141,9 +140,9 @@ class C3DAdapter(FormatAdapter):
     output_suffixes = (".c3d",)
 
     def read(self, path: Path, fps: float | None = None, up: str = "z", **options) -> FrameSet:
-        """Read one C3D file; ``fps`` resamples by picking frames (see :func:`mimic.formats.bvh.resample_indices`)."""
+        """Read one C3D file; ``fps`` resamples by picking frames (see :func:`mimic.formats.base.resample_indices`)."""
         path = Path(path)
-        Cm = _up_matrix(up)
+        Cm = up_matrix(up)
         X, missing, rate, labels, units = read_c3d_points(path)
         keep = ~missing.all(axis=0)
         if not keep.any():
@@ -167,9 +166,7 @@ class C3DAdapter(FormatAdapter):
             "features": {"positions": [0, 3 * M], "centroid_velocity": [3 * M, 3 * M + 2], "tau_s": TAU},
         }
         arrays = {"rel": rel, "centroid": cen, "step": step}
-        return FrameSet(features=feats.astype(np.float32), fps=out_fps, clip_starts=[0], clip_stops=[n],
-                        clip_names=[path.stem], labels=np.zeros(n, dtype=np.int32), label_names=[path.stem],
-                        format="c3d", source=arrays, source_meta=meta, speed=np.hypot(v[:, 0], v[:, 2]))
+        return FrameSet.single_clip(feats, out_fps, path.stem, self.name, arrays, meta, speed=np.hypot(v[:, 0], v[:, 2]))
 
     def check_compatible(self, parts: list[FrameSet]) -> None:
         if not parts:
@@ -203,7 +200,6 @@ class C3DAdapter(FormatAdapter):
                 c.write(str(tmp))
             except Exception as exc:
                 raise MimicError(f"cannot write {out}: {exc}") from None
-            public_mode(tmp)
 
 
 def render_points(source: Source, timeline: Timeline) -> np.ndarray:
@@ -216,7 +212,7 @@ def render_points(source: Source, timeline: Timeline) -> np.ndarray:
     T = len(timeline)
     if T == 0:
         raise MimicError("the timeline has no frames")
-    lo, hi, fr, plo, phi, pfr, w, has_prev = _streams(timeline, n_src)
+    lo, hi, fr, plo, phi, pfr, w, has_prev = timeline_streams(timeline, n_src)
 
     def lerp(a, i, j, f):
         f = f.reshape(f.shape + (1,) * (a.ndim - 1))
@@ -235,7 +231,7 @@ def render_points(source: Source, timeline: Timeline) -> np.ndarray:
     root[:, 1] = c[:, 1]
     for k, ax in ((0, 0), (1, 2)):
         root[:, ax] = c[0, ax] + np.concatenate([[0.0], np.cumsum(s[1:, k])])
-    Cm = _up_matrix(meta.get("up", "z"))
+    Cm = up_matrix(meta.get("up", "z"))
     X = (P + root[:, None, :]) @ Cm  # back to file coordinates
     out = np.full((T, len(meta["labels"]), 3), np.nan)
     out[:, meta["kept"]] = X

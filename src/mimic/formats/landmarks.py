@@ -61,7 +61,6 @@ import io
 import json
 import math
 import zipfile
-from fractions import Fraction
 from pathlib import Path
 
 import numpy as np
@@ -69,8 +68,9 @@ import numpy as np
 from ..errors import MimicError
 from ..frames import FrameSet
 from ..timeline import Timeline
-from . import register
+from ..errors import warn
 from .base import FormatAdapter, Source, atomic_output
+from .mp4 import AUDIO_RATE, write_mp4
 
 __all__ = ["LandmarkAdapter", "CONTOUR44", "CONTOUR44_GROUPS", "resolve_points", "read_landmark_file",
            "clean_nan_frames", "landmarks_from_timeline"]
@@ -340,7 +340,6 @@ def _point_positions(X: np.ndarray, points: list[list[int]]) -> np.ndarray:
     return np.stack([X[:, v].mean(axis=1) for v in points], axis=1)
 
 
-@register
 class LandmarkAdapter(FormatAdapter):
     """Face (or any) landmark tracks in pixel units: read, analyse, render."""
 
@@ -363,8 +362,6 @@ class LandmarkAdapter(FormatAdapter):
         max_gap : float
             Longest NaN gap (seconds) filled by interpolation.
         """
-        from ..audio import warn
-
         path = Path(path)
         raw, file_fps, size = read_landmark_file(path)
         if fps is not None and not (fps > 0 and math.isfinite(fps)):
@@ -399,13 +396,9 @@ class LandmarkAdapter(FormatAdapter):
                 "clips": [{"file": path.name, "file_frames": int(n_file), "first_frame": int(kept[0]),
                            "scale_px": scale, "scale_kind": scale_kind, "centre_px": [float(c) for c in centre],
                            "notes": notes}]}
-        return FrameSet(features=feats.astype(np.float32), fps=rate, clip_starts=[0], clip_stops=[n],
-                        clip_names=[path.stem], labels=np.zeros(n, dtype=np.int32), label_names=[path.stem],
-                        format=self.name,
-                        source={"landmarks_px": X.astype(np.float32),
-                                "frame_time": (kept / rate).astype(np.float64),
-                                "frame_size": np.tile(np.array(size, dtype=np.int32), (n, 1))},
-                        source_meta=meta)
+        source = {"landmarks_px": X.astype(np.float32), "frame_time": (kept / rate).astype(np.float64),
+                  "frame_size": np.tile(np.array(size, dtype=np.int32), (n, 1))}
+        return FrameSet.single_clip(feats, rate, path.stem, self.name, source, meta)
 
     def check_compatible(self, parts: list[FrameSet]) -> None:
         m0 = parts[0].source_meta
@@ -507,59 +500,28 @@ def _draw(img: np.ndarray, pts: np.ndarray, edges: list[list[int]], line=(90, 20
 
 def write_face_video(out: Path, L: np.ndarray, fps: float, size: tuple[int, int], edges: list[list[int]],
                      audio: str | Path | None = None) -> None:
-    """Draw landmarks (T, P, C) as a face on a dark canvas and encode an mp4 (PyAV).
+    """Draw landmarks (T, P, C) as a face on a dark canvas and encode an mp4 (atomically).
 
-    Sources smaller than 480 pixels are drawn at an integer zoom.  With
-    ``audio``, the sound file is resampled to 48 kHz and muxed as AAC
-    (1024-sample AAC frames are 21 ms, under one video frame at <= 30 fps).
+    Sources smaller than 480 pixels are drawn at an integer zoom so the face
+    is watchable (GRID is 360x288).  With ``audio``, the sound file is
+    resampled to :data:`~mimic.formats.mp4.AUDIO_RATE` and muxed as AAC.
     """
-    try:
-        import av
-    except ImportError:
-        raise MimicError("writing .mp4 needs PyAV: pip install av") from None
-    from ..audio import read_wav, resample
+    from ..inputs.mfcc import read_wav, resample
 
-    # small sources (GRID is 360x288) are drawn at an integer zoom so the face is watchable
     zoom = max(1, int(round(480 / max(1, min(int(size[0]), int(size[1]))))))
     W, H = max(16, int(size[0]) * zoom), max(16, int(size[1]) * zoom)
     W, H = W + W % 2, H + H % 2
     snd = None
     if audio is not None:
         x, sr = read_wav(audio)
-        snd = resample(x, sr, 48000).astype(np.float32)
-    rate = Fraction(fps).limit_denominator(1001)
+        snd = resample(x, sr, AUDIO_RATE).astype(np.float32)
+    bg = np.full((H, W, 3), 24, dtype=np.uint8)
+
+    def frames():
+        for t in range(L.shape[0]):
+            img = bg.copy()
+            _draw(img, L[t, :, :2] * zoom, edges, radius=zoom)
+            yield img
+
     with atomic_output(out) as tmp:
-        with av.open(str(tmp), mode="w", format="mp4") as box:
-            try:
-                vs = box.add_stream("libx264", rate=rate)
-                vs.options = {"crf": "20", "preset": "veryfast"}
-            except Exception:
-                vs = box.add_stream("mpeg4", rate=rate)
-            vs.width, vs.height, vs.pix_fmt = W, H, "yuv420p"
-            vs.time_base = Fraction(1) / rate
-            ast = None
-            if snd is not None:
-                ast = box.add_stream("aac", rate=48000, layout="mono")
-                ast.time_base = Fraction(1, 48000)
-            bg = np.full((H, W, 3), 24, dtype=np.uint8)
-            for t in range(L.shape[0]):
-                img = bg.copy()
-                _draw(img, L[t, :, :2] * zoom, edges, radius=zoom)
-                fr = av.VideoFrame.from_ndarray(img, format="rgb24")
-                fr.pts = t
-                for pkt in vs.encode(fr):
-                    box.mux(pkt)
-            for pkt in vs.encode():
-                box.mux(pkt)
-            if ast is not None:
-                step = ast.codec_context.frame_size or 1024
-                for s in range(0, len(snd), step):
-                    chunk = snd[s:s + step]
-                    af = av.AudioFrame.from_ndarray(chunk[None, :], format="fltp", layout="mono")
-                    af.sample_rate = 48000
-                    af.pts = s
-                    af.time_base = Fraction(1, 48000)
-                    for pkt in ast.encode(af):
-                        box.mux(pkt)
-                for pkt in ast.encode():
-                    box.mux(pkt)
+        write_mp4(tmp, frames(), fps, W, H, crf=20, preset="veryfast", audio=snd)

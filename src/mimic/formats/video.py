@@ -22,7 +22,7 @@ Options of :meth:`VideoAdapter.read`:
     shows the decoded frame whose timestamp is nearest.  No interpolation.
 ``auto_labels``
     ``"lean"``, ``"sector:N"`` or ``"brightness:N"``: label the frames with
-    the quantisers of :mod:`mimic.quantise` instead of the file stem.
+    the quantisers of :mod:`mimic.inputs.quantise` instead of the file stem.
 
 Frames are decoded straight into one preallocated ``uint8`` array of shape
 ``(n, H, W, 3)`` (the frame count is taken from the container, with room to
@@ -66,7 +66,6 @@ import os
 import re
 import shutil
 import tempfile
-from fractions import Fraction
 from pathlib import Path
 
 import numpy as np
@@ -74,12 +73,12 @@ import numpy as np
 from ..errors import MimicError
 from ..frames import FrameSet
 from ..timeline import Timeline
-from . import register
 from .base import FormatAdapter, Source, atomic_output
+from .mp4 import av_module, reason, write_mp4
 
 __all__ = [
     "VideoAdapter", "VIDEO_SUFFIXES", "IMAGE_SUFFIXES", "FOLDER_FPS", "parse_size", "read_video_frames",
-    "read_image_folder", "frames_to_features", "compose_frames", "encode_mp4", "probe_video",
+    "read_image_folder", "frames_to_features", "compose_frames", "probe_video",
 ]
 
 VIDEO_SUFFIXES = (".mp4", ".avi", ".mpg", ".mpeg", ".mov", ".mkv", ".webm", ".gif")
@@ -89,19 +88,6 @@ FOLDER_FPS = 25.0
 #: Largest accepted frame side, pixels.
 MAX_SIDE = 8192
 _FEATURE_BLOCK = 256
-
-
-def _av():
-    try:
-        import av
-    except ImportError:  # pragma: no cover - av is a dependency
-        raise MimicError("reading or writing video needs PyAV: pip install av") from None
-    return av
-
-
-def _why(exc: BaseException) -> str:
-    msg = getattr(exc, "strerror", None) or str(exc) or type(exc).__name__
-    return str(msg).strip().rstrip(".")
 
 
 # -- options -----------------------------------------------------------------------
@@ -181,16 +167,16 @@ def read_video_frames(path, size=None, fps: float | None = None) -> tuple[np.nda
     MimicError
         Unreadable, corrupt or truncated file, no video stream, no frames.
     """
-    av = _av()
+    av = av_module()
     path = Path(path)
     size = parse_size(size)
     fps = _check_fps(fps)
     try:
         container = av.open(str(path), mode="r")
     except av.FFmpegError as exc:
-        raise MimicError(f"{path}: not a readable video ({_why(exc)})") from None
+        raise MimicError(f"{path}: not a readable video ({reason(exc)})") from None
     except (OSError, ValueError, UnicodeError) as exc:
-        raise MimicError(f"{path}: cannot open video ({_why(exc)})") from None
+        raise MimicError(f"{path}: cannot open video ({reason(exc)})") from None
     with contextlib.closing(container):
         if not container.streams.video:
             raise MimicError(f"{path}: the file has no video stream")
@@ -256,7 +242,7 @@ def read_video_frames(path, size=None, fps: float | None = None) -> tuple[np.nda
                     k += 1
         except av.FFmpegError as exc:
             raise MimicError(f"{path}: corrupt or truncated video: decoding failed after "
-                             f"{decoded} frames ({_why(exc)})") from None
+                             f"{decoded} frames ({reason(exc)})") from None
         if decoded == 0:
             raise MimicError(f"{path}: the video has no frames")
         if stream.frames and decoded < int(stream.frames) - max(2, int(0.01 * int(stream.frames))):
@@ -301,7 +287,7 @@ def read_image_folder(path, size=None, fps: float | None = None) -> tuple[np.nda
                         if p.suffix.lower() in IMAGE_SUFFIXES and not p.name.startswith(".") and p.is_file()),
                        key=_natural_key)
     except OSError as exc:
-        raise MimicError(f"{path}: cannot list the folder ({_why(exc)})") from None
+        raise MimicError(f"{path}: cannot list the folder ({reason(exc)})") from None
     if not files:
         raise MimicError(f"{path}: the folder has no frames (no .png, .jpg or .jpeg files)")
     buf = None
@@ -323,7 +309,7 @@ def read_image_folder(path, size=None, fps: float | None = None) -> tuple[np.nda
                     im = im.resize((W, H), Image.Resampling.BILINEAR)
                 buf[i] = np.asarray(im, dtype=np.uint8)
         except (UnidentifiedImageError, OSError, SyntaxError, ValueError, Image.DecompressionBombError) as exc:
-            raise MimicError(f"{f}: not a readable image ({_why(exc)})") from None
+            raise MimicError(f"{f}: not a readable image ({reason(exc)})") from None
     return buf, fps, {"source_width": W0, "source_height": H0, "files": len(files)}
 
 
@@ -389,98 +375,9 @@ def compose_frames(frames: np.ndarray, timeline: Timeline, start: int = 0, stop:
         yield x.astype(np.uint8)
 
 
-def _encoder_name() -> str:
-    av = _av()
-    for name in ("libx264", "h264", "libopenh264"):
-        try:
-            av.codec.Codec(name, "w")
-            return name
-        except Exception:  # noqa: BLE001 - not in this build
-            continue
-    raise MimicError("this PyAV build has no H.264 encoder")
-
-
-def _rate(fps: float) -> Fraction:
-    r = Fraction(fps).limit_denominator(1001)
-    if abs(float(r) - fps) > 1e-6 * fps:
-        r = Fraction(fps).limit_denominator(1_000_000)
-    return r
-
-
-def encode_mp4(frames, out, fps: float, width: int, height: int, *, crf: int = 18, preset: str = "ultrafast",
-               threads: int | None = None, on_frame=None) -> int:
-    """Encode RGB frames as H.264 (yuv420p) MP4 at ``fps`` into ``out`` (not atomic).
-
-    Parameters
-    ----------
-    frames : iterable of ndarray of shape (H', W', 3), uint8
-        ``H' >= height``, ``W' >= width``; the top-left ``height × width``
-        part is encoded (used to drop an odd last row / column).
-    width, height : int
-        Even output size.
-    crf : int in 0..51
-        x264 constant-rate factor (18: visually lossless; 0: lossless YUV).
-    preset : str
-        x264 speed preset ("ultrafast" … "veryslow").  The default,
-        "ultrafast", is what keeps decode + render above 600 frames/s at
-        185×140 on 2 cores (docs/benchmarks.md, section 3); "veryfast" makes files
-        about 40 % smaller at about half the speed.
-    threads : int or None
-        Encoder threads (default: up to 2).  With x264's macroblock-tree
-        rate control switched off (done here) the bytes written are
-        identical from run to run for a given thread count.
-    on_frame : callable(index, frame) or None
-        Called with every frame before it is encoded (e.g. to write PNGs).
-
-    Returns
-    -------
-    int
-        Number of frames written.
-    """
-    av = _av()
-    if width % 2 or height % 2:
-        raise MimicError(f"H.264 needs an even frame size, got {width}x{height}")
-    if not (0 <= int(crf) <= 51):
-        raise MimicError(f"crf must be between 0 and 51, got {crf}")
-    name = _encoder_name()
-    rate = _rate(float(fps))
-    n = 0
-    try:
-        oc = av.open(str(out), mode="w", format="mp4", options={"movflags": "+faststart"})
-    except av.FFmpegError as exc:
-        raise MimicError(f"{out}: cannot write video ({_why(exc)})") from None
-    try:
-        st = oc.add_stream(name, rate=rate)
-        st.width, st.height, st.pix_fmt = int(width), int(height), "yuv420p"
-        if st.codec_context.codec.name == "libx264":
-            # mbtree made x264's output differ between identical runs now and then: off, for repeatable files
-            st.options = {"crf": str(int(crf)), "preset": str(preset), "x264-params": "no-mbtree=1"}
-        # frame threads: slice threads slowed small frames down (docs/benchmarks.md, section 3)
-        st.codec_context.thread_type = "FRAME"
-        st.codec_context.thread_count = int(threads or min(2, os.cpu_count() or 1))
-        tb = Fraction(1, 1) / rate
-        for img in frames:
-            if on_frame is not None:
-                on_frame(n, img)
-            a = np.ascontiguousarray(img[:height, :width])
-            vf = av.VideoFrame.from_ndarray(a, format="rgb24").reformat(format="yuv420p")
-            vf.pts = n
-            vf.time_base = tb
-            for pkt in st.encode(vf):
-                oc.mux(pkt)
-            n += 1
-        for pkt in st.encode():
-            oc.mux(pkt)
-    except av.FFmpegError as exc:
-        raise MimicError(f"{out}: encoding failed ({_why(exc)})") from None
-    finally:
-        oc.close()
-    return n
-
-
 def probe_video(path) -> dict:
     """Decode a whole video and report ``frames``, ``fps``, ``width``, ``height``, ``codec``, ``pix_fmt``."""
-    av = _av()
+    av = av_module()
     try:
         with av.open(str(path)) as c:
             st = c.streams.video[0]
@@ -489,7 +386,7 @@ def probe_video(path) -> dict:
                     "width": st.codec_context.width, "height": st.codec_context.height,
                     "codec": st.codec_context.name, "pix_fmt": st.codec_context.pix_fmt}
     except (av.FFmpegError, IndexError) as exc:
-        raise MimicError(f"{path}: not a readable video ({_why(exc)})") from None
+        raise MimicError(f"{path}: not a readable video ({reason(exc)})") from None
 
 
 @contextlib.contextmanager
@@ -517,7 +414,6 @@ def _frames_folder(target: Path | None):
 
 
 # -- adapter ---------------------------------------------------------------------------------
-@register
 class VideoAdapter(FormatAdapter):
     """Video files and image folders in, H.264 MP4 out (see the module docstring)."""
 
@@ -539,14 +435,14 @@ class VideoAdapter(FormatAdapter):
             Video: resample to this rate (nearest frame); folder: its rate.
         size : (W, H), "WxH" or None
         auto_labels : str or None
-            ``lean``, ``sector:N`` or ``brightness:N`` (:func:`mimic.quantise.auto_labels`);
+            ``lean``, ``sector:N`` or ``brightness:N`` (:func:`mimic.inputs.quantise.auto_labels`);
             default: every frame is labelled with the file stem.
         """
         if options:
             raise MimicError(f"unknown video option(s): {', '.join(sorted(options))}")
         path = Path(path)
         if auto_labels is not None:
-            from ..quantise import parse_auto_labels
+            from ..inputs.quantise import parse_auto_labels
             parse_auto_labels(auto_labels)                 # fail before decoding
         if path.is_dir():
             frames, out_fps, meta = read_image_folder(path, size=size, fps=fps)
@@ -554,17 +450,15 @@ class VideoAdapter(FormatAdapter):
         else:
             frames, out_fps, meta = read_video_frames(path, size=size, fps=fps)
             kind = "video"
-        n, H, W = frames.shape[:3]
-        if auto_labels is not None:
-            from ..quantise import auto_labels as quantise_labels
-            labels, names = quantise_labels(frames, auto_labels)
-        else:
-            labels, names = np.zeros(n, dtype=np.int32), [path.stem]
+        H, W = frames.shape[1:3]
         meta.update({"kind": kind, "file": path.name, "width": int(W), "height": int(H), "fps": float(out_fps),
                      "auto_labels": auto_labels, "features": "RGB/255 float32, row-major (y, x, channel)"})
-        return FrameSet(features=frames_to_features(frames), fps=float(out_fps), clip_starts=[0], clip_stops=[n],
-                        clip_names=[path.stem], labels=labels, label_names=names, format="video",
-                        source={"frames": frames}, source_meta=meta)
+        labels = names = None
+        if auto_labels is not None:
+            from ..inputs.quantise import auto_labels as quantise_labels
+            labels, names = quantise_labels(frames, auto_labels)
+        return FrameSet.single_clip(frames_to_features(frames), float(out_fps), path.stem, self.name,
+                                    {"frames": frames}, meta, labels=labels, label_names=names)
 
     def check_compatible(self, parts: list[FrameSet]) -> None:
         if not parts:
@@ -591,7 +485,7 @@ class VideoAdapter(FormatAdapter):
             Also write every output frame, full size, as
             ``frame_000000.png`` … into this new (or empty) folder.
         crf, preset, threads
-            Encoder settings (see :func:`encode_mp4`).
+            Encoder settings (see :func:`mimic.formats.mp4.write_mp4`).
         """
         if options:
             raise MimicError(f"unknown video render option(s): {', '.join(sorted(options))}")
@@ -617,6 +511,6 @@ class VideoAdapter(FormatAdapter):
                     Image.fromarray(img).save(png_dir / f"frame_{i:06d}.png", compress_level=1)
 
             with atomic_output(out) as tmp:
-                encode_mp4(compose_frames(frames, timeline), tmp, timeline.fps, We, He, crf=crf, preset=preset,
+                write_mp4(tmp, compose_frames(frames, timeline), timeline.fps, We, He, crf=crf, preset=preset,
                            threads=threads, on_frame=on_frame)
                 commit()

@@ -29,7 +29,8 @@ import json
 import math
 import struct
 import typing
-from dataclasses import dataclass, fields
+from collections import deque
+from dataclasses import dataclass, field, fields
 from typing import ClassVar, Optional
 
 PROTOCOL_VERSION = 1
@@ -40,7 +41,7 @@ MAX_STRING = 256          # default limit of a string field
 
 __all__ = ["PROTOCOL_VERSION", "MAX_TEXT_BYTES", "MAX_HEADER_BYTES", "MAX_BINARY_BYTES", "ProtocolError",
            "Message", "CLIENT_MESSAGES", "SERVER_MESSAGES", "parse_client", "parse_server", "schema",
-           "encode", "limits"]
+           "encode", "limits", "Outbox"]
 
 
 class ProtocolError(Exception):
@@ -475,3 +476,44 @@ def schema() -> dict:
             msgs[name] = {"direction": cls.direction, "binary": cls.is_binary(), "collapse": cls.collapse,
                           "doc": (cls.__doc__ or "").strip().splitlines()[0], "fields": fs}
     return {"protocol": PROTOCOL_VERSION, "limits": limits(), "messages": msgs}
+
+
+# --------------------------------------------------------------------------- outbox
+
+@dataclass
+class Outbox:
+    """Messages waiting to be sent to one client, stale ones collapsed.
+
+    A message with a collapse key replaces any unsent message with the same
+    key (a slow client gets the newest frame, not a growing queue); other
+    messages queue in order, at most ``max_events`` of them (older ones
+    beyond that are dropped and counted).
+    """
+
+    max_events: int = 64
+    _keyed: dict = field(default_factory=dict)
+    _events: deque = field(default_factory=deque)
+    collapsed: int = 0
+    dropped_events: int = 0
+
+    def put(self, item, key: str | None = None) -> None:
+        if key is not None:
+            if key in self._keyed:
+                self.collapsed += 1
+                del self._keyed[key]         # re-insert: keeps order of arrival among keys
+            self._keyed[key] = item
+        else:
+            self._events.append(item)
+            while len(self._events) > self.max_events:
+                self._events.popleft()
+                self.dropped_events += 1
+
+    def __len__(self) -> int:
+        return len(self._keyed) + len(self._events)
+
+    def pop_all(self) -> list:
+        """Everything pending: events first (in order), then the newest of each key."""
+        out = list(self._events) + list(self._keyed.values())
+        self._events.clear()
+        self._keyed.clear()
+        return out

@@ -10,11 +10,13 @@ Routes
 
 Per session three coroutines share one :class:`~mimic.stream.ViewStream`:
 the *clock* (ticks at the stream's rate, puts the newest frame into the
-session's :class:`~mimic.stream.Outbox`, where an unsent older frame is
-replaced), the *sender* (drains the outbox onto the socket; a slow client
-only delays its own sender) and the *receiver* (parses, rate-limits and
-applies client messages; a bad message gets an ``error`` message back and
-nothing else happens).
+session's :class:`~mimic.viewer.messages.Outbox`, where an unsent older
+frame is replaced), the *sender* (drains the outbox onto the socket; a slow
+client only delays its own sender) and the *receiver* (parses, rate-limits
+and applies client messages; a bad message gets an ``error`` message back
+and nothing else happens).  What pointer, webcam and microphone input mean
+is decided by the symbolisers of :mod:`mimic.inputs.live`; this module only
+moves messages.
 
 The server binds loopback addresses only, unless ``allow_remote`` is given.
 """
@@ -39,8 +41,10 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import MimicError
-from ..stream import Outbox, ViewStream, view_for
+from ..inputs.live import AudioSymboliser, GestureSymboliser, ModelInputs, PointerSymboliser
+from ..stream import ViewStream
 from . import messages as M
+from .views import view_for
 
 log = logging.getLogger("mimic.viewer")
 
@@ -96,32 +100,6 @@ class ServerOptions:
     record_limit_s: float = 600.0
 
 
-class _Inputs:
-    """The model's input modalities: requestable labels, pointer sectors, gesture and audio symbols."""
-
-    def __init__(self, model):
-        self.names = list(model.label_names_)
-        W = model.symbol_probs_
-        self.requestable = [n for i, n in enumerate(self.names) if np.any(W[i] > 0)]
-        sec = {int(m.group(1)): n for n in self.names if (m := re.fullmatch(r"sector(\d+)", n))}
-        self.sectors = (max(sec) + 1) if sec and set(sec) == set(range(max(sec) + 1)) else 0
-        self.rest = next((n for n in ("centre", "center", "still", "stationary") if n in self.requestable), None)
-        self.codebook = None
-        meta = model.source_meta_ if isinstance(model.source_meta_, dict) else {}
-        if "audio_centres" in model.source_ and meta.get("audio") is not None:
-            from ..audio import AudioCodebook, MfccOptions, audio_label_names
-
-            self.codebook = AudioCodebook.from_arrays(model.source_)
-            self.mfcc_options = MfccOptions.from_dict(meta["audio"].get("mfcc", {}))
-            self.audio_names = meta["audio"].get("label_names") or audio_label_names(self.codebook.n_classes)
-        self.frame_size = None                # (width, height) of video frames, for pointer sectors
-        if model.format_ == "video" and "width" in meta and "height" in meta:
-            self.frame_size = (float(meta["width"]), float(meta["height"]))
-
-    def label_id(self, name: str) -> int:
-        return self.names.index(name)
-
-
 class Session:
     """One WebSocket viewer session."""
 
@@ -130,20 +108,17 @@ class Session:
         o = server.options
         self.model = server.model
         self.inputs = server.inputs
-        self.vs = ViewStream(self.model, view=view_for(self.model), seed=seed, horizon_s=o.horizon_s,
+        self.vs = ViewStream(self.model, view_for(self.model), seed=seed, horizon_s=o.horizon_s,
                              rate=o.rate, record_limit_s=o.record_limit_s)
-        self.outbox = Outbox()
+        self.outbox = M.Outbox()
         self.wake = asyncio.Event()
         self.limits = {"control": RateLimit(*o.control_rate), "camera": RateLimit(*o.camera_rate),
                        "audio": RateLimit(*o.audio_rate)}
         self._last_limited: dict[str, float] = {}
         self._reported_request = None
-        self.sector = None
-        self.gesture = None
-        self.detector = None
-        self.mfcc = None
-        self.audio_class = None
-        self._audio_votes: list[int] = []
+        self.pointer: PointerSymboliser | None = None
+        self.gesture: GestureSymboliser | None = None
+        self.audio: AudioSymboliser | None = None
         self.camera_frames = 0
         self.audio_frames = 0
         self.n_errors = 0
@@ -267,75 +242,49 @@ class Session:
         self._request(msg.label, msg.source, now)
 
     def on_pointer(self, msg: M.Pointer, now: float) -> None:
-        n = self.inputs.sectors
-        if n == 0:
+        if self.inputs.sectors == 0:
             raise M.ProtocolError("no_sectors", "this model has no sector labels (fit it with --auto-labels sector:N)",
                                   "pointer")
-        from ..quantise import pointer_sector
-
-        w, h = self.inputs.frame_size or (msg.width, msg.height)
-        k = int(pointer_sector(msg.x * w / msg.width, msg.y * h / msg.height, w, h, n))
-        label = f"sector{k}"
-        if label not in self.inputs.requestable:
-            label = None
-        if k != self.sector:
-            self.sector = k
-            self.send(M.Symbol(kind="sector", value=k, label=label))
-            if label is not None:
-                self._request(label, "pointer", now)
+        if self.pointer is None:
+            self.pointer = PointerSymboliser(self.inputs)
+        self._symbol("sector", self.pointer.update(msg.x, msg.y, msg.width, msg.height), "pointer", now)
 
     def on_camera(self, msg: M.Camera, now: float) -> None:
         if len(msg.payload) != msg.width * msg.height:
             raise M.ProtocolError("bad_payload", f"camera payload has {len(msg.payload)} bytes, expected "
                                   f"{msg.width}x{msg.height}", "camera")
-        if self.detector is None:
-            from ..quantise import WaveGestureDetector
-
-            self.detector = WaveGestureDetector(mirror=True)
+        if self.gesture is None:
+            self.gesture = GestureSymboliser(self.inputs)
         img = np.frombuffer(msg.payload, dtype=np.uint8).reshape(msg.height, msg.width)
-        state = self.detector.update(img)
+        change = self.gesture.update(img)
         self.camera_frames += 1
-        if state != self.gesture:
-            self.gesture = state
-            label = state if state in self.inputs.requestable else (self.inputs.rest if state is None else None)
-            self.send(M.Symbol(kind="gesture", value={"left": -1, "right": 1}.get(state, 0), label=label))
-            if label is not None:
-                self._request(label, "gesture", now)
+        self._symbol("gesture", change, "gesture", now)
 
     def on_audio(self, msg: M.Audio, now: float) -> None:
-        cb = self.inputs.codebook
-        if cb is None:
+        if self.inputs.codebook is None:
             raise M.ProtocolError("no_audio", "this model is not driven by audio (fit a landmark model with --audio)",
                                   "audio")
         if len(msg.payload) % 2:
             raise M.ProtocolError("bad_payload", "audio payload must be whole 16-bit samples", "audio")
-        if self.mfcc is None:
-            from ..audio import StreamingMfcc
-
-            self.mfcc = StreamingMfcc(msg.rate, self.inputs.mfcc_options)
+        if self.audio is None:
+            self.audio = AudioSymboliser(self.inputs, msg.rate)
         x = np.frombuffer(msg.payload, dtype="<i2").astype(np.float64) / 32768.0
-        feats = self.mfcc.accept(x)
-        if not len(feats):
-            return
-        self.audio_frames += len(feats)
-        self._audio_votes.extend(cb.predict(feats).tolist())
-        per = max(1, int(round(100.0 / self.model.fps_)))        # 10 ms audio frames per video frame
-        while len(self._audio_votes) >= per:
-            votes, self._audio_votes = self._audio_votes[:per], self._audio_votes[per:]
-            cls = int(np.bincount(votes).argmax())
-            if cls == self.audio_class:
-                continue
-            self.audio_class = cls
-            name = self.inputs.audio_names[cls]
-            label = name if name in self.inputs.requestable else None
-            self.send(M.Symbol(kind="audio", value=cls, label=label))
-            if label is not None:
-                self._request(label, "audio", now)
+        before = self.audio.frames
+        changes = self.audio.update(x)
+        self.audio_frames += self.audio.frames - before
+        for change in changes:
+            self._symbol("audio", change, "audio", now)
 
     def on_audio_reset(self, msg: M.AudioReset, now: float) -> None:
-        self.mfcc = None
-        self._audio_votes = []
-        self.audio_class = None
+        self.audio = None
+
+    def _symbol(self, kind: str, change, source: str, now: float) -> None:
+        """Tell the client about a changed input symbol and request its label, if it has one."""
+        if change is None:
+            return
+        self.send(M.Symbol(kind=kind, value=change.value, label=change.label))
+        if change.label is not None:
+            self._request(change.label, source, now)
 
     def on_record(self, msg: M.Record, now: float) -> None:
         if msg.action == "start":
@@ -403,7 +352,7 @@ class ViewerServer:
         self.model = model
         self.options = options or ServerOptions()
         view_for(model)                      # fail early for a format the viewer cannot show
-        self.inputs = _Inputs(model)
+        self.inputs = ModelInputs(model)
         pl = model.planner()                 # shared by all sessions: warm its per-command tables now
         for name in [None] + self.inputs.requestable:
             pl.tables(-1 if name is None else self.inputs.label_id(name))
@@ -584,38 +533,3 @@ def serve(model, host: str = "127.0.0.1", port: int = 8765, open_browser: bool =
     finally:
         sock.close()
         vs.close()
-
-
-class BackgroundServer:
-    """A viewer server on a loopback port in a background thread (tests, benchmarks, screenshots).
-
-    Use as a context manager; ``url`` is the page's address.
-    """
-
-    def __init__(self, model, host: str = "127.0.0.1", port: int = 0, **options):
-        import uvicorn
-
-        if not is_loopback(host):
-            raise MimicError("a background viewer server listens on loopback addresses only")
-        self.sock = bind_socket(host, port)
-        self.port = self.sock.getsockname()[1]
-        self.url = f"http://{host}:{self.port}/"
-        self.viewer = ViewerServer(model, ServerOptions(**options))
-        self._server = uvicorn.Server(uvicorn.Config(self.viewer.app, log_level="warning", ws_max_size=1 << 20,
-                                                     lifespan="off"))
-        self._thread = threading.Thread(target=self._server.run, kwargs={"sockets": [self.sock]}, daemon=True)
-
-    def __enter__(self) -> "BackgroundServer":
-        self._thread.start()
-        t0 = time.monotonic()
-        while not self._server.started:
-            if not self._thread.is_alive() or time.monotonic() - t0 > 10:
-                raise RuntimeError("the viewer server did not start")
-            time.sleep(0.02)
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self._server.should_exit = True
-        self._thread.join(timeout=10)
-        self.sock.close()
-        self.viewer.close()

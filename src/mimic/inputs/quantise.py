@@ -37,7 +37,7 @@ from collections import deque
 
 import numpy as np
 
-from .errors import MimicError
+from ..errors import MimicError
 
 __all__ = [
     "LEAN_NAMES", "luminance", "brightest_point", "brightness_sector", "brightness_levels", "flame_lean",

@@ -13,8 +13,8 @@ from mimic.formats.bvh import (BVHAdapter, Skeleton, forward_kinematics, format_
 from mimic.ops import rotations as rot
 from mimic.timeline import Timeline
 
-FIX = Path(__file__).parent / "fixtures"
-DATA = Path(__file__).resolve().parents[1] / "src" / "mimic" / "data" / "cmu"
+FIX = Path(__file__).parents[1] / "fixtures"
+DATA = Path(__file__).resolve().parents[2] / "src" / "mimic" / "data" / "cmu"
 TINY = FIX / "tiny.bvh"
 ODD = FIX / "odd.bvh"
 WALK = DATA / "142_02.bvh"

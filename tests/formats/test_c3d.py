@@ -13,7 +13,7 @@ from mimic.timeline import Timeline
 
 ezc3d = pytest.importorskip("ezc3d")
 
-DATA = Path(__file__).resolve().parents[1] / "src" / "mimic" / "data" / "cmu"
+DATA = Path(__file__).resolve().parents[2] / "src" / "mimic" / "data" / "cmu"
 # Y-up BVH world -> Z-up marker file: (x, y, z) -> (x, -z, y)
 M = np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]])
 

@@ -15,13 +15,14 @@ import pytest
 
 from mimic.errors import MimicError
 from mimic.formats import Source, adapter_for_path, read_inputs
-from mimic.formats.video import (VideoAdapter, compose_frames, encode_mp4, frames_to_features, parse_size,
+from mimic.formats.mp4 import write_mp4
+from mimic.formats.video import (VideoAdapter, compose_frames, frames_to_features, parse_size,
                                  probe_video, read_image_folder, read_video_frames)
 from mimic.timeline import Timeline
 
 av = pytest.importorskip("av")
 
-DATA = Path(__file__).parent / "data"
+DATA = Path(__file__).parents[1] / "data"
 SHORT = DATA / "fire_short.mp4"                      # 240 real frames, 64x60, 30 fps
 BUNDLED = Path(str(resources.files("mimic") / "data" / "video" / "fire_front.mp4"))   # 720 frames, 128x122
 
@@ -87,7 +88,7 @@ def test_registry_and_bundled_data():
 
 def test_mocap_users_never_import_av():
     code = ("import sys, mimic.formats as f; f.adapter_for_path('x.bvh'); f.adapter_for_path('x.mp4'); "
-            "import mimic.quantise; assert 'av' not in sys.modules, 'av imported'; "
+            "import mimic.inputs.quantise; assert 'av' not in sys.modules, 'av imported'; "
             "assert 'PIL' not in sys.modules, 'PIL imported'")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stderr
@@ -208,7 +209,7 @@ def test_image_folder_errors(tmp_path, short):
 
 
 def test_auto_labels_at_read_time(short):
-    from mimic.quantise import brightness_levels, flame_lean
+    from mimic.inputs.quantise import brightness_levels, flame_lean
     fs = VideoAdapter().read(SHORT, auto_labels="brightness:3")
     assert set(fs.label_names) <= {"level0", "level1", "level2"}
     want = brightness_levels(short, 3)
@@ -385,7 +386,7 @@ def test_render_errors_leave_nothing(tmp_path, short):
 
 def test_encode_rejects_odd_size(tmp_path, short):
     with pytest.raises(MimicError, match="even"):
-        encode_mp4(iter(short[:2]), tmp_path / "x.mp4", 30, 63, 60)
+        write_mp4(tmp_path / "x.mp4", iter(short[:2]), 30, 63, 60)
 
 
 # --------------------------------------------------------------------------- CLI end to end

@@ -232,7 +232,7 @@ def test_cli_fit_and_synth_with_audio_give_mp4_with_matching_audio_and_npz(face_
 
 
 def test_audio_drives_the_choice_of_subsequences(face_model):
-    from mimic.audio import audio_commands
+    from mimic.inputs.audio import audio_commands
     from mimic.model import MotionModel
 
     m = MotionModel.load(face_model)

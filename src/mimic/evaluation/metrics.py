@@ -1,8 +1,7 @@
-"""Objective evaluation of synthesized motion: quality, novelty, responsiveness.
+"""Metrics of synthesized motion: quality, novelty, responsiveness, as pure functions over arrays.
 
-Every metric is a pure function over arrays; :func:`evaluate` reads a model,
-a synthesized output file and (optionally) its timeline CSV and dispatches
-on the model's format.  Definitions are in ``docs/evaluate.md``; in short:
+:mod:`mimic.evaluation.evaluate` reads the files and calls these;
+definitions are in ``docs/evaluate.md``; in short:
 
 Motion quality (mocap)
     * **acceleration / jerk**: finite differences of world joint positions
@@ -34,14 +33,12 @@ BVH files carry no unit declaration, so none is assumed.
 """
 from __future__ import annotations
 
-import csv
 import math
-from pathlib import Path
 
 import numpy as np
 
-from .errors import MimicError
-from .timeline import Timeline
+from ..errors import MimicError
+from ..timeline import Timeline
 
 PERCENTILES = (50.0, 99.0, 99.9)
 SUCCESS_S = 5.0
@@ -50,8 +47,8 @@ __all__ = [
     "PERCENTILES", "SUCCESS_S", "accel_magnitudes", "jerk_magnitudes", "clipwise", "percentiles",
     "transition_spans", "transition_mask", "foot_joints", "horizontal_speed", "contact_thresholds",
     "foot_contact", "skating", "root_steps", "root_jumps", "copied_runs", "novelty", "command_latencies",
-    "latency_summary", "command_compliance", "stalls", "repetition", "frame_change", "read_timeline_csv",
-    "evaluate", "evaluate_mocap", "evaluate_timeline", "format_report", "print_report",
+    "latency_summary", "command_compliance", "stalls", "repetition", "frame_change", "evaluate_mocap",
+    "evaluate_timeline", "distribution",
 ]
 
 
@@ -513,96 +510,7 @@ def frame_change(frames) -> np.ndarray:
     return np.asarray(out, dtype=np.float64)
 
 
-# --------------------------------------------------------------------------- timeline CSV
-
-_TL_COLUMNS = ["frame", "time_s", "source_clip", "source_frame", "blend", "cluster", "label", "command",
-               "blend_clip", "blend_frame", "source_pos"]
-
-
-def read_timeline_csv(path: str | Path, *, fps: float, label_names: list[str], clip_names: list[str],
-                      clip_starts, clip_stops) -> Timeline:
-    """Read a timeline CSV written by ``mimic synth --timeline`` back into a :class:`Timeline`.
-
-    Parameters
-    ----------
-    path : str or Path
-    fps, label_names, clip_names, clip_starts, clip_stops
-        The model's (labels and clips are named in the CSV).
-
-    Returns
-    -------
-    Timeline
-        ``pos`` from ``source_pos``; ``prev_pos`` from ``blend_clip`` and
-        ``blend_frame`` (NaN where empty).
-    """
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise MimicError(f"{path}: no such timeline file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise MimicError(f"cannot read timeline {path}: {getattr(exc, 'strerror', None) or exc}") from None
-    rows = list(csv.reader(text.splitlines()))
-    if not rows or [c.strip() for c in rows[0]] != _TL_COLUMNS:
-        raise MimicError(f"{path}: a timeline CSV starts with the header {','.join(_TL_COLUMNS)}")
-    rows = [r for r in rows[1:] if r and any(c.strip() for c in r)]
-    if not rows:
-        raise MimicError(f"{path}: the timeline has no frames")
-    clip_starts = np.asarray(clip_starts, dtype=np.int64)
-    clip_stops = np.asarray(clip_stops, dtype=np.int64)
-    clip_ix = {n: i for i, n in enumerate(clip_names)}
-    lab_ix = {n: i for i, n in enumerate(label_names)}
-    T = len(rows)
-    pos = np.empty(T)
-    prev = np.full(T, np.nan)
-    blend = np.zeros(T, dtype=np.float32)
-    cluster = np.zeros(T, dtype=np.int32)
-    label = np.full(T, -1, dtype=np.int32)
-    command = np.full(T, -1, dtype=np.int32)
-    for t, r in enumerate(rows):
-        where = f"{path}:{t + 2}"
-        if len(r) != len(_TL_COLUMNS):
-            raise MimicError(f"{where}: expected {len(_TL_COLUMNS)} columns, got {len(r)}")
-        d = dict(zip(_TL_COLUMNS, (c.strip() for c in r)))
-        try:
-            if int(d["frame"]) != t:
-                raise MimicError(f"{where}: frame {d['frame']} out of order (expected {t})")
-            pos[t] = float(d["source_pos"])
-            blend[t] = float(d["blend"])
-            cluster[t] = int(d["cluster"])
-            sf = int(d["source_frame"])
-        except ValueError:
-            raise MimicError(f"{where}: malformed number") from None
-        if d["source_clip"] not in clip_ix:
-            raise MimicError(f"{where}: clip {d['source_clip']!r} is not in the model")
-        c = clip_ix[d["source_clip"]]
-        if not (np.isfinite(pos[t]) and clip_starts[0] <= pos[t] <= clip_stops[-1] - 1):
-            raise MimicError(f"{where}: source_pos {d['source_pos']} is outside the model's frames")
-        if int(round(pos[t])) != clip_starts[c] + sf:
-            raise MimicError(f"{where}: source_pos does not match source_clip/source_frame (wrong model?)")
-        for key, arr in (("label", label), ("command", command)):
-            if d[key]:
-                if d[key] not in lab_ix:
-                    raise MimicError(f"{where}: label {d[key]!r} is not in the model")
-                arr[t] = lab_ix[d[key]]
-        if d["blend_clip"]:
-            if d["blend_clip"] not in clip_ix:
-                raise MimicError(f"{where}: clip {d['blend_clip']!r} is not in the model")
-            try:
-                prev[t] = clip_starts[clip_ix[d["blend_clip"]]] + int(d["blend_frame"])
-            except ValueError:
-                raise MimicError(f"{where}: malformed blend_frame") from None
-    return Timeline(fps=float(fps), pos=pos, prev_pos=prev, blend=blend, cluster=cluster, label=label,
-                    command=command, label_names=list(label_names), clip_names=list(clip_names),
-                    clip_starts=clip_starts, clip_stops=clip_stops)
-
-
-def _model_timeline_csv(path, model) -> Timeline:
-    return read_timeline_csv(path, fps=model.fps_, label_names=model.label_names_, clip_names=model.clip_names_,
-                             clip_starts=model.clip_starts_, clip_stops=model.clip_stops_)
-
-
-# --------------------------------------------------------------------------- evaluation
+# --------------------------------------------------------------------------- summaries
 
 def evaluate_timeline(tl: Timeline, n_source_frames: int) -> dict:
     """Format-independent metrics of a timeline: novelty, responsiveness, stalls."""
@@ -614,7 +522,8 @@ def evaluate_timeline(tl: Timeline, n_source_frames: int) -> dict:
             "stalls": stalls(tl.pos, tl.fps), "repetition": repetition(tl.pos, tl.fps)}
 
 
-def _dist(values: np.ndarray, source: np.ndarray) -> dict:
+def distribution(values: np.ndarray, source: np.ndarray) -> dict:
+    """Percentiles of output values beside the source's, and their ratios."""
     s = percentiles(values)
     src = percentiles(source)
     ratio = {k: (s[k] / src[k] if (s[k] is not None and src[k]) else None) for k in s}
@@ -651,12 +560,12 @@ def evaluate_mocap(P: np.ndarray, fps: float, joint_names: list[str], source_P: 
     T = P.shape[0]
     acc, src_acc = accel_magnitudes(P, fps), clipwise(accel_magnitudes, S, clip_starts, clip_stops, fps)
     jrk, src_jrk = jerk_magnitudes(P, fps), clipwise(jerk_magnitudes, S, clip_starts, clip_stops, fps)
-    out = {"acceleration": {"all": _dist(acc, src_acc)}, "jerk": {"all": _dist(jrk, src_jrk)}}
+    out = {"acceleration": {"all": distribution(acc, src_acc)}, "jerk": {"all": distribution(jrk, src_jrk)}}
     if tl is not None:
         spans = transition_spans(tl.blend, tl.pos)
         ma, mj = transition_mask(spans, T, 3), transition_mask(spans, T, 4)
-        out["acceleration"]["transition"] = _dist(acc[ma], src_acc)
-        out["jerk"]["transition"] = _dist(jrk[mj], src_jrk)
+        out["acceleration"]["transition"] = distribution(acc[ma], src_acc)
+        out["jerk"]["transition"] = distribution(jrk[mj], src_jrk)
     # feet
     feet = foot_joints(joint_names)
     if feet:
@@ -683,219 +592,3 @@ def _skating_clipwise(F, fps, h_thr, v_thr, up, clip_starts, clip_stops) -> dict
     """:func:`skating` over clips: speeds are never differenced across a clip boundary."""
     h, _ = _height_and_horizontal(F, up)
     return _skating_from(h, clipwise(horizontal_speed, F, clip_starts, clip_stops, fps, up), fps, h_thr, v_thr)
-
-
-def _mocap_source_positions(model):
-    from .formats.bvh import Skeleton, forward_kinematics
-
-    skel = Skeleton.from_meta(model.source_meta_["skeleton"])
-    return skel, forward_kinematics(skel, model.source_["channels"])
-
-
-def evaluate(model, output_path: str | Path, timeline: Timeline | str | Path | None = None,
-             jump_factor: float = 2.0) -> dict:
-    """Evaluate a synthesized output of ``model``.
-
-    Parameters
-    ----------
-    model : MotionModel
-    output_path : str or Path
-        The file written by ``mimic synth`` (its format must be the model's).
-    timeline : Timeline, path of a timeline CSV, or None
-        Needed for transition, novelty and responsiveness figures.
-
-    Returns
-    -------
-    dict (JSON-able): ``format``, ``output``, ``frames``, ``seconds``, ``fps``,
-    ``units``, ``quality`` (format-specific or None), and with a timeline
-    ``novelty``, ``responsiveness`` and ``stalls``.
-    """
-    output_path = Path(output_path)
-    if not output_path.is_file():
-        raise MimicError(f"{output_path}: no such output file")
-    tl = timeline
-    if tl is not None and not isinstance(tl, Timeline):
-        tl = _model_timeline_csv(tl, model)
-    rep: dict = {"format": model.format_, "output": str(output_path), "fps": model.fps_}
-    if model.format_ == "bvh":
-        from .formats.bvh import forward_kinematics, read_bvh
-
-        skel, S = _mocap_source_positions(model)
-        oskel, ch, ft = read_bvh(output_path)
-        if oskel.layout_key() != skel.layout_key():
-            raise MimicError(f"{output_path}: its skeleton is not the model's")
-        if abs(1.0 / ft - model.fps_) > 1e-3 * model.fps_:
-            raise MimicError(f"{output_path}: frame rate {1 / ft:g} differs from the model's {model.fps_:g}")
-        P = forward_kinematics(oskel, ch)
-        if tl is not None and len(tl) != P.shape[0]:
-            raise MimicError(f"the timeline has {len(tl)} frames but {output_path} has {P.shape[0]}")
-        rep["frames"] = int(P.shape[0])
-        rep["units"] = "file units (as in the BVH; no unit is declared, none assumed)"
-        rep["quality"] = evaluate_mocap(P, model.fps_, skel.names, S, model.clip_starts_, model.clip_stops_, tl,
-                                        up=str(model.source_meta_.get("up", "y")), jump_factor=jump_factor)
-    elif model.format_ == "video":
-        rep.update(_evaluate_video(model, output_path, tl))
-    else:
-        rep["frames"] = len(tl) if tl is not None else None
-        rep["units"] = None
-        rep["quality"] = None
-        rep["note"] = f"no motion-quality metrics for the {model.format_} format yet"
-    if rep.get("frames") is not None:
-        rep["seconds"] = rep["frames"] / model.fps_
-    if tl is not None:
-        rep.update(evaluate_timeline(tl, len(model.labels_)))
-    else:
-        rep["note_timeline"] = "pass the timeline CSV (--timeline) for transition, novelty and responsiveness figures"
-    return _jsonable(rep)
-
-
-def _evaluate_video(model, output_path: Path, tl: Timeline | None) -> dict:
-    """Video: mean absolute frame-to-frame change at transitions vs the source's distribution.
-
-    The output is decoded from the file (H.264 is lossy: its coding noise
-    adds a little to every frame change); the source change is measured on
-    the model's raw frames, cropped to the output's size (the encoder crops
-    odd sizes by one pixel), within clips.
-    """
-    from .formats.video import read_video_frames
-
-    src = model.source_.get("frames")
-    if src is None:
-        raise MimicError("the model has no video frames to compare with")
-    out, fps, _ = read_video_frames(output_path)
-    if abs(fps - model.fps_) > 1e-3 * model.fps_:
-        raise MimicError(f"{output_path}: frame rate {fps:g} differs from the model's {model.fps_:g}")
-    H, W = out.shape[1:3]
-    if H > src.shape[1] or W > src.shape[2]:
-        raise MimicError(f"{output_path}: {W}x{H} frames are larger than the model's {src.shape[2]}x{src.shape[1]}")
-    if tl is not None and len(tl) != len(out):
-        raise MimicError(f"the timeline has {len(tl)} frames but {output_path} has {len(out)}")
-    diff = frame_change(out)
-    sdiff = clipwise(frame_change, src[:, :H, :W], model.clip_starts_, model.clip_stops_)
-    q = {"frame_change": {"all": _dist(diff, sdiff)}}
-    if tl is not None:
-        m = transition_mask(transition_spans(tl.blend, tl.pos), len(out), 2)
-        q["frame_change"]["transition"] = _dist(diff[m], sdiff)
-    return {"frames": int(len(out)), "units": "8-bit pixel values (0-255), mean over pixels and channels",
-            "quality": q}
-
-
-def _jsonable(x):
-    if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, (np.integer,)):
-        return int(x)
-    if isinstance(x, (np.floating, float)):
-        v = float(x)
-        return v if math.isfinite(v) else None
-    return x
-
-
-# --------------------------------------------------------------------------- report
-
-def _f(v, nd=3) -> str:
-    if v is None:
-        return "—"
-    if isinstance(v, float):
-        if v != 0 and (abs(v) >= 1e5 or abs(v) < 1e-3):
-            return f"{v:.3g}"
-        return f"{v:,.{nd}f}" if abs(v) < 100 else f"{v:,.0f}"
-    return str(v)
-
-
-def format_report(rep: dict) -> list[tuple[str, list[tuple[str, ...]]]]:
-    """The report as titled sections of text rows (first row: the header)."""
-    sections = []
-    q = rep.get("quality")
-    if q:
-        for key in ("acceleration", "jerk", "frame_change"):
-            if key not in q:
-                continue
-            rows = [("frames", "p50 out", "p50 src", "p99 out", "p99 src", "p99 ratio", "p99.9 out", "p99.9 src")]
-            for part, d in q[key].items():
-                o, s, r = d["output"], d["source"], d["ratio"]
-                rows.append((part, _f(o["p50"]), _f(s["p50"]), _f(o["p99"]), _f(s["p99"]), _f(r["p99"], 2),
-                             _f(o["p99.9"]), _f(s["p99.9"])))
-            unit = {"acceleration": "units/s²", "jerk": "units/s³", "frame_change": "mean |Δ| per pixel"}[key]
-            sections.append((f"{key.replace('_', ' ')} ({unit}; source = all source frames)", rows))
-        fs = q.get("foot_skating")
-        if fs:
-            o, s = fs["output"], fs["source"]
-            rows = [("metric", "output", "source")]
-            for k, lab in (("mean_speed", "mean speed in contact (units/s)"), ("p95_speed", "p95 speed in contact"),
-                           ("slide_per_s", "slide per second (units/s)"), ("contact_share", "contact share"),
-                           ("low_mean_speed", "mean speed below height thr.")):
-                rows.append((lab, _f(o[k]), _f(s[k])))
-            sections.append(("foot skating (" + fs["rule"] + ")", rows))
-            rows = [("foot joint", "height threshold", "speed threshold")]
-            rows += [(j, _f(fs["height_threshold"][j]), _f(fs["speed_threshold"][j])) for j in fs["joints"]]
-            sections.append(("contact thresholds (file units, units/s)", rows))
-        r = q.get("root")
-        if r:
-            rows = [("metric", "value")]
-            rows += [("largest step (units)", _f(r["max_step"])), ("source p99.9 step", _f(r["source_p99.9_step"])),
-                     ("largest / source p99.9", _f(r["max_ratio"], 2)),
-                     (f"jumps (> {r['jump_factor']:g} × source p99.9)", str(r["jumps"])),
-                     ("jump frames", ", ".join(map(str, r["jump_frames"])) or "none")]
-            sections.append(("root trajectory", rows))
-    if "novelty" in rep:
-        n = rep["novelty"]
-        rows = [("metric", "value")]
-        rows += [("longest copied run", f"{n['longest_copy_frames']} frames ({n['longest_copy_s']:.2f} s)"),
-                 ("mean copied run", f"{n['mean_copy_s']:.2f} s"),
-                 ("distinct source frames", f"{n['distinct_source_frames']} of {n['source_frames']} "
-                                            f"({n['source_share']:.1%})"),
-                 ("frames inside transitions", f"{n['transition_share']:.1%}"),
-                 ("transitions", f"{n['transitions']} ({n['transitions_per_min']:.1f} per minute)")]
-        st = rep["stalls"]
-        rows.append(("stalls (same frame repeated)", f"{st['runs']} runs, {st['frames']} frames, "
-                                                     f"longest {st['longest_s']:.2f} s"))
-        rp = rep["repetition"]
-        where = "" if rp["longest_start_s"] is None else f" from {rp['longest_start_s']:.1f} s"
-        rows.append((f"loops (frame re-shown within {rp['window_s']:g} s)",
-                     f"{rp['share']:.1%} of frames, longest {rp['longest_s']:.2f} s{where}"))
-        sections.append(("novelty", rows))
-        r = rep["responsiveness"]
-        if not r["commands"]:
-            sections.append(("responsiveness", [("metric", "value"), ("commands", "none in the timeline")]))
-            return sections
-        rows = [("metric", "value")]
-        rows += [("commands (reached / censored)", f"{r['commands']} ({r['reached']} / {r['censored']})"),
-                 ("latency median / p95 / max (s)", f"{_f(r['median_s'], 2)} / {_f(r['p95_s'], 2)} / "
-                                                    f"{_f(r['max_s'], 2)}"),
-                 (f"success within {r['success_within_s']:g} s", "—" if r["success"] is None else f"{r['success']:.0%}"),
-                 ("frames showing the requested label", "—" if r["on_label_share"] is None
-                  else f"{r['on_label_share']:.1%}")]
-        for d in r["per_command"]:
-            rows.append((f"  {d['label']} @ {d['time_s']:.2f} s",
-                         "not reached" if d["latency_s"] is None else f"{d['latency_s']:.2f} s"))
-        sections.append(("responsiveness (command change → requested label shown)", rows))
-    return sections
-
-
-def print_report(rep: dict, file=None) -> None:
-    """Print the report as rich tables (plain text when not on a terminal)."""
-    from rich.console import Console
-    from rich.table import Table
-
-    con = Console(file=file, highlight=False, width=120)
-    head = f"{rep['format']} output {rep['output']}"
-    if rep.get("frames") is not None:
-        head += f": {rep['frames']} frames ({rep.get('seconds', 0):.2f} s at {rep['fps']:g} fps)"
-    con.print(head)
-    if rep.get("units"):
-        con.print(f"units: {rep['units']}")
-    for k in ("note", "note_timeline"):
-        if rep.get(k):
-            con.print(rep[k])
-    for title, rows in format_report(rep):
-        con.print()
-        con.print(title)
-        t = Table(box=None, pad_edge=False, show_edge=False)
-        for i, h in enumerate(rows[0]):
-            t.add_column(h, justify="left" if i == 0 else "right")
-        for r in rows[1:]:
-            t.add_row(*r)
-        con.print(t)

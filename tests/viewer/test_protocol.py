@@ -16,10 +16,10 @@ from mimic.viewer import messages as M
 pytest.importorskip("httpx")
 from starlette.testclient import TestClient  # noqa: E402
 
-from viewer_fixtures import bvh_walk_model  # noqa: E402
+from fixture_models import bvh_walk_model  # noqa: E402
 
 STATIC = Path(M.__file__).parent / "static"
-DOCS = Path(__file__).resolve().parents[1] / "docs" / "protocol.md"
+DOCS = Path(__file__).resolve().parents[2] / "docs" / "protocol.md"
 
 
 @pytest.fixture(scope="module")
@@ -288,7 +288,8 @@ def test_foreign_origin_and_host_are_refused(client):
 
 def test_sessions_are_seeded(client, model):
     """A session's frames are those of a SynthesisStream with the session's seed."""
-    from mimic.stream import MocapView, SynthesisStream
+    from mimic.stream import SynthesisStream
+    from mimic.viewer.views import MocapView
 
     def reference(seed, n=60):
         st = SynthesisStream(model, seed=seed, horizon_s=0.5)
@@ -354,7 +355,7 @@ def test_cli_serve_refuses_a_remote_host(tmp_path):
 
 def test_unsupported_model_format_is_a_mimic_error():
     from mimic.viewer.server import ViewerServer
-    from viewer_fixtures import styles_model
+    from fixture_models import styles_model
 
     with pytest.raises(MimicError, match="cannot show"):
         ViewerServer(styles_model())
@@ -395,3 +396,19 @@ def test_slow_client_gets_the_newest_frame(model):
     assert idx[-1] >= 100                                # ... while the stream kept real time
     assert sess.outbox.collapsed >= 60 and len(sess.outbox) <= 3
     assert all(b - a >= 3 for a, b in zip(idx[1:], idx[2:]))   # stale frames were skipped
+
+
+def test_outbox_keeps_the_newest_frame_and_every_event():
+    ob = M.Outbox(max_events=5)
+    for i in range(100):
+        ob.put(("frame", i), key="frame")
+        if i % 40 == 0:
+            ob.put(("ack", i))
+    ob.put(("status", 1), key="status")
+    ob.put(("status", 2), key="status")
+    out = ob.pop_all()
+    assert out == [("ack", 0), ("ack", 40), ("ack", 80), ("frame", 99), ("status", 2)]
+    assert ob.collapsed == 100 and len(ob) == 0
+    for i in range(8):
+        ob.put(("ev", i))
+    assert [e[1] for e in ob.pop_all()] == [3, 4, 5, 6, 7] and ob.dropped_events == 3

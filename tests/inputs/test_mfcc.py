@@ -1,4 +1,4 @@
-"""Audio input: HTK MFCC against an independent numpy implementation, energy, streaming, codebook, alignment."""
+"""mimic.inputs.mfcc: HTK MFCC against an independent numpy implementation, energy, streaming."""
 from importlib import resources
 from pathlib import Path
 
@@ -8,8 +8,9 @@ import soundfile as sf
 from scipy.signal import resample_poly
 
 from mimic import MimicError
-from mimic.audio import (SILENCE_LOG_ENERGY, AudioCodebook, MfccOptions, StreamingMfcc, StreamingResampler,
-                         align_to_video, audio_label_names, is_silent, mfcc, mfcc_file, read_wav, resample)
+from mimic.inputs.codebook import AudioCodebook
+from mimic.inputs.mfcc import (SILENCE_LOG_ENERGY, MfccOptions, StreamingMfcc, StreamingResampler, is_silent, mfcc,
+                               mfcc_file, read_wav, resample)
 
 GRID = Path(str(resources.files("mimic") / "data" / "face" / "grid"))
 EPS32 = float(np.finfo(np.float32).eps)
@@ -174,53 +175,6 @@ def test_streaming_frames_arrive_as_soon_as_their_window_is_complete():
     assert st.accept(np.zeros(159)).shape == (0, 13)
     assert st.accept(np.zeros(1)).shape == (1, 13)          # 480 samples: frame 1
     assert st.finish().shape == (0, 13)
-
-
-# --------------------------------------------------------------------------- codebook and alignment
-
-def test_codebook_is_seeded_ordered_by_energy_and_round_trips_as_arrays():
-    F = np.concatenate([mfcc(*grid_wav(n)) for n in ("bbaf2n", "brbk7n", "lbax4n")])
-    a = AudioCodebook(25, seed=4).fit(F)
-    b = AudioCodebook(25, seed=4).fit(F)
-    np.testing.assert_array_equal(a.centres, b.centres)
-    assert a.centres.shape == (25, 13)
-    assert np.all(np.diff(a.centres[:, -1]) >= 0)           # class 0 = quietest
-    cls = a.predict(F)
-    assert cls.min() == 0 and cls.max() == 24 and len(np.unique(cls)) == 25
-    c = AudioCodebook.from_arrays(a.to_arrays())
-    np.testing.assert_array_equal(c.predict(F), cls)
-    # prediction is the nearest centre in standardised space
-    Z = (F - a.mean) / a.scale
-    np.testing.assert_array_equal(cls, np.argmin(((Z[:, None, :] - a.centres[None]) ** 2).sum(-1), axis=1))
-
-
-def test_codebook_refuses_silent_training_audio():
-    with pytest.raises(MimicError, match="distinct MFCC frames"):
-        AudioCodebook(25).fit(mfcc(np.zeros(16000), 16000))
-    with pytest.raises(MimicError, match="at least 2"):
-        AudioCodebook(1)
-    with pytest.raises(MimicError, match="no audio codebook"):
-        AudioCodebook.from_arrays({})
-
-
-def test_align_to_video_takes_the_majority_of_each_frame_span():
-    # 25 fps: each video frame spans 4 audio frames (centres at 0.01 j + 0.01 s)
-    classes = np.array([3, 3, 1, 1,   # frame 0: centres .01 .02 .03 -> [3,3,1]; .04 belongs to frame 1
-                        2, 2, 2, 0,
-                        5, 5, 4, 4])
-    got = align_to_video(classes, 4, 25.0)
-    # frame 0 [0, .04): j=0,1,2 -> 3,3,1 -> 3; frame 1 [.04,.08): j=3..6 -> 1,2,2,2 -> 2;
-    # frame 2 [.08,.12): j=7..10 -> 0,5,5,4 -> 5; frame 3 [.12,.16): j=11 -> 4
-    np.testing.assert_array_equal(got, [3, 2, 5, 4])
-    # ties go to the lower class; frames past the audio take the nearest audio frame
-    np.testing.assert_array_equal(align_to_video(np.array([7, 2, 2, 7, 9]), 3, 25.0), [2, 7, 9])
-    # explicit frame times (frames dropped at a clip's start)
-    np.testing.assert_array_equal(align_to_video(classes, 2, 25.0, frame_times=np.array([0.08, 0.12])), [5, 4])
-
-
-def test_label_names():
-    assert audio_label_names(25)[:3] == ["a00", "a01", "a02"] and audio_label_names(25)[-1] == "a24"
-    assert audio_label_names(150)[-1] == "a149" and audio_label_names(150)[0] == "a000"
 
 
 def test_mfcc_file_returns_duration():

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from mimic.errors import MimicError
-from mimic.quantise import (LEAN_NAMES, WaveGestureDetector, auto_labels, brightest_point, brightness_levels,
+from mimic.inputs.quantise import (LEAN_NAMES, WaveGestureDetector, auto_labels, brightest_point, brightness_levels,
                             brightness_sector, flame_lean, luminance, parse_auto_labels, pointer_sector)
 
-DATA = Path(__file__).parent / "data"
+DATA = Path(__file__).parents[1] / "data"
 
 
 @pytest.fixture(scope="module")

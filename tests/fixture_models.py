@@ -4,7 +4,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mimic import FitParams, FrameSet, MotionModel
+from mimic import FrameSet, MotionModel
 
 
 def styles_frameset() -> FrameSet:
@@ -22,7 +22,7 @@ def styles_frameset() -> FrameSet:
 
 
 def styles_model() -> MotionModel:
-    return MotionModel(FitParams(seed=1)).fit(styles_frameset())
+    return MotionModel(seed=1).fit(styles_frameset())
 
 
 HIERARCHY = """HIERARCHY
@@ -101,4 +101,4 @@ def bvh_walk_model(directory: Path) -> MotionModel:
         p = Path(directory) / f"{name}.bvh"
         p.write_text(walk_bvh(450, freq, speed, turn, seed=k))
         paths.append(p)
-    return MotionModel(FitParams(seed=0)).fit(read_inputs(paths))
+    return MotionModel(seed=0).fit(read_inputs(paths))

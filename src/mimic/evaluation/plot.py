@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import MimicError
+from ..errors import MimicError
 
 
 def _mpl():
@@ -45,7 +45,7 @@ def _figure(w: float, h: float):
 
 
 def _save(fig, path: Path) -> Path:
-    from .formats import atomic_output
+    from ..formats.base import atomic_output
 
     with atomic_output(path) as tmp:
         fig.savefig(tmp, format="png")
@@ -72,14 +72,14 @@ def pose_space_figure(model):
     m = model.labels_ < 0
     if m.any():
         ax.scatter(Z[m, 0], Z[m, 1], s=3, color="0.6", alpha=0.35, linewidths=0, label="unlabelled")
-    cf = model.cut_frames_
+    cf = model.segmentation_.cut_frames
     ax.scatter(Z[cf, 0], Z[cf, 1], s=9, marker="x", color="k", linewidths=0.7, label=f"cut points ({len(cf)})")
-    md = model.medoids_
+    md = model.segmentation_.medoids
     ax.scatter(Z[md, 0], Z[md, 1], s=70, marker="*", color="red", edgecolors="k", linewidths=0.5,
                label=f"cluster medoids ({len(md)})")
     ax.set_xlabel("pose-space dimension 1 (PCA)")
     ax.set_ylabel("pose-space dimension 2 (PCA)")
-    ax.set_title(f"Pose space: {len(Z)} frames, {model.n_components_} PCA dims kept, θ = {model.theta_:.3g} "
+    ax.set_title(f"Pose space: {len(Z)} frames, {model.pose_space_.n_components_} PCA dims kept, θ = {model.segmentation_.theta:.3g} "
                  f"(rel.)", fontsize=10)
     ax.legend(fontsize=7, markerscale=2, loc="best")
     return fig
@@ -98,27 +98,27 @@ def medoid_distance_figure(model, clip: int | None = None):
     if clip is None:
         clip = int(np.argmax(stops - starts))
     a, b = int(starts[clip]), int(stops[clip])
-    cf, cc = model.cut_frames_, model.cut_cluster_
+    cf, cc = model.segmentation_.cut_frames, model.segmentation_.cut_cluster
     inclip = (cf >= a) & (cf < b)
     # clusters whose cut points all lie at their recorded distance from the representative medoid
     # (i.e. not merged from several medoids), so the curve and the cut points agree
-    d_rep = np.linalg.norm(Z[cf] - Z[model.medoids_[cc]], axis=1)
-    agree = np.abs(d_rep - np.asarray(model.cut_dist_, dtype=np.float64)) <= 1e-3 * max(model.theta_abs_, 1e-12)
-    plain = np.ones(len(model.medoids_), dtype=bool)
+    d_rep = np.linalg.norm(Z[cf] - Z[model.segmentation_.medoids[cc]], axis=1)
+    agree = np.abs(d_rep - np.asarray(model.segmentation_.cut_dist, dtype=np.float64)) <= 1e-3 * max(model.segmentation_.theta_abs, 1e-12)
+    plain = np.ones(len(model.segmentation_.medoids), dtype=bool)
     np.logical_and.at(plain, cc, agree)
-    counts = np.bincount(cc[inclip], minlength=len(model.medoids_)) * plain
+    counts = np.bincount(cc[inclip], minlength=len(model.segmentation_.medoids)) * plain
     top = [int(k) for k in np.argsort(-counts, kind="stable")[:2] if counts[k] > 0]
     fig = _figure(9.0, 4.2)
     ax = fig.add_subplot()
     t = np.arange(a, b) - a
     t_s = t / model.fps_
     for k, col in zip(top, ("tab:blue", "tab:orange")):
-        d = np.linalg.norm(Z[a:b] - Z[model.medoids_[k]], axis=1)
+        d = np.linalg.norm(Z[a:b] - Z[model.segmentation_.medoids[k]], axis=1)
         ax.plot(t_s, d, color=col, lw=1.0, label=f"distance to medoid of cluster {k}")
         c = cf[inclip & (cc == k)]
         ax.scatter((c - a) / model.fps_, d[c - a], color=col, edgecolors="k", s=28, zorder=3,
                    label=f"cut points of cluster {k} ({len(c)})")
-    ax.axhline(model.theta_abs_, color="k", ls="--", lw=1.0, label=f"θ = {model.theta_abs_:.3g} (pose-space units)")
+    ax.axhline(model.segmentation_.theta_abs, color="k", ls="--", lw=1.0, label=f"θ = {model.segmentation_.theta_abs:.3g} (pose-space units)")
     ax.set_xlabel(f"time in clip {model.clip_names_[clip]} (s)")
     ax.set_ylabel("L2 distance in pose space")
     ax.set_ylim(bottom=0)
@@ -136,13 +136,13 @@ def transition_figure(model):
     fig.colorbar(im, ax=ax, label="log10 probability")
     ax.set_xlabel("next cluster C_t")
     ax.set_ylabel("current cluster C_t-1")
-    ax.set_title(f"Transition matrix ({P.shape[0]} clusters, nominal {model.params.nominal:g})", fontsize=10)
+    ax.set_title(f"Transition matrix ({P.shape[0]} clusters, nominal {model.nominal:g})", fontsize=10)
     return fig
 
 
 def responsiveness_figure(model, timeline):
     """Histogram of command → label latencies of a timeline."""
-    from .evaluate import SUCCESS_S, command_latencies, latency_summary
+    from .metrics import SUCCESS_S, command_latencies, latency_summary
 
     lat = command_latencies(timeline.command, timeline.label, timeline.fps)
     summ = latency_summary(lat)

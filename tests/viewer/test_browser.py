@@ -20,7 +20,7 @@ sync_api = pytest.importorskip("playwright.sync_api", reason="the playwright pac
 
 from mimic import MotionModel  # noqa: E402
 from mimic.stream import SynthesisStream  # noqa: E402
-from mimic.viewer.server import BackgroundServer  # noqa: E402
+from mimic.viewer.testing import BackgroundServer  # noqa: E402
 
 DATA = Path(str(resources.files("mimic") / "data"))
 SPEECH = sorted(glob.glob(str(DATA / "face" / "grid" / "*.wav")))
@@ -83,7 +83,7 @@ def expected_response_s(model, label: int, trials: int = 8) -> float:
 
 @pytest.fixture(scope="module")
 def demo(tmp_path_factory):
-    from mimic.cli import demo_model
+    from mimic.demo import demo_model
 
     old = os.environ.get("MIMIC_CACHE")
     os.environ["MIMIC_CACHE"] = str(tmp_path_factory.mktemp("cache"))
@@ -134,14 +134,13 @@ def test_mocap_skeleton_renders_and_keys_steer_it(browser, demo, page_errors):
 
 @pytest.fixture(scope="module")
 def fire_model():
-    from mimic import FitParams
     from mimic.formats import read_inputs
 
     video = DATA / "video" / "fire_front.mp4"
     if not video.exists():
         pytest.skip("the bundled fire video is missing")
     fs = read_inputs([video], size=(46, 44), fps=10, auto_labels="sector:4")
-    return MotionModel(FitParams(energy=0.9, seed=0)).fit(fs)
+    return MotionModel(energy=0.9, seed=0).fit(fs)
 
 
 def test_video_pointer_and_touch_change_the_sector(browser, fire_model, page_errors):
@@ -154,7 +153,7 @@ def test_video_pointer_and_touch_change_the_sector(browser, fire_model, page_err
         box = page.locator("#video-canvas").bounding_box()
         cx, cy = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
         dx, dy = box["width"] * 0.4, box["height"] * 0.4
-        from mimic.quantise import pointer_sector
+        from mimic.inputs.quantise import pointer_sector
 
         def expect(x, y):      # what the server should compute for a point in the 46 x 44 frame
             return pointer_sector((x - box["x"]) * 46 / box["width"], (y - box["y"]) * 44 / box["height"], 46, 44, 4)
@@ -190,14 +189,13 @@ def test_video_pointer_and_touch_change_the_sector(browser, fire_model, page_err
 
 @pytest.fixture(scope="module")
 def face_model():
-    from mimic import FitParams
-    from mimic.audio import read_with_audio
+    from mimic.inputs.audio import read_with_audio
 
     tracks = sorted(glob.glob(str(DATA / "face" / "grid" / "*_mediapipe468.npz")))
     if not tracks or not SPEECH:
         pytest.skip("the bundled GRID landmark tracks and speech are missing")
     wavs = [t.replace("_mediapipe468.npz", ".wav") for t in tracks]
-    return MotionModel(FitParams(seed=0)).fit(read_with_audio(tracks, wavs, n_classes=8, seed=0))
+    return MotionModel(seed=0).fit(read_with_audio(tracks, wavs, n_classes=8, seed=0))
 
 
 def test_face_microphone_and_wav_file_drive_the_listener(browser, face_model, page_errors):

@@ -1,0 +1,127 @@
+"""``mimic evaluate``: read a model's synthesized output (and its timeline) and measure it.
+
+Dispatches on the model's format: BVH output is compared with the source
+by its joint positions, video by its frame-to-frame change; every format
+gets the timeline's novelty and responsiveness figures
+(:mod:`mimic.evaluation.metrics`).
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import MimicError
+from ..ops.skeleton import Skeleton, forward_kinematics
+from ..timeline import Timeline
+from .metrics import clipwise, distribution, evaluate_mocap, evaluate_timeline, frame_change, transition_mask, transition_spans
+
+__all__ = ["evaluate"]
+
+
+def _mocap_source_positions(model):
+    skel = Skeleton.from_meta(model.source_meta_["skeleton"])
+    return skel, forward_kinematics(skel, model.source_["channels"])
+
+
+def evaluate(model, output_path: str | Path, timeline: Timeline | str | Path | None = None,
+             jump_factor: float = 2.0) -> dict:
+    """Evaluate a synthesized output of ``model``.
+
+    Parameters
+    ----------
+    model : MotionModel
+    output_path : str or Path
+        The file written by ``mimic synth`` (its format must be the model's).
+    timeline : Timeline, path of a timeline CSV, or None
+        Needed for transition, novelty and responsiveness figures.
+
+    Returns
+    -------
+    dict (JSON-able): ``format``, ``output``, ``frames``, ``seconds``, ``fps``,
+    ``units``, ``quality`` (format-specific or None), and with a timeline
+    ``novelty``, ``responsiveness`` and ``stalls``.
+    """
+    output_path = Path(output_path)
+    if not output_path.is_file():
+        raise MimicError(f"{output_path}: no such output file")
+    tl = timeline
+    if tl is not None and not isinstance(tl, Timeline):
+        tl = Timeline.from_csv(tl, fps=model.fps_, label_names=model.label_names_, clip_names=model.clip_names_,
+                               clip_starts=model.clip_starts_, clip_stops=model.clip_stops_)
+    rep: dict = {"format": model.format_, "output": str(output_path), "fps": model.fps_}
+    if model.format_ == "bvh":
+        from ..formats.bvh import read_bvh
+
+        skel, S = _mocap_source_positions(model)
+        oskel, ch, ft = read_bvh(output_path)
+        if oskel.layout_key() != skel.layout_key():
+            raise MimicError(f"{output_path}: its skeleton is not the model's")
+        if abs(1.0 / ft - model.fps_) > 1e-3 * model.fps_:
+            raise MimicError(f"{output_path}: frame rate {1 / ft:g} differs from the model's {model.fps_:g}")
+        P = forward_kinematics(oskel, ch)
+        if tl is not None and len(tl) != P.shape[0]:
+            raise MimicError(f"the timeline has {len(tl)} frames but {output_path} has {P.shape[0]}")
+        rep["frames"] = int(P.shape[0])
+        rep["units"] = "file units (as in the BVH; no unit is declared, none assumed)"
+        rep["quality"] = evaluate_mocap(P, model.fps_, skel.names, S, model.clip_starts_, model.clip_stops_, tl,
+                                        up=str(model.source_meta_.get("up", "y")), jump_factor=jump_factor)
+    elif model.format_ == "video":
+        rep.update(_evaluate_video(model, output_path, tl))
+    else:
+        rep["frames"] = len(tl) if tl is not None else None
+        rep["units"] = None
+        rep["quality"] = None
+        rep["note"] = f"no motion-quality metrics for the {model.format_} format yet"
+    if rep.get("frames") is not None:
+        rep["seconds"] = rep["frames"] / model.fps_
+    if tl is not None:
+        rep.update(evaluate_timeline(tl, len(model.labels_)))
+    else:
+        rep["note_timeline"] = "pass the timeline CSV (--timeline) for transition, novelty and responsiveness figures"
+    return _jsonable(rep)
+
+
+def _evaluate_video(model, output_path: Path, tl: Timeline | None) -> dict:
+    """Video: mean absolute frame-to-frame change at transitions vs the source's distribution.
+
+    The output is decoded from the file (H.264 is lossy: its coding noise
+    adds a little to every frame change); the source change is measured on
+    the model's raw frames, cropped to the output's size (the encoder crops
+    odd sizes by one pixel), within clips.
+    """
+    from ..formats.video import read_video_frames
+
+    src = model.source_.get("frames")
+    if src is None:
+        raise MimicError("the model has no video frames to compare with")
+    out, fps, _ = read_video_frames(output_path)
+    if abs(fps - model.fps_) > 1e-3 * model.fps_:
+        raise MimicError(f"{output_path}: frame rate {fps:g} differs from the model's {model.fps_:g}")
+    H, W = out.shape[1:3]
+    if H > src.shape[1] or W > src.shape[2]:
+        raise MimicError(f"{output_path}: {W}x{H} frames are larger than the model's {src.shape[2]}x{src.shape[1]}")
+    if tl is not None and len(tl) != len(out):
+        raise MimicError(f"the timeline has {len(tl)} frames but {output_path} has {len(out)}")
+    diff = frame_change(out)
+    sdiff = clipwise(frame_change, src[:, :H, :W], model.clip_starts_, model.clip_stops_)
+    q = {"frame_change": {"all": distribution(diff, sdiff)}}
+    if tl is not None:
+        m = transition_mask(transition_spans(tl.blend, tl.pos), len(out), 2)
+        q["frame_change"]["transition"] = distribution(diff[m], sdiff)
+    return {"frames": int(len(out)), "units": "8-bit pixel values (0-255), mean over pixels and channels",
+            "quality": q}
+
+
+def _jsonable(x):
+    if isinstance(x, dict):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, (np.integer,)):
+        return int(x)
+    if isinstance(x, (np.floating, float)):
+        v = float(x)
+        return v if math.isfinite(v) else None
+    return x

@@ -1,0 +1,94 @@
+"""BVH motion capture: the ``bvh`` adapter.
+
+:mod:`.io` parses and writes the text, :mod:`.features` turns channels into
+analysis features and the source payload, :mod:`.render` turns a timeline
+back into channels.  The skeleton and its kinematics are
+:mod:`mimic.ops.skeleton`.
+
+``source_meta``: ``skeleton`` (:meth:`Skeleton.to_meta`), ``frame_time``
+(1/fps), ``file_frame_time``, ``up``, ``file`` and ``features``.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+from ...errors import MimicError
+from ...frames import FrameSet
+from ...ops.skeleton import Skeleton, forward_kinematics, up_matrix
+from ...timeline import Timeline
+from ..base import FormatAdapter, Source, resample_indices
+from .features import analyse
+from .io import bvh_text, format_fixed6, frame_time_for, hierarchy_text, parse_bvh, read_bvh, write_bvh
+from .render import render_channels
+
+__all__ = [
+    "BVHAdapter", "Skeleton", "forward_kinematics", "read_bvh", "write_bvh", "parse_bvh", "render_channels",
+    "frame_time_for", "format_fixed6", "hierarchy_text", "bvh_text",
+]
+
+
+class BVHAdapter(FormatAdapter):
+    """Biovision hierarchy files (``.bvh``)."""
+
+    name = "bvh"
+    suffixes = (".bvh",)
+    output_suffixes = (".bvh",)
+
+    def read(self, path: Path, fps: float | None = None, up: str = "y", **options) -> FrameSet:
+        """Read one BVH file into a single-clip FrameSet.
+
+        With ``fps`` different from the file's rate (1/Frame Time, compared
+        with a 1e-3 relative tolerance) the motion is resampled by picking
+        frames: an integer ratio file_rate/fps >= 2 takes every k-th frame;
+        otherwise each frame of the new timeline ``k/fps`` (up to the file's
+        duration) takes the nearest source frame.  No interpolation.
+        """
+        path = Path(path)
+        skel, ch, ft = read_bvh(path)
+        up_matrix(up)
+        file_fps = 1.0 / ft
+        if abs(file_fps - round(file_fps)) < 5e-4 * file_fps:
+            file_fps = float(round(file_fps))   # Frame Time 0.033333 is 30 fps, written with 6 decimals
+        idx, out_fps = resample_indices(ch.shape[0], file_fps, fps)
+        if idx is not None:
+            ch = ch[idx]
+        feats, arrays, speed, layout = analyse(skel, ch, out_fps, up)
+        meta = {"skeleton": skel.to_meta(), "frame_time": 1.0 / out_fps, "file_frame_time": ft,
+                "up": str(up).lower(), "file": path.name, "features": layout}
+        return FrameSet.single_clip(feats, out_fps, path.stem, self.name, arrays, meta, speed=speed)
+
+    def check_compatible(self, parts: list[FrameSet]) -> None:
+        if not parts:
+            return
+        m0 = parts[0].source_meta
+        k0 = Skeleton.from_meta(m0["skeleton"]).layout_key()
+        f0 = m0.get("file", parts[0].clip_names[0])
+        for p in parts[1:]:
+            m = p.source_meta
+            f = m.get("file", p.clip_names[0])
+            k = Skeleton.from_meta(m["skeleton"]).layout_key()
+            if k != k0:
+                why = _layout_difference(k0, k)
+                raise MimicError(f"{f0} and {f} have different skeletons ({why}); all inputs must share one")
+            if m.get("up", "y") != m0.get("up", "y"):
+                raise MimicError(f"{f0} and {f} were read with different up axes")
+
+    def render(self, source: Source, timeline: Timeline, out: Path, **options) -> None:
+        ch = render_channels(source, timeline)
+        skel = Skeleton.from_meta(source.meta["skeleton"])
+        write_bvh(out, skel, ch, frame_time_for(timeline.fps))
+
+
+def _layout_difference(a: tuple, b: tuple) -> str:
+    na, pa, ca = a
+    nb, pb, cb = b
+    if len(na) != len(nb):
+        return f"{len(na)} joints vs {len(nb)}"
+    for j in range(len(na)):
+        if na[j] != nb[j]:
+            return f"joint {j} is {na[j]!r} vs {nb[j]!r}"
+        if pa[j] != pb[j]:
+            return f"joint {na[j]!r} has different parents"
+        if ca[j] != cb[j]:
+            return f"joint {na[j]!r} has channels {' '.join(ca[j])} vs {' '.join(cb[j])}"
+    return "different layout"  # pragma: no cover

@@ -1,0 +1,84 @@
+"""The labels CSV: per-time-range labels overriding the file-stem labels of the inputs.
+
+Header ``file,start_s,end_s,label``; ``file`` is an input's file name
+without its folder, times are seconds from the file's first frame.
+"""
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import MimicError
+from ..frames import FrameSet
+
+__all__ = ["read_label_ranges", "apply_label_ranges"]
+
+
+def read_label_ranges(path: str | Path) -> list[tuple[str, float, float, str]]:
+    """Read a labels CSV with header ``file,start_s,end_s,label``.
+
+    ``file`` is an input's file name without its folder.  Returns a list of
+    ``(file, start_s, end_s, label)``.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8-sig")
+    except OSError as exc:
+        raise MimicError(f"cannot read labels file {path}: {exc.strerror or exc}") from None
+    rows = list(csv.reader(text.splitlines()))
+    if not rows or [c.strip() for c in rows[0]] != ["file", "start_s", "end_s", "label"]:
+        raise MimicError(f"{path}: labels CSV must start with the header file,start_s,end_s,label")
+    out = []
+    for lineno, row in enumerate(rows[1:], start=2):
+        if not row or all(not c.strip() for c in row):
+            continue
+        if len(row) != 4:
+            raise MimicError(f"{path}:{lineno}: expected 4 columns, got {len(row)}")
+        fname, s, e, lab = (c.strip() for c in row)
+        try:
+            s_f, e_f = float(s), float(e)
+        except ValueError:
+            raise MimicError(f"{path}:{lineno}: start_s and end_s must be numbers") from None
+        if not (e_f > s_f >= 0):
+            raise MimicError(f"{path}:{lineno}: need 0 <= start_s < end_s")
+        if not lab:
+            raise MimicError(f"{path}:{lineno}: empty label")
+        out.append((fname, s_f, e_f, lab))
+    return out
+
+
+def apply_label_ranges(fs: FrameSet, ranges: list[tuple[str, float, float, str]],
+                       file_names: list[str]) -> FrameSet:
+    """Override labels over time ranges; frames outside every range keep their label.
+
+    ``file_names`` gives the input file name (no folder) of each clip.
+    Ranges naming files that are not inputs are ignored (one labels file
+    can serve several fits), but a labels file that names none of the
+    inputs is an error.
+    """
+    known = set(file_names)
+    if not any(fname in known for fname, *_ in ranges):
+        raise MimicError("the labels file names none of the inputs (" + ", ".join(sorted(known)) + ")")
+    names = list(fs.label_names)
+    labels = fs.labels.copy()
+    for fname, s, e, lab in ranges:
+        if fname not in known:
+            continue
+        if lab not in names:
+            names.append(lab)
+        for c, fn in enumerate(file_names):
+            if fn != fname:
+                continue
+            a, b = int(fs.clip_starts[c]), int(fs.clip_stops[c])
+            t = np.arange(b - a) / fs.fps
+            sel = (t >= s) & (t < e)
+            labels[a:b][sel] = names.index(lab)
+    # drop label names no frame carries any more (e.g. file stems fully overridden)
+    used = np.unique(labels[labels >= 0])
+    lut = np.full(len(names) + 1, -1, dtype=np.int32)
+    lut[used] = np.arange(len(used))
+    fs.labels = lut[labels]
+    fs.label_names = [names[i] for i in used]
+    return fs

@@ -1,0 +1,198 @@
+"""Views: how the viewer turns timeline chunks of each format into frame payloads.
+
+A view renders the frames of one session's stream in order (keeping any
+rolling state, such as where the character stands) and encodes one frame
+into the bytes of a ``frame`` message.  Formats the viewer shows: BVH
+(joint positions), video (JPEG) and face landmarks (2-D points).
+"""
+from __future__ import annotations
+
+import io
+
+import numpy as np
+
+from ..errors import MimicError
+from ..formats.bvh import render_channels
+from ..ops import rotations as rot
+from ..ops.skeleton import Skeleton, forward_kinematics, up_matrix
+from ..timeline import Timeline
+
+__all__ = ["View", "MocapView", "VideoView", "FaceView", "view_for"]
+
+
+class View:
+    """Turns consecutive timeline chunks into per-frame view payloads.
+
+    Subclasses set ``kind`` and implement :meth:`render` (every frame of a
+    chunk, keeping any rolling state) and :meth:`encode` (one raw frame to
+    the bytes of a ``frame`` message).  ``render`` is called with the
+    chunks of one stream in order; ``setup`` is the static description sent
+    in the ``hello`` message.
+    """
+
+    kind = ""
+
+    def setup(self) -> dict:
+        return {}
+
+    def render(self, chunk: Timeline) -> list:
+        raise NotImplementedError
+
+    def render_with_states(self, chunk: Timeline) -> tuple[list, list]:
+        """``render`` plus the rolling state after each frame (for :meth:`restore`)."""
+        return self.render(chunk), [None] * len(chunk)
+
+    def restore(self, state) -> None:
+        """Go back to a state from :meth:`render_with_states` (None: the state before any frame)."""
+
+    def encode(self, raw) -> bytes:
+        raise NotImplementedError
+
+
+class MocapView(View):
+    """BVH models: world positions of joints and end sites, float32 ``(P, 3)``, Y up.
+
+    Each chunk is rendered with the BVH adapter (:func:`~mimic.formats.bvh.render_channels`)
+    together with the last frame of the previous chunk; the chunk is then
+    turned about the vertical and shifted so that this overlap frame lands
+    where it was shown before.  ``render_channels`` starts every timeline at
+    its first source frame's position and heading and integrates root
+    motion from there, so the re-aligned chunks join into exactly the motion
+    one render of the whole stream would give (tested).
+    """
+
+    kind = "mocap"
+
+    def __init__(self, source):
+        self.source = source
+        self.skeleton = Skeleton.from_meta(source.meta["skeleton"])
+        self.C = up_matrix(source.meta.get("up", "y"))
+        self.parents = list(self.skeleton.parents) + list(self.skeleton.end_parents)
+        self.names = list(self.skeleton.names) + [f"{self.skeleton.names[p]}_end" for p in self.skeleton.end_parents]
+        ch0 = np.asarray(source.arrays["channels"][:1], dtype=np.float64)
+        P0 = self._fk(ch0)[0][0]
+        self.height = float(P0[:, 1].max() - P0[:, 1].min()) or 1.0
+        self._last: Timeline | None = None
+        self._last_R0: np.ndarray | None = None
+        self._last_root: np.ndarray | None = None
+
+    def _fk(self, ch):
+        P, G = forward_kinematics(self.skeleton, ch, include_end_sites=True, return_rotations=True)
+        return P @ self.C.T, self.C @ G[:, 0] @ self.C.T
+
+    def setup(self) -> dict:
+        return {"parents": self.parents, "names": self.names, "height": self.height, "up": "y",
+                "dtype": "float32", "shape": [len(self.parents), 3]}
+
+    def render(self, chunk: Timeline) -> list[np.ndarray]:
+        return self.render_with_states(chunk)[0]
+
+    def render_with_states(self, chunk: Timeline) -> tuple[list, list]:
+        tl = chunk if self._last is None else Timeline.concat([self._last, chunk])
+        off = 0 if self._last is None else 1
+        ch = render_channels(self.source, tl)
+        P, R0 = self._fk(ch)
+        if self._last is not None:
+            a = float(rot.heading_angle(self._last_R0 @ R0[0].T))
+            Ry = rot.yaw_R(a)
+            P = (P - P[0, 0]) @ Ry.T + self._last_root
+            R0 = Ry[None] @ R0
+        states = [(tl.slice(i, i + 1), R0[i], P[i, 0].copy()) for i in range(off, len(tl))]
+        self.restore(states[-1])
+        return list(P[off:].astype(np.float32)), states
+
+    def restore(self, state) -> None:
+        self._last, self._last_R0, self._last_root = state if state is not None else (None, None, None)
+
+    def encode(self, raw: np.ndarray) -> bytes:
+        return np.ascontiguousarray(raw, dtype="<f4").tobytes()
+
+
+class VideoView(View):
+    """Video models: RGB frames, sent as JPEG (Pillow)."""
+
+    kind = "video"
+
+    def __init__(self, source, render_frames, quality: int = 80):
+        self.source = source
+        self._render = render_frames
+        self.quality = int(quality)
+        h, w = self._probe()
+        self.height, self.width = h, w
+
+    def _probe(self) -> tuple[int, int]:
+        fr = self._render(self.source, _one_frame_timeline(self.source))
+        return int(fr.shape[1]), int(fr.shape[2])
+
+    def setup(self) -> dict:
+        return {"width": self.width, "height": self.height, "encoding": "jpeg"}
+
+    def render(self, chunk: Timeline) -> list[np.ndarray]:
+        return list(np.asarray(self._render(self.source, chunk)))
+
+    def encode(self, raw: np.ndarray) -> bytes:
+        from PIL import Image
+
+        img = np.asarray(raw)
+        if img.dtype != np.uint8:
+            img = np.clip(img, 0, 255).astype(np.uint8)
+        if img.ndim == 2:
+            img = np.repeat(img[..., None], 3, axis=2)
+        buf = io.BytesIO()
+        Image.fromarray(img[..., :3]).save(buf, format="JPEG", quality=self.quality)
+        return buf.getvalue()
+
+
+class FaceView(View):
+    """Landmark models: 2D points, float32 ``(P, 2)`` in image pixels."""
+
+    kind = "face"
+
+    def __init__(self, source, render_points, edges=None, size=None):
+        self.source = source
+        self._render = render_points
+        self.edges = [] if edges is None else [[int(a), int(b)] for a, b in edges]
+        pts = np.asarray(self._render(self.source, _one_frame_timeline(self.source)))[0]
+        self.n_points = int(pts.shape[0])
+        self.size = size
+
+    def setup(self) -> dict:
+        return {"n_points": self.n_points, "edges": self.edges, "size": self.size, "dtype": "float32",
+                "shape": [self.n_points, 2]}
+
+    def render(self, chunk: Timeline) -> list[np.ndarray]:
+        pts = np.asarray(self._render(self.source, chunk), dtype=np.float32)
+        return list(pts[..., :2])
+
+    def encode(self, raw: np.ndarray) -> bytes:
+        return np.ascontiguousarray(raw, dtype="<f4").tobytes()
+
+
+def _one_frame_timeline(source) -> Timeline:
+    st = np.asarray(source.clip_starts, dtype=np.int64)
+    return Timeline(fps=float(source.fps), pos=np.array([float(st[0])]), prev_pos=np.array([np.nan]),
+                    blend=np.zeros(1, np.float32), cluster=np.zeros(1, np.int32), label=np.zeros(1, np.int32),
+                    command=np.full(1, -1, np.int32), label_names=[], clip_names=list(source.clip_names),
+                    clip_starts=st, clip_stops=np.asarray(source.clip_stops, dtype=np.int64))
+
+
+def view_for(model) -> View:
+    """The view of a model's format (raises MimicError for a format the viewer cannot show)."""
+    src = model.source()
+    fmt = model.format_
+    if fmt == "bvh":
+        return MocapView(src)
+    if fmt == "video":
+        from ..formats import video
+
+        def render_frames(source, tl):
+            return np.stack(list(video.compose_frames(source.arrays["frames"], tl)))
+
+        return VideoView(src, render_frames)
+    if fmt == "landmarks":
+        from ..formats import landmarks
+
+        size = np.asarray(src.arrays["frame_size"]).reshape(-1, 2).max(axis=0)
+        return FaceView(src, landmarks.landmarks_from_timeline, edges=src.meta.get("edges", []),
+                        size=[int(size[0]), int(size[1])])
+    raise MimicError(f"the viewer cannot show {fmt!r} models (it shows bvh, video and landmarks models)")

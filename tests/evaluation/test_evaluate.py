@@ -1,0 +1,129 @@
+"""mimic.evaluation.evaluate and `mimic evaluate` / `mimic plot` on synthesized output of bundled data."""
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from mimic import MimicError
+from mimic.evaluation.metrics import transition_spans
+
+
+# --------------------------------------------------------------------------- CLI on a bundled walk
+
+def _mimic(*args, cwd):
+    return subprocess.run([sys.executable, "-m", "mimic.cli", *map(str, args)], capture_output=True, text=True,
+                          cwd=cwd, timeout=120)
+
+
+def _run(cli, *args):
+    """Run the CLI in-process; returns (exit code, stdout, stderr)."""
+    r = cli(*args)
+    return r.returncode, r.stdout, r.stderr
+
+
+@pytest.fixture(scope="module")
+def synthesized(tmp_path_factory):
+    from importlib import resources
+    from pathlib import Path
+
+    root = Path(str(resources.files("mimic") / "data" / "cmu"))
+    d = tmp_path_factory.mktemp("eval")
+    r = _mimic("fit", root / "142_02.bvh", root / "142_08.bvh", "-o", d / "m.npz", "--medoids", "56",
+               "--theta", "0.25", "-q", cwd=d)
+    assert r.returncode == 0, r.stderr
+    r = _mimic("synth", d / "m.npz", "-o", d / "out.bvh", "--seconds", "20", "--command", "142_08@2",
+               "--command", "142_02@9", "--command", "142_08@15", "--timeline", d / "tl.csv", "--seed", "3", cwd=d)
+    assert r.returncode == 0, r.stderr
+    return d
+
+
+def test_cli_evaluate_json_on_a_synthesized_bundled_walk(synthesized, cli):
+    d = synthesized
+    code, out, err = _run(cli, "evaluate", d / "m.npz", d / "out.bvh", "--timeline", d / "tl.csv",
+                          "--json")
+    assert code == 0, err
+    rep = json.loads(out)
+    assert rep["format"] == "bvh" and rep["frames"] == 600 and rep["seconds"] == pytest.approx(20, abs=0.01)
+    q = rep["quality"]
+    for key in ("acceleration", "jerk"):
+        for part in ("all", "transition"):
+            dist = q[key][part]
+            assert dist["n"] > 0 and dist["output"]["p50"] <= dist["output"]["p99"] <= dist["output"]["p99.9"]
+            assert dist["source"]["p99"] > 0
+    assert set(q["foot_skating"]["joints"]) == {"LeftFoot", "LeftToeBase", "RightFoot", "RightToeBase"}
+    assert q["root"]["jumps"] == 0            # blends and root re-integration keep the root continuous
+    assert rep["responsiveness"]["commands"] == 3
+    assert [c["label"] for c in rep["responsiveness"]["per_command"]] == ["142_08", "142_02", "142_08"]
+    nv = rep["novelty"]
+    assert 0 < nv["longest_copy_frames"] <= 600 and 0 < nv["source_share"] <= 1
+    assert rep["stalls"]["runs"] == 0
+    # the timeline's transitions are what synth reported
+    tl_rows = (d / "tl.csv").read_text().splitlines()[1:]
+    blend = np.array([float(row.split(",")[4]) for row in tl_rows])
+    assert nv["transitions"] == len(transition_spans(blend))
+
+
+def test_cli_evaluate_table_and_errors(synthesized, cli):
+    d = synthesized
+    code, out, err = _run(cli, "evaluate", d / "m.npz", d / "out.bvh", "--timeline", d / "tl.csv")
+    assert code == 0, err
+    for word in ("acceleration", "jerk", "foot skating", "root trajectory", "novelty", "responsiveness",
+                 "transition", "latency median"):
+        assert word in out
+    code, out, err = _run(cli, "evaluate", d / "m.npz", d / "out.bvh")   # no timeline: quality only
+    assert code == 0 and "--timeline" in out and "latency median" not in out
+    short = d / "short.csv"
+    short.write_text("\n".join((d / "tl.csv").read_text().splitlines()[:100]) + "\n")
+    code, out, err = _run(cli, "evaluate", d / "m.npz", d / "out.bvh", "--timeline", short)
+    assert code == 2 and err.count("\n") == 1 and "timeline has 99 frames" in err
+    code, out, err = _run(cli, "evaluate", d / "m.npz", d / "missing.bvh")
+    assert code == 2 and "no such output file" in err
+
+
+# --------------------------------------------------------------------------- plots
+
+def test_cli_plot_writes_the_pngs(synthesized, cli, monkeypatch):
+    pytest.importorskip("matplotlib")
+    d = synthesized
+    code, out, err = _run(cli, "plot", d / "m.npz", "--out", d / "plots", "--timeline", d / "tl.csv")
+    assert code == 0, err
+    names = {"pose_space.png", "distance_to_medoid.png", "transition_matrix.png", "responsiveness.png"}
+    assert {p.name for p in (d / "plots").iterdir()} == names
+    for n in names:
+        assert (d / "plots" / n).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_plot_without_matplotlib_is_a_clear_error(monkeypatch, tmp_path):
+    import mimic.evaluation.plot as mp
+
+    for mod in [m for m in sys.modules if m == "matplotlib" or m.startswith("matplotlib.")]:
+        monkeypatch.delitem(sys.modules, mod)
+    monkeypatch.setitem(sys.modules, "matplotlib", None)          # makes `import matplotlib` raise ImportError
+    with pytest.raises(MimicError, match=r"pip install 'mimic-motion\[plot\]'"):
+        mp.plot_model(object(), tmp_path)
+
+
+def test_evaluate_video_output_against_its_source(tmp_path):
+    from importlib import resources
+    from pathlib import Path
+
+    from mimic import MotionModel
+    from mimic.evaluation.evaluate import evaluate
+    from mimic.formats import read_inputs
+
+    root = Path(str(resources.files("mimic") / "data" / "video"))
+    fs = read_inputs([root / "fire_front.mp4"], size=(32, 24))
+    m = MotionModel().fit(fs)
+    tl = m.synthesize(6, seed=1)
+    m.render(tl, tmp_path / "o.mp4")
+    rep = evaluate(m, tmp_path / "o.mp4", tl)
+    fc = rep["quality"]["frame_change"]
+    assert rep["frames"] == len(tl) and fc["all"]["n"] == len(tl) - 1
+    assert fc["all"]["source"]["p50"] > 0
+    assert fc["transition"]["n"] > 0
+    # the output's frame changes are those of the decoded file: within a few grey levels of the source scale
+    assert 0 < fc["all"]["output"]["p50"] < 255
+    with pytest.raises(MimicError, match="timeline has"):
+        evaluate(m, tmp_path / "o.mp4", m.synthesize(3, seed=1))

@@ -1,0 +1,95 @@
+"""mimic.viewer.views: frame payloads per format; mocap chunks join into one continuous motion."""
+import numpy as np
+import pytest
+
+from mimic.stream import SynthesisStream, ViewStream
+from mimic.timeline import Timeline
+from mimic.viewer.views import MocapView
+
+from fixture_models import bvh_walk_model
+
+
+@pytest.fixture(scope="module")
+def bvh_model(tmp_path_factory):
+    return bvh_walk_model(tmp_path_factory.mktemp("bvh"))
+
+
+# --------------------------------------------------------------------------- mocap payloads
+
+def world_positions(model, tl):
+    from mimic.formats.bvh import Skeleton, forward_kinematics, render_channels
+
+    src = model.source()
+    sk = Skeleton.from_meta(src.meta["skeleton"])
+    return forward_kinematics(sk, render_channels(src, tl), include_end_sites=True)
+
+
+def test_chunked_mocap_render_equals_one_render_of_the_whole_stream(bvh_model):
+    st = SynthesisStream(bvh_model, seed=3, horizon_s=0.3)
+    view = MocapView(bvh_model.source())
+    rng = np.random.default_rng(1)
+    parts, frames = [], []
+    for i in range(60):
+        if i % 9 == 4:
+            st.request(int(rng.integers(0, 2)), now=0.0)
+        chunk = st.take(int(rng.integers(1, 9)), now=0.0)
+        parts.append(chunk)
+        frames.extend(view.render(chunk))
+    tl = Timeline.concat(parts)
+    ref = world_positions(bvh_model, tl)
+    got = np.stack(frames)
+    assert got.shape == ref.shape and got.dtype == np.float32
+    assert len(tl.transitions()) >= 3
+    height = float(np.ptp(ref[0, :, 1]))
+    np.testing.assert_allclose(got, ref, atol=1e-4 * height)
+    travel = np.linalg.norm(ref[-1, 0, [0, 2]] - ref[0, 0, [0, 2]])
+    assert travel > height                     # it really walked on across chunks
+
+
+def test_naive_chunking_would_jump(bvh_model):
+    """Guard of the test above: rendering chunks independently does not give continuous root motion."""
+    st = SynthesisStream(bvh_model, seed=3, horizon_s=0.3)
+    chunks = [st.take(10, now=0.0) for _ in range(12)]
+    naive = np.concatenate([world_positions(bvh_model, c) for c in chunks])
+    ref = world_positions(bvh_model, Timeline.concat(chunks))
+    assert np.max(np.abs(naive - ref)) > 1.0
+
+
+def _render_ahead_run(bvh_model, seed):
+    vs = ViewStream(bvh_model, MocapView(bvh_model.source()), seed=seed, render_batch=64)   # renders the whole shown subsequence ahead
+    rng = np.random.default_rng(2)
+    t, got = 0.0, {}
+    vs.start(t)
+    vs.stream.trace = []
+    for i in range(400):
+        t += float(rng.choice([1, 1, 1, 2, 5])) / bvh_model.fps_
+        if i % 7 == 3:
+            vs.request(i % 2, t)
+        r = vs.tick(t)
+        if r is not None:
+            got[r.index] = r.raw
+    n = vs.stream.head
+    tr = vs.stream.trace
+    total = sum(len(s.pos) for s in tr)
+    tl = Timeline(fps=bvh_model.fps_, pos=np.concatenate([s.pos for s in tr]),
+                                 prev_pos=np.concatenate([s.prev for s in tr]),
+                                 blend=np.concatenate([s.blend for s in tr]).astype(np.float32),
+                                 cluster=np.concatenate([s.cluster for s in tr]).astype(np.int32),
+                                 label=np.zeros(total, np.int32), command=np.zeros(total, np.int32),
+                                 label_names=bvh_model.label_names_, clip_names=bvh_model.clip_names_,
+                                 clip_starts=bvh_model.clip_starts_, clip_stops=bvh_model.clip_stops_).slice(0, n)
+    return vs, got, world_positions(bvh_model, tl)
+
+
+def test_viewstream_render_ahead_gives_the_same_frames(bvh_model):
+    interrupted = 0
+    for seed in range(6, 16):
+        vs, got, ref = _render_ahead_run(bvh_model, seed)
+        assert len(got) > 200
+        for i, raw in got.items():
+            np.testing.assert_allclose(raw, ref[i], atol=1e-3)
+        interrupted += vs.stream.n_interrupts
+        if interrupted:
+            break
+    # at least one run had a waypoint exit cut frames already rendered ahead, which were rolled back
+    assert interrupted >= 1
