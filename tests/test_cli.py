@@ -1,18 +1,17 @@
 """The command line on the bundled CMU walks: fit, synth with commands, determinism, bad input."""
 import csv
-import subprocess
-import sys
 from importlib import resources
 from pathlib import Path
 
 import pytest
+from runner import run_cli
 
 DATA = Path(str(resources.files("mimic") / "data" / "cmu"))
 WALKS = [DATA / f for f in ("142_02.bvh", "142_03.bvh", "142_08.bvh", "142_09.bvh", "142_11.bvh")]
 
 
 def mimic(*args, check=True):
-    r = subprocess.run([sys.executable, "-m", "mimic", *map(str, args)], capture_output=True, text=True)
+    r = run_cli(*args)
     if check and r.returncode != 0:
         raise AssertionError(f"mimic {' '.join(map(str, args))} failed ({r.returncode}):\n{r.stderr}")
     return r
@@ -32,6 +31,7 @@ def read_timeline(path):
         return list(csv.DictReader(fh))
 
 
+@pytest.mark.slow
 def test_commands_are_reached_and_no_clip_is_copied_whole(model, tmp_path):
     cmds = [("happy", 4), ("marching", 14), ("clumsy", 24), ("joy", 34), ("happy", 44)]
     args = [a for c, t in cmds for a in ("--command", f"{c}@{t}")]
@@ -75,6 +75,7 @@ def test_info_json(model):
     assert mimic("info", model).stdout.count("medoids") >= 1
 
 
+@pytest.mark.slow
 def test_demo_writes_a_bvh_and_timeline(tmp_path):
     r = mimic("demo", "--out", tmp_path, "--seconds", 20)
     assert (tmp_path / "demo.bvh").stat().st_size > 0

@@ -52,8 +52,9 @@ def brute_force_values(pl, q, levels):
 
 
 def random_graph_planner(seed, n_clusters=5):
+    """Three random clips plus one that passes 0 → 1 → 0, so the cluster graph always has a cycle."""
     rng = np.random.default_rng(seed)
-    clips = []
+    clips = [(210, [(20, 0), (80, 1), (140, 0)])]
     for _ in range(3):
         k = rng.integers(4, 9)
         frames = np.sort(rng.choice(np.arange(2, 200), size=k, replace=False))
@@ -65,10 +66,7 @@ def random_graph_planner(seed, n_clusters=5):
 @settings(max_examples=30, deadline=None)
 @given(seed=st.integers(0, 100_000), levels=st.integers(0, 3))
 def test_trellis_matches_exhaustive_enumeration(seed, levels):
-    try:
-        pl = random_graph_planner(seed)
-    except Exception:  # graph without any cycle: nothing to compare
-        return
+    pl = random_graph_planner(seed)
     q = pl._normalised(pl.log_phi(-1))
     np.testing.assert_allclose(pl.trellis_values(q, levels), brute_force_values(pl, q, levels), atol=1e-12)
 

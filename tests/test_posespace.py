@@ -24,6 +24,7 @@ def test_full_energy_reconstructs_frames():
     np.testing.assert_allclose(ps.inverse_transform(ps.transform(X)), X, atol=1e-4)
 
 
+@pytest.mark.slow
 def test_randomized_solver_agrees_with_covariance_solver():
     rng = np.random.default_rng(2)
     B = rng.normal(size=(6, 300))

@@ -82,6 +82,7 @@ def route_times(n_clusters: int, src: np.ndarray, dst: np.ndarray, weight: np.nd
     ndarray of shape (n_clusters,), float64
     """
     W = np.full((n_clusters, n_clusters), np.inf)
-    np.minimum.at(W, (np.asarray(src), np.asarray(dst)), np.asarray(weight, dtype=np.float64))
+    np.minimum.at(W, (np.asarray(src, dtype=np.int64), np.asarray(dst, dtype=np.int64)),
+                  np.asarray(weight, dtype=np.float64))
     G = csr_matrix(np.where(np.isfinite(W), W, 0.0))
     return dijkstra(G.T, indices=np.asarray(goals), min_only=True)

@@ -1,21 +1,16 @@
 """mimic.evaluation.evaluate and `mimic evaluate` / `mimic plot` on synthesized output of bundled data."""
 import json
-import subprocess
 import sys
 
 import numpy as np
 import pytest
+from runner import run_cli
 
 from mimic import MimicError
 from mimic.evaluation.metrics import transition_spans
 
 
 # --------------------------------------------------------------------------- CLI on a bundled walk
-
-def _mimic(*args, cwd):
-    return subprocess.run([sys.executable, "-m", "mimic.cli", *map(str, args)], capture_output=True, text=True,
-                          cwd=cwd, timeout=120)
-
 
 def _run(cli, *args):
     """Run the CLI in-process; returns (exit code, stdout, stderr)."""
@@ -30,11 +25,11 @@ def synthesized(tmp_path_factory):
 
     root = Path(str(resources.files("mimic") / "data" / "cmu"))
     d = tmp_path_factory.mktemp("eval")
-    r = _mimic("fit", root / "142_02.bvh", root / "142_08.bvh", "-o", d / "m.npz", "--medoids", "56",
-               "--theta", "0.25", "-q", cwd=d)
+    r = run_cli("fit", root / "142_02.bvh", root / "142_08.bvh", "-o", d / "m.npz", "--medoids", "56",
+                "--theta", "0.25", "-q")
     assert r.returncode == 0, r.stderr
-    r = _mimic("synth", d / "m.npz", "-o", d / "out.bvh", "--seconds", "20", "--command", "142_08@2",
-               "--command", "142_02@9", "--command", "142_08@15", "--timeline", d / "tl.csv", "--seed", "3", cwd=d)
+    r = run_cli("synth", d / "m.npz", "-o", d / "out.bvh", "--seconds", "20", "--command", "142_08@2",
+                "--command", "142_02@9", "--command", "142_08@15", "--timeline", d / "tl.csv", "--seed", "3")
     assert r.returncode == 0, r.stderr
     return d
 
@@ -105,6 +100,7 @@ def test_plot_without_matplotlib_is_a_clear_error(monkeypatch, tmp_path):
         mp.plot_model(object(), tmp_path)
 
 
+@pytest.mark.slow
 def test_evaluate_video_output_against_its_source(tmp_path):
     from importlib import resources
     from pathlib import Path

@@ -485,9 +485,9 @@ def test_multi_clip_source_and_bad_timelines(tmp_path):
     assert not (tmp_path / "x.bvh").exists()
 
 
-def test_render_speed_smoke(walk):
-    """100k output frames render to channels quickly (loose bound: the benchmark measures)."""
-    import time
+@pytest.mark.slow
+def test_render_at_scale_reproduces_unblended_source_frames(walk):
+    """100k output frames (the chunked renderer's many chunks): every unblended frame is its source frame."""
     fs = walk
     n = fs.n_frames
     T = 100_000
@@ -496,7 +496,9 @@ def test_render_speed_smoke(walk):
     blend = np.where(k < 10, 1 - (k + 1) / 11, 0.0)
     prev = np.where(k < 10, (pos + 100) % n, np.nan)
     tl = timeline(fs, pos, prev, blend)
-    t0 = time.perf_counter()
     ch = render_channels(Source.of(fs), tl)
     assert ch.shape == (T, 96) and np.all(np.isfinite(ch))
-    assert time.perf_counter() - t0 < 5.0
+    plain = blend == 0
+    src = fs.source["channels"][pos[plain]]
+    np.testing.assert_allclose(ch[plain][:, 6:], src[:, 6:], atol=1e-9)     # joints below the root, exactly
+    assert np.any(np.abs(ch[~plain][:, 6:] - fs.source["channels"][pos[~plain]][:, 6:]) > 1e-3)   # blends differ

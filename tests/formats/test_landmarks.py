@@ -1,12 +1,11 @@
 """Landmark adapter (read, NaN handling, points, render) and the audio-driven face CLI on bundled GRID clips."""
-import subprocess
-import sys
 from importlib import resources
 from pathlib import Path
 
 import numpy as np
 import pytest
 import soundfile as sf
+from runner import run_cli
 
 from mimic import MimicError, Timeline
 from mimic.formats import Source, adapter_for_name, adapter_for_path
@@ -27,9 +26,7 @@ def raw(name):
 
 
 def run(*args):
-    """The CLI in a fresh process."""
-    return subprocess.run([sys.executable, "-m", "mimic.cli", *map(str, args)], capture_output=True, text=True,
-                          timeout=120)
+    return run_cli(*args)
 
 
 # --------------------------------------------------------------------------- reading

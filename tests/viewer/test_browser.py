@@ -13,6 +13,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+pytestmark = pytest.mark.browser
+
 CHROMIUM = "/usr/bin/chromium"
 if not Path(CHROMIUM).exists():
     pytest.skip(f"{CHROMIUM} is not installed (apt-get install chromium)", allow_module_level=True)
@@ -179,6 +181,86 @@ def test_video_pointer_and_touch_change_the_sector(browser, fire_model, page_err
         page.click("#camera")
         page.wait_for_function("window.mimic.state.status && window.mimic.state.status.camera_frames >= 10",
                                timeout=8000)
+        s = state(page)
+        assert s["protocolErrors"] == [] and [e for e in s["errors"] if e["code"] != "not_requestable"] == []
+        ctx.close()
+    assert page_errors == []
+
+
+@pytest.fixture(scope="module")
+def spot_model(tmp_path_factory):
+    """A video model for pixel checks: grey frames (R = G = B) with a white spot circling the centre,
+    fitted with sector:4 labels.  Neither the frames nor the sector lines have any colour, so the
+    blue overlay wedge is the only thing on the canvas with blue above red."""
+    from PIL import Image
+
+    from mimic.formats import read_inputs
+
+    W = H = 48
+    folder = tmp_path_factory.mktemp("spot") / "spot"
+    folder.mkdir()
+    yy, xx = np.mgrid[0:H, 0:W]
+    for i in range(160):
+        a = 2 * np.pi * i / 40                                   # four turns, counter-clockwise on screen
+        x, y = (W - 1) / 2 + 14 * np.cos(a), (H - 1) / 2 - 14 * np.sin(a)
+        img = 96 + 159 * np.exp(-((xx - x) ** 2 + (yy - y) ** 2) / (2 * 3.0 ** 2))
+        Image.fromarray(np.repeat(img[..., None], 3, axis=2).round().astype(np.uint8)).save(folder / f"{i:04d}.png")
+    fs = read_inputs([folder], fps=10, auto_labels="sector:4")
+    assert fs.label_names == [f"sector{k}" for k in range(4)]
+    return MotionModel(energy=0.9, seed=0).fit(fs)
+
+
+def test_video_sector_overlay_covers_the_pointer_sector(browser, spot_model, page_errors):
+    """The highlighted wedge is drawn where the pointer is, i.e. in the screen region of the sector the
+    server computed (mimic.inputs.quantise: counter-clockwise on screen from 3 o'clock), not mirrored
+    top to bottom or rotated."""
+    from mimic.inputs.quantise import pointer_sector
+
+    with BackgroundServer(spot_model) as srv:
+        ctx, page = open_page(browser, srv.url, page_errors)
+        hello = state(page, "window.mimic.state.hello")
+        assert hello["view"] == "video" and hello["sectors"] == 4
+        W, H = hello["setup"]["width"], hello["setup"]["height"]
+        page.wait_for_function("window.mimic.view.drawn > 3", timeout=10000)
+        box = page.locator("#video-canvas").bounding_box()
+        sx, sy = box["width"] / W, box["height"] / H                # screen pixels per frame pixel
+        cx, cy = (W - 1) / 2, (H - 1) / 2
+        d = 0.3 * min(W, H)                                          # quadrant centres, well inside their sectors
+        quadrants = {"upper-right": (cx + d, cy - d), "upper-left": (cx - d, cy - d),
+                     "lower-left": (cx - d, cy + d), "lower-right": (cx + d, cy + d)}
+        mirror = {"upper-right": "lower-right", "lower-right": "upper-right",
+                  "upper-left": "lower-left", "lower-left": "upper-left"}
+
+        def blue_excess(px, x, y, half=0.12 * min(W, H)):
+            """Median of B - R over a square patch around frame point (x, y) of the canvas screenshot."""
+            patch = px[int((y - half) * sy):int((y + half) * sy), int((x - half) * sx):int((x + half) * sx)]
+            return float(np.median(patch[..., 2] - patch[..., 0]))
+
+        px = canvas_pixels(page, "#video-canvas")                    # no sector chosen yet: no wedge anywhere
+        before = {q: blue_excess(px, *p) for q, p in quadrants.items()}
+        assert max(abs(v) for v in before.values()) < 6, f"colour on the canvas before any pointer: {before}"
+
+        for where in ("upper-right", "lower-left"):
+            x, y = quadrants[where]
+            want = pointer_sector(x, y, W, H, 4)
+            assert want == {"upper-right": 0, "lower-left": 2}[where]
+            page.mouse.move(box["x"] + x * sx, box["y"] + y * sy)
+            page.mouse.down()
+            page.mouse.up()
+            page.wait_for_function(
+                "(() => { const s = window.mimic.state.symbols.filter(m => m.kind === 'sector');"
+                f" return s.length > 0 && s[s.length - 1].value === {want}; }})()", timeout=3000)
+            n = page.evaluate("window.mimic.view.drawn")
+            page.wait_for_function(f"window.mimic.view.drawn > {n + 2}", timeout=5000)   # redrawn with the wedge
+            px = canvas_pixels(page, "#video-canvas")
+            excess = {q: blue_excess(px, *p) for q, p in quadrants.items()}
+            # the tint rgba(80,150,255,0.18) raises B - R by 0.18 * (255 - 80) = 31.5 over any grey
+            assert excess[where] > 20, \
+                f"sector {want} ({where}): no overlay at the pointer; B-R by quadrant {excess}"
+            assert excess[mirror[where]] < 6, \
+                f"sector {want} ({where}): overlay drawn mirrored at {mirror[where]}; B-R by quadrant {excess}"
+            assert all(v < 6 for q, v in excess.items() if q != where), \
+                f"sector {want} ({where}): overlay outside the pointer's sector; B-R by quadrant {excess}"
         s = state(page)
         assert s["protocolErrors"] == [] and [e for e in s["errors"] if e["code"] != "not_requestable"] == []
         ctx.close()

@@ -155,7 +155,8 @@ def _js_object_keys(src: str, start: int) -> list[str]:
 
 
 def js_sources():
-    return {p.name: p.read_text() for p in STATIC.glob("*.js")}
+    return {p.relative_to(STATIC).as_posix(): p.read_text() for p in STATIC.rglob("*.js")
+            if "vendor" not in p.relative_to(STATIC).parts}
 
 
 def test_js_client_uses_the_protocol_of_messages_py():
@@ -191,8 +192,9 @@ def test_protocol_doc_lists_every_message_and_field():
 def test_page_static_files_and_schema_are_served(client):
     r = client.get("/")
     assert r.status_code == 200 and "app.js" in r.text and "importmap" in r.text
-    for f in ("app.js", "protocol.js", "mocap.js", "video.js", "face.js", "hud.js", "vendor/three.module.js",
-              "vendor/OrbitControls.js", "audio-capture.js"):
+    for f in ("app.js", "protocol.js", "hud.js", "style.css", "views/mocap.js", "views/video.js", "views/face.js",
+              "inputs/pointer.js", "inputs/camera.js", "inputs/microphone.js", "inputs/audio-capture.js",
+              "vendor/three.module.js", "vendor/OrbitControls.js"):
         assert client.get(f"/static/{f}").status_code == 200, f
     assert client.get("/protocol.json").json() == json.loads(json.dumps(M.schema()))
     assert client.get("/static/../server.py").status_code == 404
@@ -211,7 +213,9 @@ def test_session_hello_frames_and_a_command(client, model):
         ack, _ = recv_until(ws, lambda m: m.type == "ack")
         assert ack.label == target and ack.response_frame >= ack.frame
         reached, seen = recv_until(ws, lambda m: m.type == "reached")
-        assert reached.label == target and reached.latency_s >= 0
+        assert reached.label == target and reached.frames >= 0
+        # the server's clock is real time: the frames it advanced cannot outrun the wall-clock latency
+        assert reached.latency_s >= (reached.frames - 2) / model.fps_
         frames = [m for m in seen if m.type == "frame"]
         assert all(b.index > a.index for a, b in zip(frames, frames[1:]))
 

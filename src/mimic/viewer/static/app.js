@@ -1,5 +1,6 @@
 // MIMiC viewer: connects to the server, dispatches messages to the view of
-// the model's format (mocap.js, video.js, face.js) and to the HUD (hud.js).
+// the model's format (views/mocap.js, views/video.js, views/face.js) and to
+// the HUD (hud.js).  The views attach their input devices from inputs/.
 // Observable state for tests and curious users: window.mimic.state.
 
 import { loadProtocol } from "./protocol.js";
@@ -49,7 +50,7 @@ async function main() {
   on("hello", async (m) => {
     state.hello = m;
     hud.hello(m);
-    const mod = await import(`./${m.view}.js`);
+    const mod = await import(`./views/${m.view}.js`);
     view = mod.createView(stage, m, api);
     state.view = m.view;
     window.mimic.view = view;

@@ -1,6 +1,6 @@
 // AudioWorklet processor: collects the input's first channel into blocks of
 // `block` samples (at the context's rate, 16 kHz) and posts them to the page
-// as 16-bit PCM.
+// as 16-bit PCM.  Loaded by microphone.js with audioWorklet.addModule.
 class CaptureProcessor extends AudioWorkletProcessor {
   constructor(options) {
     super();
