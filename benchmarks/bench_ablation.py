@@ -80,7 +80,7 @@ def main() -> None:
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, python {platform.python_version()}, "
           f"numpy {np.__version__}")
     model = fit_demo()
-    print(f"model: the demo model (five bundled walks, default FitParams); {len(model.labels_)} source frames at "
+    print(f"model: the demo model (five bundled walks, default parameters); {len(model.labels_)} source frames at "
           f"{model.fps_:g} fps, {len(model.segmentation_.cut_frames)} cut points, {len(model.segmentation_.medoids)} clusters, "
           f"labels {', '.join(model.label_names_)}")
     skel = Skeleton.from_meta(model.source_meta_["skeleton"])

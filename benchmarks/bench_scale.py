@@ -9,7 +9,7 @@ dimension's standard deviation, keeps the clip boundaries (each copy of a
 walk is its own clip, the last one is cut at N) and the labels.  The frame
 set has no render payload (format "none"), so only the model is measured.
 
-Each size is fitted in a fresh subprocess with the default FitParams
+Each size is fitted in a fresh subprocess with the default parameters
 (automatic Nc and θ; k-medoids is sampled (CLARA) beyond 5000 frames and
 all distances are blocked).  Wall time per stage comes from the fit's
 progress messages; peak memory is the child's VmHWM (peak resident set,
@@ -118,7 +118,7 @@ def main() -> None:
         return
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, python {platform.python_version()}, "
           f"numpy {np.__version__}")
-    print(f"30-dim features of the bundled walks, tiled with noise {args.noise:g} × per-dim std; default FitParams "
+    print(f"30-dim features of the bundled walks, tiled with noise {args.noise:g} × per-dim std; default parameters "
           f"(auto Nc, auto θ); one subprocess per size")
     rows = []
     for n in args.sizes:

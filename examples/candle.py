@@ -9,7 +9,7 @@ What it does
 1. Reads the video, resized, and labels every frame by the horizontal lean of
    its bright mass (``--auto-labels lean``: "left", "centre", "right", with the
    default dead zone of 2 % of the frame width around the clip's resting
-   position; :func:`mimic.quantise.flame_lean`).
+   position; :func:`mimic.inputs.quantise.flame_lean`).
 2. Fits the MIMiC model (seeded), then synthesizes a clip while commanding
    left, right, left, centre, right at fixed times.
 3. Measures how long each command takes to be reached, and whether switches

@@ -1,10 +1,10 @@
-"""Small models shared by the model, stream and viewer tests (no bundled data needed)."""
+"""Small models, timelines and chunked feeds shared by the tests (no bundled data needed)."""
 import math
 from pathlib import Path
 
 import numpy as np
 
-from mimic import FrameSet, MotionModel
+from mimic import FrameSet, MotionModel, Timeline
 
 
 def styles_frameset() -> FrameSet:
@@ -102,3 +102,24 @@ def bvh_walk_model(directory: Path) -> MotionModel:
         p.write_text(walk_bvh(450, freq, speed, turn, seed=k))
         paths.append(p)
     return MotionModel(seed=0).fit(read_inputs(paths))
+
+
+def make_timeline(pos, blend=None, label=None, command=None, prev=None, clips=((0, 1000),), labels=("a", "b")):
+    T = len(pos)
+    pos = np.asarray(pos, dtype=np.float64)
+    blend = np.zeros(T, np.float32) if blend is None else np.asarray(blend, np.float32)
+    prev = np.where(blend > 0, 0.0, np.nan) if prev is None else np.asarray(prev, np.float64)
+    return Timeline(fps=30.0, pos=pos, prev_pos=prev, blend=blend, cluster=np.zeros(T, np.int32),
+                    label=np.zeros(T, np.int32) if label is None else np.asarray(label, np.int32),
+                    command=np.full(T, -1, np.int32) if command is None else np.asarray(command, np.int32),
+                    label_names=list(labels), clip_names=[f"c{i}" for i in range(len(clips))],
+                    clip_starts=np.array([c[0] for c in clips]), clip_stops=np.array([c[1] for c in clips]))
+
+
+def in_chunks(x, rng, lo: int, hi: int):
+    """``x`` cut into consecutive chunks of random length in [lo, hi] (the last may be shorter)."""
+    i = 0
+    while i < len(x):
+        n = int(rng.integers(lo, hi + 1))
+        yield x[i:i + n]
+        i += n

@@ -5,19 +5,9 @@ import pytest
 from mimic import MimicError, Timeline
 from mimic.timeline import COLUMNS
 
+from fixture_models import make_timeline
+
 FPS = 30.0
-
-
-def make_timeline(pos, blend=None, label=None, command=None, prev=None, clips=((0, 1000),), labels=("a", "b")):
-    T = len(pos)
-    pos = np.asarray(pos, dtype=np.float64)
-    blend = np.zeros(T, np.float32) if blend is None else np.asarray(blend, np.float32)
-    prev = np.where(blend > 0, 0.0, np.nan) if prev is None else np.asarray(prev, np.float64)
-    return Timeline(fps=FPS, pos=pos, prev_pos=prev, blend=blend, cluster=np.zeros(T, np.int32),
-                    label=np.zeros(T, np.int32) if label is None else np.asarray(label, np.int32),
-                    command=np.full(T, -1, np.int32) if command is None else np.asarray(command, np.int32),
-                    label_names=list(labels), clip_names=[f"c{i}" for i in range(len(clips))],
-                    clip_starts=np.array([c[0] for c in clips]), clip_stops=np.array([c[1] for c in clips]))
 
 
 def test_timeline_csv_round_trip(tmp_path):

@@ -32,16 +32,9 @@ def clip_index(frames: np.ndarray, clip_starts: np.ndarray) -> np.ndarray:
 def subsequences(cut_frames: np.ndarray, clip_starts: np.ndarray) -> np.ndarray:
     """Index (into ``cut_frames``) of the start of every subsequence; its end is the next index.
 
-    Parameters
-    ----------
-    cut_frames : ndarray of shape (K,)
-        Sorted global frame index of each cut point.
-    clip_starts : ndarray of shape (n_clips,)
-
-    Returns
-    -------
-    ndarray of shape (n_subsequences,), int64: every ``i`` such that cut
-    points ``i`` and ``i + 1`` lie in one clip.
+    ``cut_frames`` (K,) are the cut points' global frames in increasing order and
+    ``clip_starts`` (n_clips,) the clips' first frames.  Returns every ``i``
+    (int64) such that cut points ``i`` and ``i + 1`` lie in one clip.
     """
     cut_frames = np.asarray(cut_frames)
     if len(cut_frames) < 2:

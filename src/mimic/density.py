@@ -62,7 +62,7 @@ class PoseDensity:
 
     def _check(self) -> None:
         if not hasattr(self, "tree_"):
-            raise RuntimeError("PoseDensity is not fitted; call fit() first")
+            raise MimicError("PoseDensity is not fitted; call fit() first")
 
     def log_pdf(self, Q: np.ndarray) -> np.ndarray:
         """Approximate ``log P(q)`` for query rows ``Q`` (n, d) over the Nn nearest kernels."""

@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import MimicError
+from .params import PARAMS, Param, validate
 
 __all__ = ["FORMAT_VERSION", "ArraySpec", "MetaSpec", "ARRAYS", "META", "SIZES", "save", "load"]
 
@@ -55,15 +56,18 @@ class ArraySpec:
 
 @dataclass(frozen=True)
 class MetaSpec:
-    """One metadata key: its attribute, JSON type and bounds (numbers) or rule."""
+    """One metadata key: its attribute, JSON type and rule; a number's range is a
+    :class:`~mimic.params.Param` (the same check as the fit parameters')."""
 
     key: str
     attr: str
     type: type
-    low: float | None = None
-    high: float | None = None
-    low_open: bool = False
     rule: str = ""
+    number: Param | None = None
+
+
+def _number(kind: type, low: float, high: float | None = None, low_open: bool = False) -> Param:
+    return Param("", None, kind, "", low=low, high=high, low_open=low_open)
 
 
 #: Named sizes and where each is read: (table, key, axis) — an array's length along an axis, or a
@@ -101,20 +105,20 @@ ARRAYS = (
 
 META = (
     MetaSpec("format", "format_", str, rule="name"),
-    MetaSpec("fps", "fps_", float, low=0, high=1000.0, low_open=True),
+    MetaSpec("fps", "fps_", float, number=_number(float, 0, 1000.0, low_open=True)),
     MetaSpec("params", "params", dict, rule="params"),
     MetaSpec("label_names", "label_names_", list, rule="unique_strings"),
     MetaSpec("clip_names", "clip_names_", list, rule="unique_strings"),
-    MetaSpec("n_components", "pose_space_.n_components_", int, low=1),
-    MetaSpec("pca_total_variance", "pose_space_.total_variance_", float, low=0, low_open=True),
-    MetaSpec("velocity_scale", "velocity_scale_", float, low=0),
-    MetaSpec("n_features", "n_features_", int, low=1),
-    MetaSpec("theta", "segmentation_.theta", float, low=0, low_open=True),
-    MetaSpec("theta_abs", "segmentation_.theta_abs", float, low=0, low_open=True),
-    MetaSpec("scale", "segmentation_.scale", float, low=0, low_open=True),
-    MetaSpec("n_medoids", "segmentation_.n_medoids", int, low=1),
+    MetaSpec("n_components", "pose_space_.n_components_", int, number=_number(int, 1)),
+    MetaSpec("pca_total_variance", "pose_space_.total_variance_", float, number=_number(float, 0, low_open=True)),
+    MetaSpec("velocity_scale", "velocity_scale_", float, number=_number(float, 0)),
+    MetaSpec("n_features", "n_features_", int, number=_number(int, 1)),
+    MetaSpec("theta", "segmentation_.theta", float, number=_number(float, 0, low_open=True)),
+    MetaSpec("theta_abs", "segmentation_.theta_abs", float, number=_number(float, 0, low_open=True)),
+    MetaSpec("scale", "segmentation_.scale", float, number=_number(float, 0, low_open=True)),
+    MetaSpec("n_medoids", "segmentation_.n_medoids", int, number=_number(int, 1)),
     MetaSpec("segmentation_report", "segmentation_.report", dict),
-    MetaSpec("blend_frames", "blend_frames_", int, low=0, rule="blend_frames"),
+    MetaSpec("blend_frames", "blend_frames_", int, rule="blend_s x fps", number=_number(int, 0)),
     MetaSpec("source_meta", "source_meta_", dict),
 )
 
@@ -198,7 +202,7 @@ def load(path: str | Path) -> tuple[dict, dict, dict]:
     for m in META:
         if m.key not in meta:
             raise MimicError(f"{name}: the model metadata lacks {m.key!r}")
-        _check_meta(name, m, meta[m.key])
+        meta[m.key] = _check_meta(name, m, meta[m.key])
     source = {k[len(SOURCE_PREFIX):]: v for k, v in data.items() if k.startswith(SOURCE_PREFIX)}
     arrays = {k: v for k, v in data.items() if not k.startswith(SOURCE_PREFIX)}
     known = {a.key for a in ARRAYS}
@@ -243,7 +247,10 @@ def _check_array(name: str, a: ArraySpec, v: np.ndarray, sizes: dict, arrays: di
         raise MimicError(f"{name}: {a.key} must hold {kind} numbers, found dtype {v.dtype}")
     if v.shape != want:
         names = " x ".join(str(s) for s in a.shape)
-        raise MimicError(f"{name}: {a.key} has shape {v.shape}, expected {want} ({names})")
+        where = ", ".join(f"{s} from {SIZES[s][1]}" for s in dict.fromkeys(a.shape)
+                          if isinstance(s, str) and SIZES[s][1] != a.key)
+        raise MimicError(f"{name}: {a.key} has shape {v.shape}, expected {want} ({names}"
+                         + (f"; {where}" if where else "") + ")")
     if v.size == 0:
         return
     if a.kind == "f" and not np.all(np.isfinite(v)):
@@ -268,32 +275,29 @@ def _check_array(name: str, a: ArraySpec, v: np.ndarray, sizes: dict, arrays: di
             raise MimicError(f"{name}: clip_starts and clip_stops must tile the {sizes['n_frames']} frames in order")
 
 
-def _check_meta(name: str, m: MetaSpec, v) -> None:
-    what = {str: "a string", float: "a number", int: "a whole number", list: "a list", dict: "an object"}[m.type]
-    ok = isinstance(v, m.type) and not isinstance(v, bool)
-    if m.type is float:
-        ok = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-    if not ok:
+def _check_meta(name: str, m: MetaSpec, v):
+    """The value of a metadata key, checked (numbers normalised to their kind)."""
+    if m.number is not None:
+        if isinstance(v, str):                      # a model file stores numbers, never their text
+            raise MimicError(f"{name}: metadata {m.key!r} must be {m.number.rule()}, got {v[:40]!r}")
+        return m.number.check(v, f"{name}: metadata {m.key!r}")
+    what = {str: "a string", list: "a list", dict: "an object"}[m.type]
+    if not isinstance(v, m.type):
         raise MimicError(f"{name}: metadata {m.key!r} must be {what}, found {v!r}"[:300])
-    if m.low is not None and (v < m.low or (m.low_open and v == m.low)):
-        raise MimicError(f"{name}: metadata {m.key!r} is {v!r}, it must be {'>' if m.low_open else '>='} {m.low:g}")
-    if m.high is not None and v > m.high:
-        raise MimicError(f"{name}: metadata {m.key!r} is {v!r}, it must be <= {m.high:g}")
     if m.rule == "unique_strings":
         if not all(isinstance(s, str) for s in v) or len(set(v)) != len(v):
             raise MimicError(f"{name}: metadata {m.key!r} must be a list of distinct strings")
     if m.rule == "name" and not re.fullmatch(r"[a-z][a-z0-9_]{0,31}", v):
         raise MimicError(f"{name}: metadata {m.key!r} must be a format name, found {v[:40]!r}")
     if m.rule == "params":
-        from .params import PARAMS, validate
-
         missing = [k for k in PARAMS if k not in v]
         if missing:
             raise MimicError(f"{name}: the model's params lack {missing[0]!r}")
         try:
-            validate(v)
+            return validate(v)
         except MimicError as exc:
             raise MimicError(f"{name}: params: {exc}") from None
+    return v
 
 
 def _check_cross(name: str, meta: dict, arrays: dict, sizes: dict) -> None:

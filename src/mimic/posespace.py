@@ -4,7 +4,7 @@
 covariance, keeping the smallest ``d`` whose eigenvalues sum to at least
 ``energy`` of the total variance.
 
-Two solvers, chosen by shape:
+Three solvers, chosen by shape:
 
 * ``covariance`` — eigen-decomposition of the D×D covariance, built in row
   blocks (never a float32 ``X @ X.T`` over all frames).  Exact; used when D
@@ -36,7 +36,7 @@ class PoseSpace:
     ----------
     energy : float in (0, 1]
         Share of the total variance to keep (paper: 0.95).
-    solver : {"auto", "covariance", "randomized"}
+    solver : {"auto", "covariance", "gram", "randomized"}
     max_components : int or None
         Upper bound on d (None: no bound beyond the data's rank).
     random_state : int
@@ -181,7 +181,7 @@ class PoseSpace:
     # -- projection --------------------------------------------------------
     def _check(self) -> None:
         if not hasattr(self, "components_"):
-            raise RuntimeError("PoseSpace is not fitted; call fit() first")
+            raise MimicError("PoseSpace is not fitted; call fit() first")
 
     def transform(self, X: np.ndarray) -> np.ndarray:
         """Project frames to pose space: shape (n, d), float32."""

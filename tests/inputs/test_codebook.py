@@ -9,7 +9,9 @@ from hypothesis import given, settings, strategies as hst
 
 from mimic import MimicError
 from mimic.inputs.codebook import AudioCodebook, AudioVoter, align_to_video, audio_label_names
-from mimic.inputs.mfcc import StreamingMfcc, mfcc, read_wav
+from mimic.inputs.mfcc import mfcc, read_wav
+
+from fixture_models import in_chunks
 
 GRID = Path(str(resources.files("mimic") / "data" / "face" / "grid"))
 
@@ -87,7 +89,7 @@ def test_streaming_voter_in_any_chunks_equals_the_rule_at_once(classes, fps, fir
     ref = align_by_searchsorted(classes, n_video, fps, first)
     v = AudioVoter(fps, first)
     got, i, k = [], 0, 0
-    while i < len(classes):
+    while i < len(classes):                       # chunk lengths drawn by hypothesis, cycled
         n = chunks[k % len(chunks)]
         got.append(v.accept(classes[i:i + n]))
         i, k = i + n, k + 1
@@ -111,11 +113,7 @@ def test_live_microphone_path_and_batch_alignment_give_the_same_classes(name):
                              requestable_or_none=lambda name: name)
     live = AudioSymboliser(inputs, sr)
     rng = np.random.default_rng(3)
-    changes, i = [], 0
-    while i < len(x):
-        n = int(rng.integers(int(0.02 * sr), int(0.1 * sr) + 1))
-        changes.extend(live.update(x[i:i + n]))
-        i += n
+    changes = [ch for c in in_chunks(x, rng, int(0.02 * sr), int(0.1 * sr)) for ch in live.update(c)]
     n_live = live.voter.n_video
     assert n_live >= len(batch) - 2               # every frame but the last, whose span the audio may not close
     # the class changes the live path reported are exactly the changes of the batch classes

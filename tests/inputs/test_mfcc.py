@@ -9,6 +9,8 @@ from scipy.signal import resample_poly
 
 from mimic import MimicError
 from mimic.inputs.codebook import AudioCodebook
+
+from fixture_models import in_chunks
 from mimic.inputs.mfcc import (SILENCE_LOG_ENERGY, MfccOptions, StreamingMfcc, StreamingResampler, is_silent, mfcc,
                                mfcc_file, read_wav, resample)
 
@@ -138,11 +140,7 @@ def test_streaming_resampler_reproduces_resample_poly(rate):
     x = rng.standard_normal(rate + 123)
     ref = resample(x, rate)
     r = StreamingResampler(rate)
-    out, i = [], 0
-    while i < len(x):
-        n = int(rng.integers(1, rate // 8))
-        out.append(r.accept(x[i:i + n]))
-        i += n
+    out = [r.accept(c) for c in in_chunks(x, rng, 1, rate // 8 - 1)]
     out.append(r.finish())
     y = np.concatenate(out)
     assert y.shape == ref.shape
@@ -155,11 +153,7 @@ def test_streaming_mfcc_in_20_to_100_ms_chunks_matches_batch_frames_and_classes(
     batch = mfcc(x, sr)
     rng = np.random.default_rng(7)
     st = StreamingMfcc(sr)
-    out, i = [], 0
-    while i < len(x):
-        n = int(rng.integers(int(0.02 * sr), int(0.1 * sr) + 1))
-        out.append(st.accept(x[i:i + n]))
-        i += n
+    out = [st.accept(c) for c in in_chunks(x, rng, int(0.02 * sr), int(0.1 * sr))]
     out.append(st.finish())
     stream = np.concatenate(out)
     assert stream.shape == batch.shape and st.n_frames == len(batch)

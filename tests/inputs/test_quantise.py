@@ -1,4 +1,4 @@
-"""Quantisers (mimic.quantise): cases whose answer is known, on synthetic and real frames."""
+"""Quantisers (mimic.inputs.quantise): cases whose answer is known, on synthetic and real frames."""
 import math
 from pathlib import Path
 

@@ -61,7 +61,15 @@ class FormatAdapter:
         raise NotImplementedError
 
     def check_compatible(self, parts: list[FrameSet]) -> None:
-        """Raise MimicError if the parts cannot share one model (e.g. skeletons differ)."""
+        """Raise MimicError naming the first input that cannot share one model with the first."""
+        for p in parts[1:]:
+            why = self.incompatibility(parts[0].source_meta, p.source_meta)
+            if why:
+                raise MimicError(why)
+
+    def incompatibility(self, first: dict, other: dict) -> str | None:
+        """Why a clip with ``source_meta`` ``other`` cannot join one with ``first`` (None: it can)."""
+        return None
 
     def render(self, source: Source, timeline: Timeline, out: Path, **options) -> None:
         """Write the timeline to ``out`` (atomically: no partial file on error)."""
@@ -116,6 +124,8 @@ def timeline_streams(timeline: Timeline, n_src: int):
     mask of frames that have one.
     """
     pos = np.asarray(timeline.pos, dtype=np.float64)
+    if len(pos) == 0:
+        raise MimicError("the timeline has no frames")
     if not np.all(np.isfinite(pos)):
         raise MimicError("the timeline has non-finite source positions")
     prev = np.asarray(timeline.prev_pos, dtype=np.float64)

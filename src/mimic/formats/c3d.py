@@ -44,14 +44,6 @@ from .base import FormatAdapter, Source, atomic_output, resample_indices, stream
 __all__ = ["C3DAdapter", "read_c3d_points"]
 
 
-def _ezc3d():
-    try:
-        import ezc3d
-    except ImportError:  # pragma: no cover - ezc3d is a dependency
-        raise MimicError("reading C3D files needs the ezc3d package (pip install ezc3d)") from None
-    return ezc3d
-
-
 def _header_frames(path: Path, head: bytes) -> int | None:
     """Frame count announced by the C3D header (words 4-5), None if it cannot tell.
 
@@ -84,7 +76,8 @@ def read_c3d_points(path: str | Path) -> tuple[np.ndarray, np.ndarray, float, li
     if len(head) < 512 or head[1] != 0x50 or head[0] < 2:
         raise MimicError(f"{name}: not a C3D file (bad header)")
     claimed = _header_frames(path, head)
-    ezc3d = _ezc3d()
+    import ezc3d
+
     try:
         c = ezc3d.c3d(str(path))
     except Exception as exc:  # ezc3d raises OSError/RuntimeError/ValueError on bad files
@@ -168,25 +161,22 @@ class C3DAdapter(FormatAdapter):
         arrays = {"rel": rel, "centroid": cen, "step": step}
         return FrameSet.single_clip(feats, out_fps, path.stem, self.name, arrays, meta, speed=np.hypot(v[:, 0], v[:, 2]))
 
-    def check_compatible(self, parts: list[FrameSet]) -> None:
-        if not parts:
-            return
-        m0 = parts[0].source_meta
-        k0 = [m0["labels"][i] for i in m0["kept"]]
-        for p in parts[1:]:
-            m = p.source_meta
-            k = [m["labels"][i] for i in m["kept"]]
-            if k != k0:
-                only = sorted(set(k0) ^ set(k))
-                why = f"markers differ: {', '.join(only[:5])}" if only else "markers are in a different order"
-                raise MimicError(f"{m0.get('file')} and {m.get('file')} have different marker sets ({why})")
-            if m.get("up") != m0.get("up"):
-                raise MimicError(f"{m0.get('file')} and {m.get('file')} were read with different up axes")
+    def incompatibility(self, first: dict, other: dict) -> str | None:
+        k0 = [first["labels"][i] for i in first["kept"]]
+        k = [other["labels"][i] for i in other["kept"]]
+        if k != k0:
+            only = sorted(set(k0) ^ set(k))
+            why = f"markers differ: {', '.join(only[:5])}" if only else "markers are in a different order"
+            return f"{first['file']} and {other['file']} have different marker sets ({why})"
+        if other["up"] != first["up"]:
+            return f"{first['file']} and {other['file']} were read with different up axes"
+        return None
 
     def render(self, source: Source, timeline: Timeline, out: Path, **options) -> None:
         pts = render_points(source, timeline)  # (T, M_all, 3) file coordinates, NaN = missing
         meta = source.meta
-        ezc3d = _ezc3d()
+        import ezc3d
+
         c = ezc3d.c3d()
         c["parameters"]["POINT"]["RATE"]["value"] = [float(timeline.fps)]
         c["parameters"]["POINT"]["LABELS"]["value"] = tuple(meta["labels"])
@@ -208,11 +198,8 @@ def render_points(source: Source, timeline: Timeline) -> np.ndarray:
         raise MimicError(f"cannot render a {source.format} model as C3D")
     meta, A = source.meta, source.arrays
     rel, cen, step = A["rel"], A["centroid"], A["step"]
-    n_src = rel.shape[0]
+    lo, hi, fr, plo, phi, pfr, w, has_prev = timeline_streams(timeline, rel.shape[0])
     T = len(timeline)
-    if T == 0:
-        raise MimicError("the timeline has no frames")
-    lo, hi, fr, plo, phi, pfr, w, has_prev = timeline_streams(timeline, n_src)
 
     def lerp(a, i, j, f):
         f = f.reshape(f.shape + (1,) * (a.ndim - 1))

@@ -400,16 +400,17 @@ class LandmarkAdapter(FormatAdapter):
                   "frame_size": np.tile(np.array(size, dtype=np.int32), (n, 1))}
         return FrameSet.single_clip(feats, rate, path.stem, self.name, source, meta)
 
+    def incompatibility(self, first: dict, other: dict) -> str | None:
+        if other["points"] != first["points"] or other["dims"] != first["dims"]:
+            return (f"{other['clips'][0]['file']} and {first['clips'][0]['file']} have different landmark "
+                    f"layouts ({other['point_set']}, {len(other['points'])} points x {other['dims']} vs "
+                    f"{first['point_set']}, {len(first['points'])} points x {first['dims']})")
+        return None
+
     def check_compatible(self, parts: list[FrameSet]) -> None:
-        m0 = parts[0].source_meta
-        for p in parts[1:]:
-            m = p.source_meta
-            if m["points"] != m0["points"] or m["dims"] != m0["dims"]:
-                raise MimicError(f"{m['clips'][0]['file']} and {m0['clips'][0]['file']} have different landmark "
-                                 f"layouts ({m['point_set']}, {len(m['points'])} points x {m['dims']} vs "
-                                 f"{m0['point_set']}, {len(m0['points'])} points x {m0['dims']})")
+        super().check_compatible(parts)
         # concat_clips keeps the first part's meta; carry every clip's record
-        m0["clips"] = [c for p in parts for c in p.source_meta["clips"]]
+        parts[0].source_meta["clips"] = [c for p in parts for c in p.source_meta["clips"]]
 
     def render(self, source: Source, timeline: Timeline, out: Path, audio: str | Path | None = None,
                **options) -> None:

@@ -1,5 +1,8 @@
 """The one MP4 writer: H.264 (yuv420p) video through PyAV, optionally with an AAC audio track.
 
+PyAV is imported only when a video is written (and by :mod:`.video` when one is read), so
+mocap users never load it.
+
 Used by the video adapter (textures) and the landmark adapter (the drawn
 face with its driving speech).  Output bytes are repeatable: x264's
 macroblock-tree rate control is switched off (it made identical runs
@@ -14,19 +17,10 @@ import numpy as np
 
 from ..errors import MimicError
 
-__all__ = ["write_mp4", "encoder_name", "frame_rate", "av_module", "reason", "AUDIO_RATE"]
+__all__ = ["write_mp4", "encoder_name", "frame_rate", "reason", "AUDIO_RATE"]
 
 #: Sample rate of the AAC track (1024-sample AAC frames are 21 ms, under one video frame at <= 30 fps).
 AUDIO_RATE = 48000
-
-
-def av_module():
-    """The ``av`` module (imported only when a video is read or written)."""
-    try:
-        import av
-    except ImportError:  # pragma: no cover - av is a dependency
-        raise MimicError("reading or writing video needs PyAV: pip install av") from None
-    return av
 
 
 def reason(exc: BaseException) -> str:
@@ -37,7 +31,8 @@ def reason(exc: BaseException) -> str:
 
 def encoder_name() -> str:
     """The first H.264 encoder this PyAV build has."""
-    av = av_module()
+    import av
+
     for name in ("libx264", "h264", "libopenh264"):
         try:
             av.codec.Codec(name, "w")
@@ -87,7 +82,8 @@ def write_mp4(out, frames, fps: float, width: int, height: int, *, crf: int = 18
     int
         Number of video frames written.
     """
-    av = av_module()
+    import av
+
     if width % 2 or height % 2:
         raise MimicError(f"H.264 needs an even frame size, got {width}x{height}")
     if not (0 <= int(crf) <= 51):

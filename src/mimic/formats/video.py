@@ -74,7 +74,7 @@ from ..errors import MimicError
 from ..frames import FrameSet
 from ..timeline import Timeline
 from .base import FormatAdapter, Source, atomic_output
-from .mp4 import av_module, reason, write_mp4
+from .mp4 import reason, write_mp4
 
 __all__ = [
     "VideoAdapter", "VIDEO_SUFFIXES", "IMAGE_SUFFIXES", "FOLDER_FPS", "parse_size", "read_video_frames",
@@ -167,7 +167,8 @@ def read_video_frames(path, size=None, fps: float | None = None) -> tuple[np.nda
     MimicError
         Unreadable, corrupt or truncated file, no video stream, no frames.
     """
-    av = av_module()
+    import av
+
     path = Path(path)
     size = parse_size(size)
     fps = _check_fps(fps)
@@ -377,7 +378,8 @@ def compose_frames(frames: np.ndarray, timeline: Timeline, start: int = 0, stop:
 
 def probe_video(path) -> dict:
     """Decode a whole video and report ``frames``, ``fps``, ``width``, ``height``, ``codec``, ``pix_fmt``."""
-    av = av_module()
+    import av
+
     try:
         with av.open(str(path)) as c:
             st = c.streams.video[0]
@@ -460,15 +462,11 @@ class VideoAdapter(FormatAdapter):
         return FrameSet.single_clip(frames_to_features(frames), float(out_fps), path.stem, self.name,
                                     {"frames": frames}, meta, labels=labels, label_names=names)
 
-    def check_compatible(self, parts: list[FrameSet]) -> None:
-        if not parts:
-            return
-        m0 = parts[0].source_meta
-        for p in parts[1:]:
-            m = p.source_meta
-            if (m["width"], m["height"]) != (m0["width"], m0["height"]):
-                raise MimicError(f"{m0['file']} is {m0['width']}x{m0['height']} but {m['file']} is "
-                                 f"{m['width']}x{m['height']}; give --size to read them at one size")
+    def incompatibility(self, first: dict, other: dict) -> str | None:
+        if (other["width"], other["height"]) != (first["width"], first["height"]):
+            return (f"{first['file']} is {first['width']}x{first['height']} but {other['file']} is "
+                    f"{other['width']}x{other['height']}; give --size to read them at one size")
+        return None
 
     def render(self, source: Source, timeline: Timeline, out: Path, frames_dir=None, crf: int = 18,
                preset: str = "ultrafast", threads: int | None = None, **options) -> None:

@@ -3,7 +3,7 @@
 This module is the single source of truth.  :func:`schema` turns it into
 the JSON document the page loads from ``/protocol.json``; the browser
 client builds and checks every message it sends against that document, and
-``tests/test_viewer_protocol.py`` checks that the names and fields used in
+``tests/viewer/test_protocol.py`` checks that the names and fields used in
 the JavaScript files agree with the classes here.  ``docs/protocol.md``
 describes the same messages for people.
 

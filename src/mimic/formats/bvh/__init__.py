@@ -57,21 +57,15 @@ class BVHAdapter(FormatAdapter):
                 "up": str(up).lower(), "file": path.name, "features": layout}
         return FrameSet.single_clip(feats, out_fps, path.stem, self.name, arrays, meta, speed=speed)
 
-    def check_compatible(self, parts: list[FrameSet]) -> None:
-        if not parts:
-            return
-        m0 = parts[0].source_meta
-        k0 = Skeleton.from_meta(m0["skeleton"]).layout_key()
-        f0 = m0.get("file", parts[0].clip_names[0])
-        for p in parts[1:]:
-            m = p.source_meta
-            f = m.get("file", p.clip_names[0])
-            k = Skeleton.from_meta(m["skeleton"]).layout_key()
-            if k != k0:
-                why = _layout_difference(k0, k)
-                raise MimicError(f"{f0} and {f} have different skeletons ({why}); all inputs must share one")
-            if m.get("up", "y") != m0.get("up", "y"):
-                raise MimicError(f"{f0} and {f} were read with different up axes")
+    def incompatibility(self, first: dict, other: dict) -> str | None:
+        k0 = Skeleton.from_meta(first["skeleton"]).layout_key()
+        k = Skeleton.from_meta(other["skeleton"]).layout_key()
+        if k != k0:
+            why = _layout_difference(k0, k)
+            return f"{first['file']} and {other['file']} have different skeletons ({why}); all inputs must share one"
+        if other["up"] != first["up"]:
+            return f"{first['file']} and {other['file']} were read with different up axes"
+        return None
 
     def render(self, source: Source, timeline: Timeline, out: Path, **options) -> None:
         ch = render_channels(source, timeline)

@@ -73,10 +73,8 @@ def render_channels(source: Source, timeline: Timeline, chunk: int = 512) -> np.
     except KeyError as exc:
         raise MimicError(f"the model's BVH source data lacks {exc.args[0]!r}") from None
     n_src = ch.shape[0]
-    T = len(timeline)
-    if T == 0:
-        raise MimicError("the timeline has no frames")
     lo, hi, fr, plo, phi, pfr, w, has_prev = timeline_streams(timeline, n_src)
+    T = len(timeline)
 
     # ---- root motion, integrated in the Y-up analysis frame
     r_pos = stream_rates(timeline, "pos")

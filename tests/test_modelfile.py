@@ -1,0 +1,77 @@
+"""mimic.modelfile: the schema drives save and load; every key's absence or bad shape is named."""
+import json
+
+import numpy as np
+import pytest
+
+from mimic import MimicError, MotionModel
+from mimic.modelfile import ARRAYS, META, SIZES
+
+from fixture_models import styles_frameset
+
+
+@pytest.fixture(scope="module")
+def saved(tmp_path_factory):
+    path = tmp_path_factory.mktemp("mf") / "m.npz"
+    MotionModel(seed=1).fit(styles_frameset()).save(path)
+    with np.load(path, allow_pickle=False) as z:
+        data = {k: z[k] for k in z.files}
+    return data
+
+
+def write(tmp_path, data, meta=None):
+    data = dict(data)
+    if meta is not None:
+        data["meta_json"] = np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8)
+    p = tmp_path / "bad.npz"
+    np.savez(p, **data)
+    return p
+
+
+def meta_of(data):
+    return json.loads(bytes(data["meta_json"]).decode())
+
+
+def test_the_file_holds_exactly_the_schema(saved):
+    keys = {k for k in saved if not k.startswith("source/")} - {"meta_json"}
+    assert keys == {a.key for a in ARRAYS if not a.optional} | ({"speed"} & keys)
+    assert set(meta_of(saved)) == {"format_version", "library"} | {m.key for m in META}
+    assert all(t in ("array", "meta") for t, _, _ in SIZES.values())
+
+
+@pytest.mark.parametrize("spec", [a for a in ARRAYS if not a.optional], ids=lambda a: a.key)
+def test_a_missing_array_is_named(saved, tmp_path, spec):
+    data = {k: v for k, v in saved.items() if k != spec.key}
+    with pytest.raises(MimicError, match=f"bad.npz: .*{spec.key}"):
+        MotionModel.load(write(tmp_path, data))
+
+
+@pytest.mark.parametrize("spec", ARRAYS, ids=lambda a: a.key)
+def test_a_reshaped_array_is_named_with_its_sizes(saved, tmp_path, spec):
+    if spec.key not in saved:
+        pytest.skip("optional array not in this model")
+    data = dict(saved)
+    data[spec.key] = np.concatenate([saved[spec.key].ravel(), saved[spec.key].ravel()[:1]])
+    with pytest.raises(MimicError, match=r"^bad.npz: ") as e:
+        MotionModel.load(write(tmp_path, data))
+    # the array itself, or the size it defines ("... expected (124,) (n_cut; n_cut from cut_frames)")
+    assert spec.key in str(e.value)
+
+
+@pytest.mark.parametrize("spec", META, ids=lambda m: m.key)
+def test_a_missing_metadata_key_is_named(saved, tmp_path, spec):
+    meta = meta_of(saved)
+    del meta[spec.key]
+    with pytest.raises(MimicError, match=f"bad.npz: the model metadata lacks '{spec.key}'"):
+        MotionModel.load(write(tmp_path, saved, meta))
+
+
+def test_round_trip_keeps_every_schema_value(saved, tmp_path):
+    m = MotionModel.load(write(tmp_path, saved))
+    for a in ARRAYS:
+        if a.key in saved:
+            obj = m
+            for part in a.attr.split("."):
+                obj = getattr(obj, part)
+            np.testing.assert_array_equal(obj, saved[a.key])
+    assert m.get_params()["seed"] == 1 and isinstance(m.fps_, float)
