@@ -33,3 +33,13 @@ def test_timeline_csv_round_trip(tmp_path):
         Timeline.from_csv(p, fps=FPS, label_names=["a"], clip_names=["c0"], clip_starts=[0], clip_stops=[100])
 
 
+
+
+def test_csv_header_is_the_column_list_and_slices_keep_every_field():
+    tl = make_timeline(np.arange(10.0), label=[0] * 5 + [1] * 5, command=[1] * 10)
+    assert tl.to_csv().splitlines()[0] == ",".join(COLUMNS)
+    part = tl.slice(3, 7)
+    assert len(part) == 4 and part.pos.tolist() == [3, 4, 5, 6] and part.label.tolist() == [0, 0, 1, 1]
+    back = Timeline.concat([tl.slice(0, 3), part, tl.slice(7, 10)])
+    np.testing.assert_array_equal(back.pos, tl.pos)
+    np.testing.assert_array_equal(back.command, tl.command)

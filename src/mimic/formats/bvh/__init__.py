@@ -12,7 +12,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ...errors import MimicError
 from ...frames import FrameSet
 from ...ops.skeleton import Skeleton, forward_kinematics, up_matrix
 from ...timeline import Timeline
