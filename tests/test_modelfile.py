@@ -13,7 +13,9 @@ from fixture_models import styles_frameset
 @pytest.fixture(scope="module")
 def saved(tmp_path_factory):
     path = tmp_path_factory.mktemp("mf") / "m.npz"
-    MotionModel(seed=1).fit(styles_frameset()).save(path)
+    fs = styles_frameset()
+    fs.speed = np.abs(np.sin(np.arange(fs.n_frames) / 10.0)).astype(np.float32)   # every optional array present
+    MotionModel(seed=1).fit(fs).save(path)
     with np.load(path, allow_pickle=False) as z:
         data = {k: z[k] for k in z.files}
     return data
@@ -34,7 +36,7 @@ def meta_of(data):
 
 def test_the_file_holds_exactly_the_schema(saved):
     keys = {k for k in saved if not k.startswith("source/")} - {"meta_json"}
-    assert keys == {a.key for a in ARRAYS if not a.optional} | ({"speed"} & keys)
+    assert keys == {a.key for a in ARRAYS}
     assert set(meta_of(saved)) == {"format_version", "library"} | {m.key for m in META}
     assert all(t in ("array", "meta") for t, _, _ in SIZES.values())
 
@@ -48,8 +50,6 @@ def test_a_missing_array_is_named(saved, tmp_path, spec):
 
 @pytest.mark.parametrize("spec", ARRAYS, ids=lambda a: a.key)
 def test_a_reshaped_array_is_named_with_its_sizes(saved, tmp_path, spec):
-    if spec.key not in saved:
-        pytest.skip("optional array not in this model")
     data = dict(saved)
     data[spec.key] = np.concatenate([saved[spec.key].ravel(), saved[spec.key].ravel()[:1]])
     with pytest.raises(MimicError, match=r"^bad.npz: ") as e:
