@@ -43,3 +43,15 @@ def test_csv_header_is_the_column_list_and_slices_keep_every_field():
     back = Timeline.concat([tl.slice(0, 3), part, tl.slice(7, 10)])
     np.testing.assert_array_equal(back.pos, tl.pos)
     np.testing.assert_array_equal(back.command, tl.command)
+
+
+@pytest.mark.parametrize("p", [732.5, 732.5004, 732.4996, 733.5, 0.0004, 999.0])
+def test_csv_source_frame_follows_the_written_source_pos(tmp_path, p):
+    """Writer and reader round ``source_pos`` the same way (halves up, on the 3-decimal text)."""
+    tl = make_timeline(np.array([p, min(p + 1, 999.0)]), clips=((0, 1000),))
+    f = tmp_path / "t.csv"
+    f.write_text(tl.to_csv())
+    row = dict(zip(COLUMNS, f.read_text().splitlines()[1].split(",")))
+    assert int(row["source_frame"]) == int(np.floor(float(row["source_pos"]) + 0.5))
+    back = Timeline.from_csv(f, fps=FPS, label_names=["a", "b"], clip_names=["c0"], clip_starts=[0], clip_stops=[1000])
+    assert abs(back.pos[0] - p) <= 5e-4

@@ -29,6 +29,12 @@ COLUMNS = ("frame", "time_s", "source_clip", "source_frame", "blend", "cluster",
            "blend_clip", "blend_frame", "source_pos")
 
 
+def csv_frame(source_pos):
+    """The ``source_frame`` a CSV row's ``source_pos`` (3 decimals) stands for: the nearest frame, halves
+    rounded up — one rule for the writer and the reader (``round`` would send 732.5 to 732)."""
+    return np.floor(np.asarray(source_pos, dtype=np.float64) + 0.5).astype(np.int64)
+
+
 @dataclass
 class Timeline:
     """A synthesized sequence of T output frames (all arrays have length T)."""
@@ -92,8 +98,10 @@ class Timeline:
         buf = io.StringIO()
         w = csv.writer(buf, lineterminator="\n")
         w.writerow(COLUMNS)
-        fi = self.frame_index()
-        ci = self.clip()
+        # the frame and clip columns are derived from source_pos *as written*, by the reader's rule
+        written = np.round(np.asarray(self.pos, dtype=np.float64), 3)
+        fi = csv_frame(written)
+        ci = np.clip(np.searchsorted(self.clip_starts, fi, side="right") - 1, 0, len(self.clip_starts) - 1)
         has_prev = ~np.isnan(self.prev_pos)
         pf = np.rint(np.where(has_prev, self.prev_pos, 0)).astype(np.int64)
         pc = np.searchsorted(self.clip_starts, pf, side="right") - 1
@@ -107,7 +115,7 @@ class Timeline:
                 bc, bf = "", ""
             w.writerow([t, f"{t / self.fps:.4f}", self.clip_names[ci[t]], int(fi[t] - self.clip_starts[ci[t]]),
                         f"{float(self.blend[t]):.4f}", int(self.cluster[t]), lab, cmd, bc, bf,
-                        f"{float(self.pos[t]):.3f}"])
+                        f"{written[t]:.3f}"])
         return buf.getvalue()
 
     @classmethod
@@ -170,7 +178,7 @@ class Timeline:
             c = clip_ix[d["source_clip"]]
             if not (np.isfinite(pos[t]) and clip_starts[0] <= pos[t] <= clip_stops[-1] - 1):
                 raise MimicError(f"{where}: source_pos {d['source_pos']} is outside the model's frames")
-            if int(round(pos[t])) != clip_starts[c] + sf:
+            if int(csv_frame(pos[t])) != clip_starts[c] + sf:
                 raise MimicError(f"{where}: source_pos does not match source_clip/source_frame (wrong model?)")
             for key, arr in (("label", label), ("command", command)):
                 if d[key]:

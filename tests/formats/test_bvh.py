@@ -146,10 +146,25 @@ def test_format_fixed6_equals_printf():
     assert format_fixed6(np.array([[1e13]])).startswith("10000000000000.000000")
 
 
-def test_frame_time_for():
-    assert frame_time_for(30) == 0.033333
-    assert frame_time_for(120) == 0.008333
-    assert frame_time_for(1000) == 0.001
+@pytest.mark.parametrize("fps", [24, 25, 30, 60, 120])
+def test_frame_time_round_trip(fps, tmp_path):
+    """1 / (the Frame Time written) is the rate to 1e-6 relative, for the writer, our reader and `bvh`."""
+    skel, ch, _ = read_bvh(TINY)
+    out = tmp_path / "ft.bvh"
+    write_bvh(out, skel, ch, frame_time_for(fps))
+    _, _, ft = read_bvh(out)
+    assert abs(1.0 / ft - fps) <= 1e-6 * fps
+    line = next(x for x in out.read_text().splitlines() if x.startswith("Frame Time:"))
+    assert abs(1.0 / float(line.split(":")[1]) - fps) <= 1e-6 * fps
+    assert BVHAdapter().read(out).fps == fps
+    bvh = pytest.importorskip("bvh")
+    assert abs(1.0 / bvh.Bvh(out.read_text()).frame_time - fps) <= 1e-6 * fps
+    assert frame_time_for(25) == 0.04 and "Frame Time: 0.04" in bvh_text_of(skel, ch, 25)
+
+
+def bvh_text_of(skel, ch, fps):
+    from mimic.formats.bvh import bvh_text
+    return bvh_text(skel, ch, frame_time_for(fps))
 
 
 # ----------------------------------------------------------------- malformed input

@@ -302,10 +302,10 @@ def _fmt(v: float) -> str:
 
 
 def frame_time_for(fps: float) -> float:
-    """The Frame Time written for a rate: 1/fps rounded to 6 decimals when that is close (1e-4)."""
-    ft = 1.0 / float(fps)
-    r = round(ft, 6)
-    return r if r > 0 and abs(r - ft) <= 1e-4 * ft else ft
+    """The Frame Time written for a rate: ``1/fps`` exactly (the writer prints the shortest text that
+    reads back as the same double), so ``1 / Frame Time`` gives ``fps`` back to rounding (1e-15), not the
+    120.005 fps of ``0.008333``.  Rates whose period has 6 exact decimals (25 fps: ``0.04``) print as such."""
+    return 1.0 / float(fps)
 
 
 def hierarchy_text(skel: Skeleton) -> str:
