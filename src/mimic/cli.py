@@ -85,7 +85,9 @@ def _summary(model) -> str:
             f"(mean {i['mean_subsequence_s']:.2f} s)\nlabels: {labels}\n"
             "longest wait for a label along the shortest route: "
             + ", ".join(f"{k} {v:.1f} s" if v is not None else f"{k} not from everywhere"
-                        for k, v in i["worst_wait_s"].items()))
+                        for k, v in i["worst_wait_s"].items())
+            + "".join(f"\n{k.replace('_', ' ')}: {', '.join(map(str, v)) if isinstance(v, list) else v}"
+                      for k, v in i.get("source", {}).items() if v not in ([], None)))
 
 
 def _param(name: str):

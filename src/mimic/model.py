@@ -247,8 +247,17 @@ class MotionModel:
             "labels": {n: int((self.labels_ == i).sum()) for i, n in enumerate(self.label_names_)},
             "worst_wait_s": self._worst_wait(pl),
             "lookahead": self.lookahead, "blend_frames": self.blend_frames_,
-            "seed": self.seed, "segmentation": seg.report,
+            "seed": self.seed, "segmentation": seg.report, "source": self._describe_source(),
         }
+
+    def _describe_source(self) -> dict:
+        """The adapter's own account of the source (BVH: travel joint, up axis, feet)."""
+        from .formats.registry import adapter_for_name
+
+        try:
+            return adapter_for_name(self.format_).describe(self.source_meta_)
+        except MimicError:
+            return {}
 
     def _worst_wait(self, pl: Planner) -> dict:
         """Per label: the longest playing time from any subsequence start until that label can show.

@@ -306,7 +306,7 @@ def test_read_resamples_by_picking_frames(tmp_path):
     with pytest.raises(MimicError):
         BVHAdapter().read(TINY, fps=0)
     with pytest.raises(MimicError, match="up axis"):
-        BVHAdapter().read(TINY, up="x")
+        BVHAdapter().read(TINY, up="w")   # x, y, z and their negatives are up axes
 
 
 def test_up_z_matches_y_up_data(tmp_path):
@@ -389,7 +389,7 @@ def test_blend_is_quaternion_slerp(walk, w):
     src = Source.of(fs)
     skel = Skeleton.from_meta(fs.source_meta["skeleton"])
     a, b = 30, 300
-    ch = render_channels(src, timeline(fs, [a, a], prev=[np.nan, b], blend=[0.0, w]))
+    ch = render_channels(src, timeline(fs, [a, a], prev=[np.nan, b], blend=[0.0, w]), transition="crossfade")
     R = _local_rotations(skel, ch)[1, 1:]
     S = _local_rotations(skel, fs.source["channels"][[a, b]])[:, 1:]
     d_ab = _angles(S[0], S[1])
@@ -412,7 +412,7 @@ def test_blend_rotations_are_continuous(walk):
     blend = np.zeros(pos.size)
     prev[cut:cut + L] = a0 + cut + np.arange(L)
     blend[cut:cut + L] = 1 - (np.arange(L) + 1) / (L + 1)
-    ch = render_channels(src, timeline(fs, pos, prev, blend))
+    ch = render_channels(src, timeline(fs, pos, prev, blend), transition="crossfade")
     R = _local_rotations(skel, ch)[:, 1:]
     step = _angles(R[:-1], R[1:])  # (T-1, J-1): per-frame rotation change of every joint
     S = _local_rotations(skel, fs.source["channels"])[:, 1:]
@@ -475,7 +475,7 @@ def test_root_motion_continues_after_a_jump(walk):
 
 def test_blend_of_position_channels_on_other_joints():
     fs = BVHAdapter().read(ODD)
-    ch = render_channels(Source.of(fs), timeline(fs, [0, 0], prev=[np.nan, 1], blend=[0, 0.5]))
+    ch = render_channels(Source.of(fs), timeline(fs, [0, 0], prev=[np.nan, 1], blend=[0, 0.5]), transition="crossfade")
     raw = fs.source["channels"]
     assert np.allclose(ch[1, 6:9], (raw[0, 6:9] + raw[1, 6:9]) / 2)  # arm X/Y/Z position: linear
     assert np.isclose(ch[1, 9], 45.0)  # arm Zrotation 0 and 90 -> 45 (single-axis slerp)

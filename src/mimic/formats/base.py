@@ -38,10 +38,13 @@ class Source:
     clip_starts: np.ndarray
     clip_stops: np.ndarray
     clip_names: list[str]
+    #: How transitions are rendered by adapters that can mix streams (``"inertialize"`` or ``"crossfade"``).
+    transition: str = "inertialize"
 
     @classmethod
-    def of(cls, fs: FrameSet) -> "Source":
-        return cls(fs.format, fs.fps, fs.source, fs.source_meta, fs.clip_starts, fs.clip_stops, fs.clip_names)
+    def of(cls, fs: FrameSet, transition: str = "inertialize") -> "Source":
+        return cls(fs.format, fs.fps, fs.source, fs.source_meta, fs.clip_starts, fs.clip_stops, fs.clip_names,
+                   transition)
 
 
 class FormatAdapter:
@@ -67,6 +70,14 @@ class FormatAdapter:
             if why:
                 raise MimicError(why)
 
+    def combine(self, parts: list[FrameSet]) -> list[FrameSet]:
+        """The clips of several input files made fit for one model (default: :meth:`check_compatible`).
+
+        Adapters that can reconcile inputs (one rest skeleton for BVH files) return converted frame sets.
+        """
+        self.check_compatible(parts)
+        return parts
+
     def incompatibility(self, first: dict, other: dict) -> str | None:
         """Why a clip with ``source_meta`` ``other`` cannot join one with ``first`` (None: it can)."""
         return None
@@ -74,6 +85,10 @@ class FormatAdapter:
     def render(self, source: Source, timeline: Timeline, out: Path, **options) -> None:
         """Write the timeline to ``out`` (atomically: no partial file on error)."""
         raise NotImplementedError
+
+    def describe(self, source_meta: dict) -> dict:
+        """What ``mimic info`` says about the source (JSON-able; default: nothing)."""
+        return {}
 
 
 @contextlib.contextmanager
@@ -106,7 +121,12 @@ def stream_rates(timeline: Timeline, which: str = "pos") -> np.ndarray:
     stream that plays normally advances 1 source frame per output frame; a
     time-warped one advances the rate the planner chose.
     """
-    p = getattr(timeline, which)
+    return stream_rates_of(getattr(timeline, which))
+
+
+def stream_rates_of(p: np.ndarray) -> np.ndarray:
+    """:func:`stream_rates` of an array of source positions (the first frame advances 1)."""
+    p = np.asarray(p, dtype=np.float64)
     r = np.ones(len(p))
     if len(p) > 1:
         d = np.diff(p)

@@ -82,8 +82,7 @@ def read_inputs(paths, fps: float | None = None, labels_csv=None, **options):
         raise MimicError("all inputs must be of one format: " + ", ".join(sorted({a.name for a in adapters})))
     ad = adapters[0]
     parts = [ad.read(p, fps=fps, **options) for p in paths]
-    ad.check_compatible(parts)
-    fs = concat_clips(parts)
+    fs = concat_clips(ad.combine(parts))
     names = [p.name for p in paths]
     if len(set(names)) != len(names):
         raise MimicError("two inputs share a file name; rename one so labels and clips stay unambiguous")

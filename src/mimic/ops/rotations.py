@@ -23,7 +23,7 @@ import numpy as np
 __all__ = [
     "E2R", "R2E", "R2Q", "Q2R", "E2Q", "Q2E", "Q2E_parts", "euler_from_components",
     "qmul", "qinv", "qnormalize", "qrot", "quat_angle", "slerp", "slerp_components",
-    "yaw_R", "heading_angle", "wrap_angle", "axis_R", "euler_alternative",
+    "yaw_R", "heading_angle", "wrap_angle", "axis_R", "euler_alternative", "qlog", "qexp",
 ]
 
 _AXES = {"X": 0, "Y": 1, "Z": 2}
@@ -183,6 +183,29 @@ def qinv(Q) -> np.ndarray:
     Q = np.asarray(Q, dtype=np.float64)
     conj = Q * np.array([1.0, -1.0, -1.0, -1.0])
     return conj / np.sum(Q * Q, axis=-1, keepdims=True)
+
+
+def qlog(Q) -> np.ndarray:
+    """Rotation vectors (axis × angle in radians, ``(..., 3)``) of quaternions, the shorter way round
+    (angle in [0, π]): ``q`` and ``-q`` give the same vector."""
+    Q = qnormalize(Q)
+    Q = np.where(Q[..., :1] < 0, -Q, Q)
+    v = Q[..., 1:]
+    s = np.linalg.norm(v, axis=-1)
+    ang = 2.0 * np.arctan2(s, Q[..., 0])
+    small = s < 1e-12
+    k = np.where(small, 2.0, ang / np.where(small, 1.0, s))     # angle / sin(angle/2) -> 2 at 0
+    return v * k[..., None]
+
+
+def qexp(V) -> np.ndarray:
+    """Unit quaternions of rotation vectors ``(..., 3)`` (inverse of :func:`qlog`)."""
+    V = np.asarray(V, dtype=np.float64)
+    ang = np.linalg.norm(V, axis=-1)
+    half = 0.5 * ang
+    small = ang < 1e-12
+    k = np.where(small, 0.5, np.sin(half) / np.where(small, 1.0, ang))
+    return np.concatenate([np.cos(half)[..., None], V * k[..., None]], axis=-1)
 
 
 def qrot(Q, v) -> np.ndarray:

@@ -25,7 +25,7 @@ import numpy as np
 from ..errors import MimicError
 from . import rotations as rot
 
-__all__ = ["Skeleton", "CHANNEL_KINDS", "forward_kinematics", "up_matrix"]
+__all__ = ["Skeleton", "CHANNEL_KINDS", "forward_kinematics", "up_matrix", "up_key", "UP_AXES"]
 
 #: Channel name (lower case) → ("pos" | "rot", axis index).
 CHANNEL_KINDS = {
@@ -200,12 +200,25 @@ def forward_kinematics(skeleton: Skeleton, channels, *, include_end_sites: bool 
 
 
 
-def up_matrix(up: str) -> np.ndarray:
-    """Rotation taking file coordinates to the Y-up analysis frame."""
-    up = str(up).lower()
-    if up == "y":
-        return np.eye(3)
-    if up == "z":
-        return np.array([[1.0, 0, 0], [0, 0, 1.0], [0, -1.0, 0]])
-    raise MimicError(f"up axis must be 'y' or 'z', got {up!r}")
+#: The up axes a file may have, and the proper rotation taking each to +Y (the analysis frame).
+UP_AXES = {
+    "y": np.eye(3),
+    "-y": np.diag([1.0, -1.0, -1.0]),                                  # 180 degrees about X
+    "z": np.array([[1.0, 0, 0], [0, 0, 1.0], [0, -1.0, 0]]),           # -90 degrees about X: (x, y, z) -> (x, z, -y)
+    "-z": np.array([[1.0, 0, 0], [0, 0, -1.0], [0, 1.0, 0]]),          # +90 degrees about X
+    "x": np.array([[0, -1.0, 0], [1.0, 0, 0], [0, 0, 1.0]]),           # +90 degrees about Z
+    "-x": np.array([[0, 1.0, 0], [-1.0, 0, 0], [0, 0, 1.0]]),          # -90 degrees about Z
+}
 
+
+def up_key(up: str) -> str:
+    """The canonical name of an up axis: ``"Y"``, ``"+y"`` → ``"y"``; ``"-Z"`` → ``"-z"`` (MimicError if unknown)."""
+    k = str(up).strip().lower().lstrip("+")
+    if k not in UP_AXES:
+        raise MimicError(f"up axis must be one of x, y, z, -x, -y, -z (or 'auto' when reading), got {up!r}")
+    return k
+
+
+def up_matrix(up: str) -> np.ndarray:
+    """Rotation taking file coordinates to the Y-up analysis frame (``"z"``: ``(x, y, z) → (x, z, -y)``)."""
+    return UP_AXES[up_key(up)].copy()

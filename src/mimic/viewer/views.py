@@ -12,9 +12,7 @@ import io
 import numpy as np
 
 from ..errors import MimicError
-from ..formats.bvh import render_channels
-from ..ops import rotations as rot
-from ..ops.skeleton import Skeleton, forward_kinematics, up_matrix
+from ..formats.bvh import BVHRenderer, RenderState
 from ..timeline import Timeline
 
 __all__ = ["View", "MocapView", "VideoView", "FaceView", "view_for"]
@@ -52,33 +50,25 @@ class View:
 class MocapView(View):
     """BVH models: world positions of joints and end sites, float32 ``(P, 3)``, Y up.
 
-    Each chunk is rendered with the BVH adapter (:func:`~mimic.formats.bvh.render_channels`)
-    together with the last frame of the previous chunk; the chunk is then
-    turned about the vertical and shifted so that this overlap frame lands
-    where it was shown before.  ``render_channels`` starts every timeline at
-    its first source frame's position and heading and integrates root
-    motion from there, so the re-aligned chunks join into exactly the motion
-    one render of the whole stream would give (tested).
+    Each chunk is rendered by the BVH adapter's :class:`~mimic.formats.bvh.BVHRenderer`, continuing
+    from the :class:`~mimic.formats.bvh.RenderState` the previous chunk ended in (where the character
+    stands, an inertialized transition still decaying), so the chunks join into exactly the motion one
+    render of the whole stream would give (tested).  Positions are the rig's reading of the channels
+    (:meth:`~mimic.formats.bvh.Rig.positions`), turned so that its up axis is +Y.
     """
 
     kind = "mocap"
 
     def __init__(self, source):
         self.source = source
-        self.skeleton = Skeleton.from_meta(source.meta["skeleton"])
-        self.C = up_matrix(source.meta.get("up", "y"))
+        self.renderer = BVHRenderer(source)
+        self.rig = self.renderer.rig
+        self.skeleton = self.rig.skeleton
         self.parents = list(self.skeleton.parents) + list(self.skeleton.end_parents)
         self.names = list(self.skeleton.names) + [f"{self.skeleton.names[p]}_end" for p in self.skeleton.end_parents]
-        ch0 = np.asarray(source.arrays["channels"][:1], dtype=np.float64)
-        P0 = self._fk(ch0)[0][0]
+        P0 = self.rig.positions(np.asarray(source.arrays["channels"][:1], dtype=np.float64), include_end_sites=True)[0]
         self.height = float(P0[:, 1].max() - P0[:, 1].min()) or 1.0
-        self._last: Timeline | None = None
-        self._last_R0: np.ndarray | None = None
-        self._last_root: np.ndarray | None = None
-
-    def _fk(self, ch):
-        P, G = forward_kinematics(self.skeleton, ch, include_end_sites=True, return_rotations=True)
-        return P @ self.C.T, self.C @ G[:, 0] @ self.C.T
+        self._state: RenderState | None = None
 
     def setup(self) -> dict:
         return {"parents": self.parents, "names": self.names, "height": self.height, "up": "y",
@@ -88,21 +78,13 @@ class MocapView(View):
         return self.render_with_states(chunk)[0]
 
     def render_with_states(self, chunk: Timeline) -> tuple[list, list]:
-        tl = chunk if self._last is None else Timeline.concat([self._last, chunk])
-        off = 0 if self._last is None else 1
-        ch = render_channels(self.source, tl)
-        P, R0 = self._fk(ch)
-        if self._last is not None:
-            a = float(rot.heading_angle(self._last_R0 @ R0[0].T))
-            Ry = rot.yaw_R(a)
-            P = (P - P[0, 0]) @ Ry.T + self._last_root
-            R0 = Ry[None] @ R0
-        states = [(tl.slice(i, i + 1), R0[i], P[i, 0].copy()) for i in range(off, len(tl))]
+        ch, states = self.renderer.render(chunk, self._state, with_states=True)
+        P = self.rig.positions(ch, include_end_sites=True)
         self.restore(states[-1])
-        return list(P[off:].astype(np.float32)), states
+        return list(P.astype(np.float32)), states
 
     def restore(self, state) -> None:
-        self._last, self._last_R0, self._last_root = state if state is not None else (None, None, None)
+        self._state = state
 
     def encode(self, raw: np.ndarray) -> bytes:
         return np.ascontiguousarray(raw, dtype="<f4").tobytes()

@@ -6,7 +6,9 @@ back into channels.  The skeleton and its kinematics are
 :mod:`mimic.ops.skeleton`.
 
 ``source_meta``: ``skeleton`` (:meth:`Skeleton.to_meta`), ``frame_time``
-(1/fps), ``file_frame_time``, ``up``, ``file`` and ``features``.
+(1/fps), ``file_frame_time``, ``up`` (the file's up axis: ``"y"``, ``"z"``, ``"-x"`` …),
+``rig`` (:meth:`Rig.to_meta`: travel joint, forward axis, position channels,
+feet), ``file`` and ``features``.
 """
 from __future__ import annotations
 
@@ -18,10 +20,13 @@ from ...timeline import Timeline
 from ..base import FormatAdapter, Source, resample_indices
 from .features import analyse
 from .io import bvh_text, format_fixed6, frame_time_for, hierarchy_text, parse_bvh, read_bvh, write_bvh
-from .render import render_channels
+from .render import BVHRenderer, RenderState, render_channels
+from .merge import combine, layout_difference
+from .rig import Rig
 
 __all__ = [
-    "BVHAdapter", "Skeleton", "forward_kinematics", "read_bvh", "write_bvh", "parse_bvh", "render_channels",
+    "BVHAdapter", "Skeleton", "Rig", "BVHRenderer", "RenderState", "forward_kinematics", "read_bvh", "write_bvh",
+    "parse_bvh", "render_channels",
     "frame_time_for", "format_fixed6", "hierarchy_text", "bvh_text",
 ]
 
@@ -33,55 +38,55 @@ class BVHAdapter(FormatAdapter):
     suffixes = (".bvh",)
     output_suffixes = (".bvh",)
 
-    def read(self, path: Path, fps: float | None = None, up: str = "y", **options) -> FrameSet:
+    def read(self, path: Path, fps: float | None = None, up: str = "auto", feet=None, **options) -> FrameSet:
         """Read one BVH file into a single-clip FrameSet.
 
-        With ``fps`` different from the file's rate (1/Frame Time, compared
-        with a 1e-3 relative tolerance) the motion is resampled by picking
-        frames: an integer ratio file_rate/fps >= 2 takes every k-th frame;
-        otherwise each frame of the new timeline ``k/fps`` (up to the file's
-        duration) takes the nearest source frame.  No interpolation.
+        ``up`` is the file's up axis (``"auto"``: found from the data, see
+        :mod:`.rig`); ``feet`` names the ankle joints (default: found by name
+        and shape).  With ``fps`` different from the file's rate
+        (1/Frame Time, compared with a 1e-3 relative tolerance) the motion is
+        resampled by picking frames: an integer ratio file_rate/fps >= 2
+        takes every k-th frame; otherwise each frame of the new timeline
+        ``k/fps`` (up to the file's duration) takes the nearest source frame.
+        No interpolation.
         """
         path = Path(path)
         skel, ch, ft = read_bvh(path)
-        up_matrix(up)
+        if str(up).lower() != "auto":
+            up_matrix(up)
         file_fps = 1.0 / ft
         if abs(file_fps - round(file_fps)) < 5e-4 * file_fps:
             file_fps = float(round(file_fps))   # Frame Time 0.033333 is 30 fps, written with 6 decimals
         idx, out_fps = resample_indices(ch.shape[0], file_fps, fps)
         if idx is not None:
             ch = ch[idx]
-        feats, arrays, speed, layout = analyse(skel, ch, out_fps, up)
+        rig = Rig.detect(skel, ch, up=up, feet=feet)
+        feats, arrays, speed, layout = analyse(skel, ch, out_fps, rig)
         meta = {"skeleton": skel.to_meta(), "frame_time": 1.0 / out_fps, "file_frame_time": ft,
-                "up": str(up).lower(), "file": path.name, "features": layout}
+                "up": rig.up, "rig": rig.to_meta(), "file": path.name, "features": layout}
         return FrameSet.single_clip(feats, out_fps, path.stem, self.name, arrays, meta, speed=speed)
 
+    def combine(self, parts: list[FrameSet]) -> list[FrameSet]:
+        """One skeleton layout (refused otherwise), one rest skeleton (converted, warned) and one rig reading
+        for every file (:mod:`.merge`)."""
+        return combine(parts)
+
+    def describe(self, source_meta: dict) -> dict:
+        rig = source_meta.get("rig")
+        if not rig:
+            return {}
+        sk = Skeleton.from_meta(source_meta["skeleton"])
+        return {"travel_joint": rig["travel_joint"],
+                "static_joints_above": [sk.names[j] for j in Rig.from_meta(sk, rig).ancestors],
+                "up_axis": rig["up"], "feet": list(rig["feet"]), "body_height": round(rig["body_height"], 6)}
+
     def incompatibility(self, first: dict, other: dict) -> str | None:
-        k0 = Skeleton.from_meta(first["skeleton"]).layout_key()
-        k = Skeleton.from_meta(other["skeleton"]).layout_key()
-        if k != k0:
-            why = _layout_difference(k0, k)
+        why = layout_difference(Skeleton.from_meta(first["skeleton"]), Skeleton.from_meta(other["skeleton"]))
+        if why:
             return f"{first['file']} and {other['file']} have different skeletons ({why}); all inputs must share one"
-        if other["up"] != first["up"]:
-            return f"{first['file']} and {other['file']} were read with different up axes"
         return None
 
     def render(self, source: Source, timeline: Timeline, out: Path, **options) -> None:
-        ch = render_channels(source, timeline)
+        ch = render_channels(source, timeline, transition=options.get("transition"))
         skel = Skeleton.from_meta(source.meta["skeleton"])
         write_bvh(out, skel, ch, frame_time_for(timeline.fps))
-
-
-def _layout_difference(a: tuple, b: tuple) -> str:
-    na, pa, ca = a
-    nb, pb, cb = b
-    if len(na) != len(nb):
-        return f"{len(na)} joints vs {len(nb)}"
-    for j in range(len(na)):
-        if na[j] != nb[j]:
-            return f"joint {j} is {na[j]!r} vs {nb[j]!r}"
-        if pa[j] != pb[j]:
-            return f"joint {na[j]!r} has different parents"
-        if ca[j] != cb[j]:
-            return f"joint {na[j]!r} has channels {' '.join(ca[j])} vs {' '.join(cb[j])}"
-    return "different layout"  # pragma: no cover

@@ -1,24 +1,61 @@
 """BVH rendering: a timeline back to channel values, from the original frames.
 
-Rotations are handled as quaternions when interpolating and blending
-(:mod:`mimic.ops.rotations`) and written back as Euler angles in each
-joint's own channel order.  A joint with fewer than three rotation channels
-is treated as having the missing axes last with angle 0; after blending,
-any rotation about a missing axis is dropped (exact when the sources only
-rotate about the present axes).  Root motion is re-integrated from per-frame
-local steps, so synthesized motion walks on continuously.
+Every output frame shows the source position ``timeline.pos`` (fractional
+positions interpolate: slerp for rotations, linear for the rest).  Inside a
+transition (``blend > 0``) the old stream ``prev_pos`` is mixed in, in one of
+two ways (``transition``):
+
+``"inertialize"`` (default)
+    At the jump the offset between the old and the new stream — every
+    joint's rotation (as a rotation vector) and its velocity, the travel
+    joint's height and orientation, the position channels that are pose,
+    and the travel joint's local step (velocity and heading rate) — is
+    computed once and decays to zero over the blend
+    (:mod:`mimic.ops.inertialize`): the first blended frame *is* the old
+    stream's pose, and the frame after the blend is the new stream's.  The
+    blend's length ``L`` is read from its first weight (the planner writes
+    ``L/(L+1)``).
+``"crossfade"``
+    The two streams play on together and are mixed with weight ``blend``
+    (slerp), as in the paper.
+
+Rotations go back to Euler angles in each joint's own channel order,
+choosing the representation nearest to the shown source frame's own values,
+so an un-blended integral frame reproduces its source channels.  A joint
+with fewer than three rotation channels is treated as having the missing
+axes last with angle 0; after blending, any rotation about a missing axis is
+dropped (exact when the sources only rotate about the present axes).
+
+The travel joint (:mod:`.rig`) is re-integrated: each output frame advances
+by the (mixed) local step of the source, scaled by the stream's rate
+(:func:`~mimic.formats.base.stream_rates`), turned by the integrated output
+heading midway between the two output frames (midpoint rule: exact for
+straight playback, second-order accurate under time warps).  Its height and
+heading-relative orientation come from the (mixed) source frames.  Joints
+above it are copied from the source frame shown; its channels are solved
+under them, for any up axis and forward axis.  Without a ``state`` the first
+output frame starts at its own source frame's position and heading; with the
+:class:`RenderState` of a previous call rendering continues exactly where
+that call stopped (the viewer renders its stream chunk by chunk this way).
 """
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 
 from ...errors import MimicError
 from ...ops import rotations as rot
-from ...ops.skeleton import Skeleton, up_matrix
+from ...ops.inertialize import quintic_decay
+from ...ops.skeleton import Skeleton
 from ...timeline import Timeline
-from ..base import Source, stream_rates, timeline_streams
+from ..base import Source, stream_rates_of, timeline_streams
+from .rig import Rig
 
-__all__ = ["render_channels"]
+__all__ = ["render_channels", "BVHRenderer", "RenderState", "TRANSITIONS"]
+
+#: The ways a transition can be rendered (``MotionModel(transition=…)``).
+TRANSITIONS = ("inertialize", "crossfade")
 
 
 def _wrap180(x: np.ndarray) -> np.ndarray:
@@ -39,98 +76,291 @@ def _lerp(a: np.ndarray, b: np.ndarray, t: np.ndarray) -> np.ndarray:
     return a + (b - a) * t
 
 
+@dataclass
+class RenderState:
+    """Where rendering stands after an output frame: enough to continue exactly.
 
-def render_channels(source: Source, timeline: Timeline, chunk: int = 512) -> np.ndarray:
-    """Channel values (T, C) of a timeline rendered from a BVH source (no I/O).
-
-    * Every output frame shows ``timeline.interp("pos")``; fractional
-      positions interpolate joint rotations by slerp and positions linearly.
-      Where ``blend > 0`` the result is slerped towards the ``prev_pos``
-      stream with weight ``blend``.  Rotations go back to Euler angles in
-      each joint's channel order, choosing the representation nearest to the
-      shown source frame's own values, so an un-blended integral frame
-      reproduces its source channels.
-    * Root motion is re-integrated: each output frame advances by the
-      source's local step into the frame shown (``source["root_step"]``:
-      horizontal displacement from the previous source frame, expressed in
-      the heading frame midway between the two, and the yaw change), scaled
-      by the stream's rate (:func:`~mimic.formats.base.stream_rates`) and
-      blended with the same weights, then rotated by the integrated output
-      heading midway between the two output frames (midpoint rule: exact
-      for straight playback, second-order accurate under time warps).  The root
-      height and heading-relative orientation come from the (blended) source
-      frame; the first output frame starts at its source frame's position
-      and heading.
+    ``root`` (3,) and ``heading`` are the travel joint's position and heading
+    (analysis frame); ``inert`` is an inertialization still decaying
+    (``(offsets, D, k)``: the offsets of its jump, its length and the
+    frames already shown) or None; ``pos`` and ``prev_pos`` are the frame's
+    source positions (the next frame's playback rate is measured from them).
     """
-    if source.format != "bvh":
-        raise MimicError(f"cannot render a {source.format} model as BVH")
-    meta = source.meta
-    skel = Skeleton.from_meta(meta["skeleton"])
-    C = up_matrix(meta.get("up", "y"))
-    A = source.arrays
-    try:
-        ch, Q, heading, root_pos, step = (A[k] for k in ("channels", "quats", "heading", "root_pos", "root_step"))
-    except KeyError as exc:
-        raise MimicError(f"the model's BVH source data lacks {exc.args[0]!r}") from None
-    n_src = ch.shape[0]
-    lo, hi, fr, plo, phi, pfr, w, has_prev = timeline_streams(timeline, n_src)
-    T = len(timeline)
 
-    # ---- root motion, integrated in the Y-up analysis frame
-    r_pos = stream_rates(timeline, "pos")
-    r_prev = stream_rates(timeline, "prev_pos")
-    s = r_pos[:, None] * step[np.where(fr > 0, hi, lo)]
-    y = _lerp(root_pos[lo, 1], root_pos[hi, 1], fr)
-    if has_prev.any():
-        sp = r_prev[:, None] * step[np.where(pfr > 0, phi, plo)]
-        s = s + w[:, None] * (sp - s)
-        y = y + w * (_lerp(root_pos[plo, 1], root_pos[phi, 1], pfr) - y)
-    # start: the (blended) source frame's own position and heading
-    p0 = _lerp(root_pos[lo[0]], root_pos[hi[0]], fr[0])
-    h0 = heading[lo[0]] + fr[0] * (heading[hi[0]] - heading[lo[0]])
-    if has_prev[0]:
-        pp = _lerp(root_pos[plo[0]], root_pos[phi[0]], pfr[0])
-        hp = heading[plo[0]] + pfr[0] * (heading[phi[0]] - heading[plo[0]])
-        p0 = p0 + w[0] * (pp - p0)
-        h0 = h0 + w[0] * float(rot.wrap_angle(hp - h0))
-    dpsi = s[:, 2].copy()
-    dpsi[0] = 0.0
-    psi = h0 + np.cumsum(dpsi)
-    mid = 0.5 * (psi[:-1] + psi[1:])  # steps are expressed in the midway heading frame
-    cp, sn = np.cos(mid), np.sin(mid)
-    dx = cp * s[1:, 0] + sn * s[1:, 1]
-    dz = -sn * s[1:, 0] + cp * s[1:, 1]
-    root = np.empty((T, 3))
-    root[:, 0] = p0[0] + np.concatenate([[0.0], np.cumsum(dx)])
-    root[:, 2] = p0[2] + np.concatenate([[0.0], np.cumsum(dz)])
-    root[:, 1] = y
+    root: np.ndarray
+    heading: float
+    inert: tuple | None = None
+    pos: float = float("nan")         # the frame's source position and blended-out position (playback rates)
+    prev_pos: float = float("nan")
 
-    out = ch[lo]  # fancy indexing copies: raw values wherever a frame is shown as is
 
-    # ---- root orientation: integrated heading @ blended heading-relative rotation
-    q = Q[lo, 0]
-    f = fr > 0
-    if f.any():
-        q[f] = rot.slerp(q[f], Q[hi[f], 0], fr[f])
-    if has_prev.any():
-        qp = rot.slerp(Q[plo[has_prev], 0], Q[phi[has_prev], 0], pfr[has_prev])
-        q[has_prev] = rot.slerp(q[has_prev], qp, w[has_prev])
-    Rw = C.T @ (rot.yaw_R(psi) @ rot.Q2R(q)) @ C
-    Eref = np.concatenate([ch, np.zeros((n_src, 1))], axis=1)[lo[:, None], skel.rot_columns[0][None, :]]
-    Er = _closest_euler(rot.R2E(Rw, skel.full_orders[0]), Eref)
-    for m in range(skel.n_rot[0]):
-        out[:, skel.rot_columns[0, m]] = Er[:, m]
-    p_file = root @ C - skel.offsets[0]
-    for ax in range(3):
-        c = skel.pos_columns[0, ax]
-        if c < skel.n_channels:
-            out[:, c] = p_file[:, ax]
+def _rig_of(meta: dict, skel: Skeleton) -> Rig:
+    if "rig" in meta:
+        return Rig.from_meta(skel, meta["rig"])
+    # a source from before travel-joint detection: the root travels, +Z forward
+    return Rig(skeleton=skel, travel=0, up=str(meta.get("up", "y")), forward=[0.0, 0.0, 1.0],
+               local_up=[0.0, 1.0, 0.0])
 
-    # ---- other joints: slerp where a frame is interpolated or blended
-    rows = np.flatnonzero(f | has_prev)
-    if skel.n_joints > 1 and rows.size:
-        _render_joints(skel, ch, Q, out, rows, lo, hi, fr, plo, phi, pfr, w, has_prev, chunk)
-    return out
+
+class BVHRenderer:
+    """Renders timelines of one BVH source (``render_channels`` is one call of it)."""
+
+    def __init__(self, source: Source, transition: str | None = None):
+        if source.format != "bvh":
+            raise MimicError(f"cannot render a {source.format} model as BVH")
+        meta = source.meta
+        self.skel = skel = Skeleton.from_meta(meta["skeleton"])
+        self.rig = rig = _rig_of(meta, skel)
+        mode = transition or getattr(source, "transition", None) or TRANSITIONS[0]
+        if mode not in TRANSITIONS:
+            raise MimicError(f"transition must be one of {', '.join(TRANSITIONS)}, got {mode!r}")
+        self.mode = mode
+        A = source.arrays
+        try:
+            self.ch, self.Q, self.heading, self.root_pos, self.step = (
+                np.asarray(A[k], dtype=np.float64) for k in ("channels", "quats", "heading", "root_pos", "root_step"))
+        except KeyError as exc:
+            raise MimicError(f"the model's BVH source data lacks {exc.args[0]!r}") from None
+        self.n_src = self.ch.shape[0]
+        self.clip_starts = np.asarray(source.clip_starts, dtype=np.int64)
+        self.clip_stops = np.asarray(source.clip_stops, dtype=np.int64)
+        self.C = rig.C
+        self.B = rig.basis
+        tj = rig.travel
+        self.ancestors = rig.ancestors
+        anc = set(self.ancestors)
+        # joints whose rotation the renderer computes (all but the static ones above the travel joint)
+        self.joints = np.array([j for j in range(skel.n_joints) if j not in anc], dtype=np.int64)
+        # vector quantities mixed like the rotations: the travel height and the pose position channels
+        self.pose_cols = np.array([c for j in rig.pose_position_joints() for c in skel.pos_columns[j]
+                                   if c < skel.n_channels], dtype=np.int64)
+        eff = rig.effective(self.ch)
+        self.V = np.concatenate([self.root_pos[:, 1:2], eff[:, self.pose_cols]], axis=1)
+        self.tpos_cols = [(ax, int(skel.pos_columns[tj, ax])) for ax in range(3) if skel.pos_columns[tj, ax] < skel.n_channels]
+        self.tj_absolute = tj in rig.absolute
+
+    # -- helpers -----------------------------------------------------------------
+    def _at(self, p: np.ndarray):
+        """Quaternions (m, J, 4) and vectors (m, V) at fractional source positions (clamped in their clip)."""
+        p = np.asarray(p, dtype=np.float64)
+        lo = np.floor(p + 1e-9).astype(np.int64)
+        c = np.clip(np.searchsorted(self.clip_starts, lo, side="right") - 1, 0, len(self.clip_starts) - 1)
+        lo = np.clip(lo, self.clip_starts[c], self.clip_stops[c] - 1)
+        hi = np.minimum(lo + 1, self.clip_stops[c] - 1)
+        fr = np.where(hi > lo, np.clip(p - lo, 0.0, 1.0), 0.0)
+        q = rot.slerp(self.Q[lo], self.Q[hi], fr[:, None])
+        v = _lerp(self.V[lo], self.V[hi], fr)
+        return q, v
+
+    def _step_at(self, p: np.ndarray, rate: np.ndarray) -> np.ndarray:
+        lo = np.floor(np.asarray(p) + 1e-9).astype(np.int64)
+        c = np.clip(np.searchsorted(self.clip_starts, lo, side="right") - 1, 0, len(self.clip_starts) - 1)
+        lo = np.clip(lo, self.clip_starts[c], self.clip_stops[c] - 1)
+        hi = np.minimum(lo + 1, self.clip_stops[c] - 1)
+        fr = np.asarray(p) - lo
+        return rate[:, None] * self.step[np.where(fr > 1e-9, hi, lo)]
+
+    # -- rendering -------------------------------------------------------------------
+    def render(self, timeline: Timeline, state: RenderState | None = None, with_states: bool = False):
+        """Channel values (T, C); with ``with_states`` also the :class:`RenderState` after every frame."""
+        skel, rig = self.skel, self.rig
+        tj = rig.travel
+        lo, hi, fr, plo, phi, pfr, w, has_prev = timeline_streams(timeline, self.n_src)
+        T = len(timeline)
+        r_pos = _rates(timeline.pos, None if state is None else state.pos)
+        r_prev = _rates(timeline.prev_pos, None if state is None else state.prev_pos)
+        f = fr > 0
+        rows = np.flatnonzero(f | has_prev)          # frames that are not a source frame as it is
+
+        # ---- the new stream (and the old one inside transitions): rotations on `rows` only, the travel
+        # joint's orientation, height and step on every frame
+        kt = int(np.searchsorted(self.joints, tj))
+        qt = self.Q[lo, tj]
+        q = self.Q[lo[rows]][:, self.joints]
+        fr_r = fr[rows]
+        fsel = fr_r > 0
+        if fsel.any():
+            q[fsel] = rot.slerp(q[fsel], self.Q[hi[rows[fsel]]][:, self.joints], fr_r[fsel][:, None])
+        V = _lerp(self.V[lo], self.V[hi], fr)
+        s = r_pos[:, None] * self.step[np.where(f, hi, lo)]
+        runs = _runs(has_prev)
+        inert_states = [None] * T if with_states else None
+        if runs:
+            hp = has_prev
+            hr = np.searchsorted(rows, np.flatnonzero(hp))          # blended frames among `rows`
+            if self.mode == "crossfade":
+                qo = rot.slerp(self.Q[plo[hp]][:, self.joints], self.Q[phi[hp]][:, self.joints], pfr[hp][:, None])
+                q[hr] = rot.slerp(q[hr], qo, w[hp][:, None])
+                Vo = _lerp(self.V[plo[hp]], self.V[phi[hp]], pfr[hp])
+                V[hp] = V[hp] + w[hp][:, None] * (Vo - V[hp])
+                so = r_prev[hp][:, None] * self.step[np.where(pfr[hp] > 0, phi[hp], plo[hp])]
+                s[hp] = s[hp] + w[hp][:, None] * (so - s[hp])
+            else:
+                for a, b in runs:
+                    ra = int(np.searchsorted(rows, a))
+                    rb = ra + (b - a)
+                    if state is not None and state.inert is not None and a == 0:
+                        off, D, k0 = state.inert
+                    else:
+                        off, D = self._jump_offsets(timeline, a, b - a, q[ra], V[a], s[a], r_pos, r_prev)
+                        k0 = 0
+                    k = k0 + np.arange(b - a)
+                    kk = k[:, None]
+                    xr = quintic_decay(off["rot"][0][None], off["rot"][1][None], kk[..., None], D)
+                    q[ra:rb] = rot.qmul(rot.qexp(xr), q[ra:rb])
+                    V[a:b] += quintic_decay(off["vec"][0], off["vec"][1], kk, D)
+                    s[a:b] += quintic_decay(off["step"][0], off["step"][1], kk, D)
+                    if with_states:
+                        for i, kn in zip(range(a, b), k + 1):
+                            inert_states[i] = (off, D, int(kn)) if kn < D else None
+        if rows.size:
+            qt = qt.copy()
+            qt[rows] = q[:, kt]
+
+        # ---- travel: integrated in the analysis frame
+        y = V[:, 0]
+        if state is None:
+            p0 = self.root_pos[lo[0]] + fr[0] * (self.root_pos[hi[0]] - self.root_pos[lo[0]])
+            h0 = self.heading[lo[0]] + fr[0] * (self.heading[hi[0]] - self.heading[lo[0]])
+            if has_prev[0] and self.mode == "crossfade":
+                pp = self.root_pos[plo[0]] + pfr[0] * (self.root_pos[phi[0]] - self.root_pos[plo[0]])
+                hp0 = self.heading[plo[0]] + pfr[0] * (self.heading[phi[0]] - self.heading[plo[0]])
+                p0 = p0 + w[0] * (pp - p0)
+                h0 = h0 + w[0] * float(rot.wrap_angle(hp0 - h0))
+            elif has_prev[0]:               # inertialized: the jump shows the old stream
+                p0 = self.root_pos[plo[0]] + pfr[0] * (self.root_pos[phi[0]] - self.root_pos[plo[0]])
+                h0 = self.heading[plo[0]] + pfr[0] * (self.heading[phi[0]] - self.heading[plo[0]])
+            dpsi = s[:, 2].copy()
+            dpsi[0] = 0.0
+            psi = h0 + np.cumsum(dpsi)
+            start_xz, prev_psi = p0[[0, 2]], None
+        else:
+            psi = float(state.heading) + np.cumsum(s[:, 2])
+            start_xz, prev_psi = np.asarray(state.root, dtype=np.float64)[[0, 2]], float(state.heading)
+        if prev_psi is None:
+            mid = 0.5 * (psi[:-1] + psi[1:])
+            st = s[1:]
+        else:
+            mid = 0.5 * (np.concatenate([[prev_psi], psi[:-1]]) + psi)
+            st = s
+        cp, sn = np.cos(mid), np.sin(mid)
+        dx = cp * st[:, 0] + sn * st[:, 1]
+        dz = -sn * st[:, 0] + cp * st[:, 1]
+        root = np.empty((T, 3))
+        lead = [0.0] if prev_psi is None else []
+        root[:, 0] = start_xz[0] + np.cumsum(np.concatenate([lead, dx]))
+        root[:, 2] = start_xz[1] + np.cumsum(np.concatenate([lead, dz]))
+        root[:, 1] = y
+
+        out = self.ch[lo]  # fancy indexing copies: raw values wherever a frame is shown as is
+        self._write_travel(out, lo, qt, psi, root)
+        if self.pose_cols.size and rows.size:
+            eff = rig.effective(out[rows])
+            eff[:, self.pose_cols] = V[rows, 1:]
+            out[rows] = rig.file_values(eff, out[rows])
+        others = [k for k, j in enumerate(self.joints) if j != tj]
+        if others and rows.size:
+            self._write_rotations(out, lo, rows, q, np.array(others, dtype=np.int64))
+        if not with_states:
+            return out
+        states = [RenderState(root[t].copy(), float(psi[t]), inert_states[t], float(timeline.pos[t]),
+                              float(timeline.prev_pos[t])) for t in range(T)]
+        return out, states
+
+    def _jump_offsets(self, tl: Timeline, a: int, n: int, qn, Vn, sn, r_pos, r_prev):
+        """Offsets (old − new) and their velocities at the jump starting output frame ``a``; blend length D.
+
+        ``n`` blended frames follow in this timeline; the blend's length is read from its first weight
+        (``L/(L+1)``), so a blend cut short by the end of the timeline still decays at its own pace.
+        """
+        w0 = float(tl.blend[a])
+        D = max(n, int(round(w0 / (1.0 - w0))) if w0 < 1.0 else n, 1)
+        po = float(tl.prev_pos[a])
+        pn = float(tl.pos[a])
+        qo, vo = self._at(np.array([po, po - 1.0]))
+        qn_prev, vn_prev = self._at(np.array([pn - r_pos[a]]))
+        qo = qo[:, self.joints]
+        qn_prev = qn_prev[0, self.joints]
+        x_rot = rot.qlog(rot.qmul(qo[0], rot.qinv(qn)))
+        v_rot = rot.qlog(rot.qmul(qo[0], rot.qinv(qo[1]))) - rot.qlog(rot.qmul(qn, rot.qinv(qn_prev)))
+        x_vec = vo[0] - Vn
+        v_vec = (vo[0] - vo[1]) - (Vn - vn_prev[0])
+        so = self._step_at(np.array([po, po - 1.0]), np.array([r_prev[a], 1.0]))
+        sn_prev = self._step_at(np.array([pn - r_pos[a]]), np.array([r_pos[a]]))
+        x_step = so[0] - sn
+        v_step = (so[0] - so[1]) - (sn - sn_prev[0])
+        return {"rot": (x_rot, v_rot), "vec": (x_vec, v_vec), "step": (x_step, v_step)}, D
+
+    def _write_travel(self, out, lo, q_travel, psi, root) -> None:
+        """The travel joint's channels from its integrated pose, under the joints above it as shown."""
+        skel, rig = self.skel, self.rig
+        tj = rig.travel
+        G = self.C.T @ (rot.yaw_R(psi) @ rot.Q2R(q_travel) @ self.B.T)        # local -> file axes
+        Pf = root @ self.C                                                      # file coordinates
+        if self.ancestors:
+            Gp, Pp = self._parent_frames(lo)
+            Rl = np.swapaxes(Gp, -1, -2) @ G
+            t = (np.swapaxes(Gp, -1, -2) @ (Pf - Pp)[..., None])[..., 0]
+        else:
+            Rl, t = G, Pf
+        Eref = np.concatenate([self.ch, np.zeros((self.n_src, 1))], axis=1)[lo[:, None], skel.rot_columns[tj][None, :]]
+        Er = _closest_euler(rot.R2E(Rl, skel.full_orders[tj]), Eref)
+        for m in range(skel.n_rot[tj]):
+            out[:, skel.rot_columns[tj, m]] = Er[:, m]
+        for ax, c in self.tpos_cols:
+            out[:, c] = t[:, ax] if self.tj_absolute else t[:, ax] - skel.offsets[tj, ax]
+
+    def _parent_frames(self, lo: np.ndarray):
+        """World rotation and position (file axes) of the travel joint's parent, per output frame."""
+        skel = self.skel
+        anc = self.ancestors
+        if not hasattr(self, "_anc_cache"):
+            sub = self.rig.effective(self.ch)
+            E, Tp = skel.padded(sub)
+            G = np.broadcast_to(np.eye(3), (self.n_src, 3, 3)).copy()
+            P = np.zeros((self.n_src, 3))
+            for j in anc:
+                R = rot.E2R(E[:, j], skel.full_orders[j])
+                t = skel.offsets[j] + Tp[:, j]
+                P = P + (G @ t[..., None])[..., 0]
+                G = G @ R
+            self._anc_cache = (G, P)
+        G, P = self._anc_cache
+        return G[lo], P[lo]
+
+    def _write_rotations(self, out, lo, rows, q, ks, chunk: int = 2048) -> None:
+        """Euler channels of joints ``self.joints[ks]`` on output ``rows`` from their quaternions ``q`` (one row each)."""
+        skel = self.skel
+        ext = np.concatenate([self.ch, np.zeros((self.n_src, 1))], axis=1)
+        joints = self.joints[ks]
+        for order, g in skel.order_groups(joints).items():
+            jj = joints[g]
+            cols = skel.rot_columns[jj]                     # (Jg, 3), C = padding
+            for r0 in range(0, rows.size, chunk):
+                r = rows[r0:r0 + chunk]
+                qq = q[r0:r0 + chunk][:, ks[g]]
+                e = list(rot.Q2E_parts(qq, order))
+                ref = [ext[lo[r][:, None], cols[None, :, k]] for k in range(3)]
+                E = _closest_parts(e, ref)
+                for k in range(3):
+                    have = np.flatnonzero(np.array([skel.n_rot[j] > k for j in jj]))
+                    if have.size:
+                        out[r[:, None], cols[None, have, k]] = E[k][:, have]
+
+
+def _rates(p: np.ndarray, before: float | None) -> np.ndarray:
+    """Source frames advanced per output frame (:func:`~mimic.formats.base.stream_rates`), the first one
+    measured from ``before`` (the previous frame's position) when it is known."""
+    p = np.asarray(p, dtype=np.float64)
+    if before is None or not np.isfinite(before):
+        return stream_rates_of(p)
+    return stream_rates_of(np.concatenate([[before], p]))[1:]
+
+
+def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    m = np.concatenate([[False], np.asarray(mask, dtype=bool), [False]])
+    d = np.diff(m.astype(np.int8))
+    return list(zip(np.flatnonzero(d == 1).tolist(), np.flatnonzero(d == -1).tolist()))
 
 
 def _closest_parts(e, ref):
@@ -152,70 +382,11 @@ def _closest_parts(e, ref):
     return [ref[k] + d[k] for k in range(3)]
 
 
-def _render_joints(skel, ch, Q, out, rows, lo, hi, fr, plo, phi, pfr, w, has_prev, chunk) -> None:
-    """Fill the non-root channels of output ``rows`` by quaternion interpolation/blending.
+def render_channels(source: Source, timeline: Timeline, *, transition: str | None = None,
+                    state: RenderState | None = None) -> np.ndarray:
+    """Channel values (T, C) of a timeline rendered from a BVH source (no I/O); see the module docstring.
 
-    Works on chunks of rows with the quaternion components kept in separate
-    (rows, joints) arrays, so that temporaries stay small (cache-resident).
+    ``transition`` overrides the source's (``"inertialize"`` or ``"crossfade"``); ``state`` continues a
+    previous rendering (:class:`BVHRenderer`).
     """
-    n_src = ch.shape[0]
-    comps = [np.ascontiguousarray(Q[:, 1:, k]) for k in range(4)]  # 4 x (n_src, J-1)
-    ext = np.concatenate([ch, np.zeros((n_src, 1))], axis=1)
-    joints = np.arange(1, skel.n_joints)
-    plan = []
-    for order, g in skel.order_groups(joints).items():
-        epad = skel.rot_columns[joints[g]]  # (Jg, 3) channel columns of the angles (C = padding)
-        per_angle = []
-        for k in range(3):
-            sel = np.flatnonzero([skel.n_rot[j] > k for j in joints[g]])
-            per_angle.append((epad[sel, k], None if sel.size == g.size else sel))
-        plan.append((order, None if g.size == joints.size else g, epad, per_angle))
-    pidx = skel.pos_columns[1:].ravel()
-    pcols = pidx[pidx < skel.n_channels]
-
-    def gather(idx):
-        return [c[idx] for c in comps]
-
-    def work(r: np.ndarray) -> None:
-        l = lo[r]
-        qa = gather(l)
-        fa = fr[r]
-        sub = fa > 0
-        pa = ext[l[:, None], pcols[None, :]] if pcols.size else None
-        if sub.all():
-            qa = rot.slerp_components(qa, gather(hi[r]), fa[:, None])
-        elif sub.any():
-            part = rot.slerp_components([c[sub] for c in qa], gather(hi[r[sub]]), fa[sub][:, None])
-            for c, p in zip(qa, part):
-                c[sub] = p
-        if pa is not None and sub.any():
-            pa = pa + fa[:, None] * (ext[hi[r][:, None], pcols[None, :]] - pa)
-        bp = has_prev[r]
-        if bp.any():
-            rb = r[bp]
-            qb = rot.slerp_components(gather(plo[rb]), gather(phi[rb]), pfr[rb][:, None])
-            wb = w[rb][:, None]
-            if bp.all():
-                qa = rot.slerp_components(qa, qb, wb)
-            else:
-                part = rot.slerp_components([c[bp] for c in qa], qb, wb)
-                for c, p in zip(qa, part):
-                    c[bp] = p
-            if pa is not None:
-                pb = ext[plo[rb][:, None], pcols[None, :]]
-                pb = pb + pfr[rb][:, None] * (ext[phi[rb][:, None], pcols[None, :]] - pb)
-                pa[bp] = pa[bp] + wb * (pb - pa[bp])
-        for order, g, epad, per_angle in plan:
-            qg = qa if g is None else [c[:, g] for c in qa]
-            e = rot.euler_from_components(*qg, order)
-            ref = [ext[l[:, None], epad[None, :, k]] for k in range(3)]
-            E = _closest_parts(e, ref)
-            for k, (cols, sel) in enumerate(per_angle):
-                if cols.size:
-                    out[r[:, None], cols[None, :]] = E[k] if sel is None else E[k][:, sel]
-        if pa is not None:
-            out[r[:, None], pcols[None, :]] = pa
-
-    for s0 in range(0, rows.size, chunk):
-        work(rows[s0:s0 + chunk])
-
+    return BVHRenderer(source, transition).render(timeline, state)
