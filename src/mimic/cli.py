@@ -110,6 +110,7 @@ def fit(inputs: List[Path] = typer.Argument(..., help="Input files (BVH, C3D ...
         labels: Optional[Path] = typer.Option(None, help="CSV file,start_s,end_s,label overriding file-stem labels."),
         velocity_weight: float = _param("velocity_weight"),
         blend: float = _param("blend_s"),
+        transition: str = _param("transition"),
         audio: List[Path] = typer.Option([], "--audio", help="Sound file paired with each landmark input, in order: "
                                          "the listener model's audio classes (paper §IX-C)."),
         points: Optional[str] = typer.Option(None, help="Landmark points: contour44, all or a comma list of indices."),
@@ -128,7 +129,8 @@ def fit(inputs: List[Path] = typer.Argument(..., help="Input files (BVH, C3D ...
     if fps is not None and not (fps > 0):
         raise MimicError(f"--fps must be positive, got {fps}")
     params = validate(dict(energy=energy, alpha=alpha, neighbours=neighbours, medoids=medoids, theta=theta,
-                           lookahead=lookahead, seed=seed, velocity_weight=velocity_weight, blend_s=blend), cli=True)
+                           lookahead=lookahead, seed=seed, velocity_weight=velocity_weight, blend_s=blend,
+                           transition=transition), cli=True)
     with _Progress(quiet) as prog:
         prog("reading inputs")
         vopts = _video_options(inputs, size, auto_labels, labels)

@@ -211,7 +211,7 @@ class MotionModel:
         """The adapter's source payload with the clip layout (what rendering needs)."""
         self._check()
         return Source(self.format_, self.fps_, self.source_, self.source_meta_, self.clip_starts_,
-                      self.clip_stops_, self.clip_names_)
+                      self.clip_stops_, self.clip_names_, self.transition)
 
     def render(self, timeline: Timeline, out: str | Path, **options) -> None:
         """Write ``timeline`` with this model's format adapter (the suffix must be one it writes)."""

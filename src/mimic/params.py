@@ -24,7 +24,8 @@ class Param:
     ``kind`` is ``float`` or ``int`` (whole numbers only); values must be
     finite and lie in ``[low, high]`` (``low_open`` / ``high_open`` exclude
     the bound).  ``auto`` also accepts the string ``"auto"``, ``optional``
-    also accepts None.  ``flag`` is the ``mimic fit`` option.
+    also accepts None.  ``kind`` ``str`` takes one of ``choices``.  ``flag``
+    is the ``mimic fit`` option.
     """
 
     name: str
@@ -38,6 +39,7 @@ class Param:
     auto: bool = False
     optional: bool = False
     flag: str = ""
+    choices: tuple = ()
 
     @property
     def option(self) -> str:
@@ -46,6 +48,8 @@ class Param:
 
     def rule(self) -> str:
         """The rule in words: ``a number in (0, 1]``, ``a whole number >= 1 or 'auto'`` …"""
+        if self.kind is str:
+            return "one of " + ", ".join(self.choices)
         what = "a whole number" if self.kind is int else "a number"
         lo, hi = (None if b is None else f"{b:g}" if b != int(b) or abs(b) < 1e6 else str(int(b))
                   for b in (self.low, self.high))
@@ -64,6 +68,11 @@ class Param:
         label = label or self.name
         if value is None and self.optional:
             return None
+        if self.kind is str:
+            v = value.strip().lower() if isinstance(value, str) else None
+            if v not in self.choices:
+                raise MimicError(f"{label} must be {self.rule()}, got {value!r}")
+            return v
         if isinstance(value, str):
             s = value.strip()
             if self.auto and s.lower() == "auto":
@@ -108,6 +117,9 @@ PARAMS: dict[str, Param] = {p.name: p for p in (
     Param("nominal", 0.01, float, "Added to every transition count before normalising (§VII-B).", low=0, low_open=True),
     Param("lookahead", 3, int, "Trellis lookahead m (§VII-D).", low=1, high=MAX_LOOKAHEAD),
     Param("blend_s", 0.2, float, "Length of a blended transition in seconds.", low=0, flag="--blend"),
+    Param("transition", "inertialize", str, "How a transition is rendered: the offset between the old and the new "
+          "stream decays to zero over the blend (inertialize), or the two streams are mixed (crossfade, the "
+          "paper's).", choices=("inertialize", "crossfade")),
     Param("pdf_exclude_s", 0.25, float, "P′ at a cut point leaves out its own pass within ± this many seconds.",
           low=0),
     Param("target_segment_s", 0.5, float, "Automatic Nc aims at this mean subsequence duration (s).",

@@ -19,6 +19,7 @@ import numpy as np
 
 from ..errors import MimicError
 from ..frames import FrameSet
+from ..params import PARAMS
 from ..timeline import Timeline
 
 
@@ -38,11 +39,11 @@ class Source:
     clip_starts: np.ndarray
     clip_stops: np.ndarray
     clip_names: list[str]
-    #: How transitions are rendered by adapters that can mix streams (``"inertialize"`` or ``"crossfade"``).
-    transition: str = "inertialize"
+    #: How transitions are rendered by adapters that can mix streams (the ``transition`` fit parameter).
+    transition: str = PARAMS["transition"].default
 
     @classmethod
-    def of(cls, fs: FrameSet, transition: str = "inertialize") -> "Source":
+    def of(cls, fs: FrameSet, transition: str = PARAMS["transition"].default) -> "Source":
         return cls(fs.format, fs.fps, fs.source, fs.source_meta, fs.clip_starts, fs.clip_stops, fs.clip_names,
                    transition)
 

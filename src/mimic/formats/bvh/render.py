@@ -48,14 +48,15 @@ from ...errors import MimicError
 from ...ops import rotations as rot
 from ...ops.inertialize import quintic_decay
 from ...ops.skeleton import Skeleton
+from ...params import PARAMS
 from ...timeline import Timeline
 from ..base import Source, stream_rates_of, timeline_streams
 from .rig import Rig
 
 __all__ = ["render_channels", "BVHRenderer", "RenderState", "TRANSITIONS"]
 
-#: The ways a transition can be rendered (``MotionModel(transition=…)``).
-TRANSITIONS = ("inertialize", "crossfade")
+#: The ways a transition can be rendered (``MotionModel(transition=…)``; the first is the default).
+TRANSITIONS = PARAMS["transition"].choices
 
 
 def _wrap180(x: np.ndarray) -> np.ndarray:
@@ -111,7 +112,7 @@ class BVHRenderer:
         meta = source.meta
         self.skel = skel = Skeleton.from_meta(meta["skeleton"])
         self.rig = rig = _rig_of(meta, skel)
-        mode = transition or getattr(source, "transition", None) or TRANSITIONS[0]
+        mode = transition or getattr(source, "transition", None) or PARAMS["transition"].default
         if mode not in TRANSITIONS:
             raise MimicError(f"transition must be one of {', '.join(TRANSITIONS)}, got {mode!r}")
         self.mode = mode
