@@ -15,6 +15,8 @@ def saved(tmp_path_factory):
     path = tmp_path_factory.mktemp("mf") / "m.npz"
     fs = styles_frameset()
     fs.speed = np.abs(np.sin(np.arange(fs.n_frames) / 10.0)).astype(np.float32)   # every optional array present
+    fs.contacts = (np.arange(fs.n_frames)[:, None] // np.array([[7, 11]])) % 2 == 0
+    fs.contact_names = ["left", "right"]
     MotionModel(seed=1).fit(fs).save(path)
     with np.load(path, allow_pickle=False) as z:
         data = {k: z[k] for k in z.files}

@@ -55,3 +55,26 @@ def test_csv_source_frame_follows_the_written_source_pos(tmp_path, p):
     assert int(row["source_frame"]) == int(np.floor(float(row["source_pos"]) + 0.5))
     back = Timeline.from_csv(f, fps=FPS, label_names=["a", "b"], clip_names=["c0"], clip_starts=[0], clip_stops=[1000])
     assert abs(back.pos[0] - p) <= 5e-4
+
+
+def test_contacts_follow_the_dominant_stream_and_round_trip(tmp_path):
+    table = np.zeros((200, 2), bool)
+    table[:50, 0] = True            # frames 0..49: left planted; 100..199: right planted
+    table[100:, 1] = True
+    pos = np.array([10, 11, 120, 121, 122, 123], float)
+    prev = np.array([np.nan, np.nan, 12, 13, 14, np.nan])
+    blend = np.array([0, 0, 0.75, 0.5, 0.25, 0], np.float32)
+    tl = make_timeline(pos, blend=blend, prev=prev, clips=((0, 200),)).with_contacts(table, ["L", "R"])
+    # while the old stream weighs at least 0.5 its contacts count
+    assert tl.contacts.tolist() == [[True, False]] * 4 + [[False, True]] * 2
+    assert tl.slice(2, 5).contacts.tolist() == tl.contacts[2:5].tolist()
+    assert Timeline.concat([tl.slice(0, 3), tl.slice(3, 6)]).contacts.tolist() == tl.contacts.tolist()
+    f = tmp_path / "c.csv"
+    f.write_text(tl.to_csv())
+    assert [r.split(",")[-1] for r in f.read_text().splitlines()[1:3]] == ["10", "10"]
+    back = Timeline.from_csv(f, fps=FPS, label_names=["a", "b"], clip_names=["c0"], clip_starts=[0], clip_stops=[200],
+                             contact_names=["L", "R"])
+    assert back.contacts.tolist() == tl.contacts.tolist() and back.contact_names == ["L", "R"]
+    with pytest.raises(MimicError, match="contacts must be 3 characters"):
+        Timeline.from_csv(f, fps=FPS, label_names=["a", "b"], clip_names=["c0"], clip_starts=[0], clip_stops=[200],
+                          contact_names=["L", "R", "X"])

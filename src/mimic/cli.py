@@ -118,6 +118,8 @@ def fit(inputs: List[Path] = typer.Argument(..., help="Input files (BVH, C3D ...
         size: Optional[str] = typer.Option(None, "--size", help="Video only: resize frames to WIDTHxHEIGHT (e.g. 185x140)."),
         auto_labels: Optional[str] = typer.Option(None, "--auto-labels", help="Video only: label frames by lean, "
                                                   "sector:N or brightness:N (mimic.inputs.quantise)."),
+        feet: Optional[str] = typer.Option(None, "--feet", help="BVH only: the ankle joints whose contacts are "
+                                           "locked, NAME,NAME (default: found by name and shape)."),
         quiet: bool = typer.Option(False, "-q", "--quiet", help="Print nothing but errors.")):
     """Fit a motion model to recorded motion."""
     from .formats.registry import read_inputs
@@ -144,6 +146,11 @@ def fit(inputs: List[Path] = typer.Argument(..., help="Input files (BVH, C3D ...
                 from .formats.registry import adapter_for_path
                 if any(adapter_for_path(p).name != "landmarks" for p in inputs):
                     raise MimicError("--points applies to landmark inputs only")
+            if feet is not None:
+                from .formats.registry import adapter_for_path
+                if any(adapter_for_path(p).name != "bvh" for p in inputs):
+                    raise MimicError("--feet applies to BVH inputs only")
+                vopts["feet"] = [f.strip() for f in feet.split(",") if f.strip()]
             fs = read_inputs(inputs, fps=fps, labels_csv=labels, **({"points": points} if points else {}), **vopts)
         model = MotionModel(**params).fit(fs, progress=prog)
         model.save(output)
@@ -242,7 +249,7 @@ def plot(model_path: Path = typer.Argument(..., metavar="MODEL", help="Model fil
     tl = None
     if timeline is not None:
         tl = Timeline.from_csv(timeline, fps=m.fps_, label_names=m.label_names_, clip_names=m.clip_names_,
-                               clip_starts=m.clip_starts_, clip_stops=m.clip_stops_)
+                               clip_starts=m.clip_starts_, clip_stops=m.clip_stops_, contact_names=m.contact_names_)
     for p in plot_model(m, out, tl):
         print(f"wrote {p}")
 

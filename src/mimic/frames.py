@@ -51,6 +51,11 @@ class FrameSet:
     speed : ndarray of shape (n_frames,) or None
         Optional scalar speed per frame (e.g. mocap root speed, units/s),
         used for velocity interpolation at transitions (paper §IX-A).
+    contacts : ndarray of shape (n_frames, n_contacts), bool, or None
+        Optional contact states per frame (mocap: a foot planted on the
+        floor), one column per name in ``contact_names``.  The model keeps
+        them and the timeline carries them (the renderer locks planted feet).
+    contact_names : list of str
     """
 
     features: np.ndarray
@@ -64,6 +69,8 @@ class FrameSet:
     source: dict[str, np.ndarray] = field(default_factory=dict)
     source_meta: dict = field(default_factory=dict)
     speed: np.ndarray | None = None
+    contacts: np.ndarray | None = None
+    contact_names: list[str] = field(default_factory=list)
 
     def __post_init__(self) -> None:
         self.features = np.ascontiguousarray(self.features, dtype=np.float32)
@@ -91,13 +98,18 @@ class FrameSet:
             self.speed = np.asarray(self.speed, dtype=np.float32)
             if self.speed.shape != (n,):
                 raise MimicError("speed must have one entry per frame")
+        if self.contacts is not None:
+            self.contacts = np.asarray(self.contacts, dtype=bool)
+            if self.contacts.shape != (n, len(self.contact_names)):
+                raise MimicError("contacts must have one row per frame and one column per contact name")
         if not (self.fps > 0):
             raise MimicError(f"fps must be positive, got {self.fps}")
 
     @classmethod
     def single_clip(cls, features: np.ndarray, fps: float, name: str, format: str,
                     source: dict[str, np.ndarray], source_meta: dict, speed: np.ndarray | None = None,
-                    labels: np.ndarray | None = None, label_names: list[str] | None = None) -> "FrameSet":
+                    labels: np.ndarray | None = None, label_names: list[str] | None = None,
+                    contacts: np.ndarray | None = None, contact_names: list[str] | None = None) -> "FrameSet":
         """One clip of ``len(features)`` frames named ``name``: what an adapter's ``read`` returns.
 
         The name is the file's stem; every frame is labelled with it unless
@@ -108,7 +120,7 @@ class FrameSet:
             labels, label_names = np.zeros(n, dtype=np.int32), [name]
         return cls(features=features, fps=fps, clip_starts=[0], clip_stops=[n], clip_names=[name],
                    labels=labels, label_names=label_names, format=format, source=source,
-                   source_meta=source_meta, speed=speed)
+                   source_meta=source_meta, speed=speed, contacts=contacts, contact_names=list(contact_names or []))
 
     @property
     def n_frames(self) -> int:
@@ -169,10 +181,14 @@ def concat_clips(parts: list[FrameSet]) -> FrameSet:
     speed = None
     if all(p.speed is not None for p in parts):
         speed = np.concatenate([p.speed for p in parts])
+    contacts, cnames = None, []
+    if all(p.contacts is not None and p.contact_names == parts[0].contact_names for p in parts):
+        contacts, cnames = np.concatenate([p.contacts for p in parts]), list(parts[0].contact_names)
     return FrameSet(
         features=np.concatenate([p.features for p in parts], axis=0),
         fps=fps,
         clip_starts=np.array(clip_starts), clip_stops=np.array(clip_stops), clip_names=clip_names,
         labels=np.concatenate(labels), label_names=names,
         format=fmt, source=source, source_meta=parts[0].source_meta, speed=speed,
+        contacts=contacts, contact_names=cnames,
     )

@@ -58,9 +58,10 @@ class MotionModel:
     transition_ : ndarray of shape (n_clusters, n_clusters)
     symbol_probs_ : ndarray of shape (n_labels, n_clusters)
     blend_frames_ : int
-    fps_, format_, labels_, label_names_, clip_starts_, clip_stops_, clip_names_, speed_, source_,
-    source_meta_, n_features_
-        The frame set's bookkeeping and the adapter's source payload.
+    fps_, format_, labels_, label_names_, clip_starts_, clip_stops_, clip_names_, speed_, contacts_,
+    contact_names_, source_, source_meta_, n_features_
+        The frame set's bookkeeping (``contacts_``: uint8 per frame and contact joint, or None) and the
+        adapter's source payload.
     """
 
     def __init__(self, **params):
@@ -118,6 +119,8 @@ class MotionModel:
         self.clip_stops_ = fs.clip_stops
         self.clip_names_ = list(fs.clip_names)
         self.speed_ = fs.speed
+        self.contacts_ = None if fs.contacts is None else fs.contacts.astype(np.uint8)
+        self.contact_names_ = list(fs.contact_names) if fs.contacts is not None else []
         self.source_ = dict(fs.source)
         self.source_meta_ = dict(fs.source_meta)
         self._planner = None
@@ -204,14 +207,20 @@ class MotionModel:
             cmds.append((int(round(t * self.fps_)), lid))
         pl = planner or self.planner(lookahead=lookahead)
         out = pl.synthesize(n, cmds, seed=seed)
-        return Timeline(fps=self.fps_, label_names=self.label_names_, clip_names=self.clip_names_,
-                        clip_starts=self.clip_starts_, clip_stops=self.clip_stops_, **out)
+        tl = Timeline(fps=self.fps_, label_names=self.label_names_, clip_names=self.clip_names_,
+                      clip_starts=self.clip_starts_, clip_stops=self.clip_stops_, **out)
+        return tl.with_contacts(self.contact_table(), self.contact_names_)
 
     def source(self) -> Source:
         """The adapter's source payload with the clip layout (what rendering needs)."""
         self._check()
         return Source(self.format_, self.fps_, self.source_, self.source_meta_, self.clip_starts_,
-                      self.clip_stops_, self.clip_names_, self.transition)
+                      self.clip_stops_, self.clip_names_, self.transition, self.contact_table())
+
+    def contact_table(self) -> np.ndarray | None:
+        """Contacts per source frame (n_frames, n_contacts) bool, or None."""
+        c = getattr(self, "contacts_", None)
+        return None if c is None else np.asarray(c, dtype=bool)
 
     def render(self, timeline: Timeline, out: str | Path, **options) -> None:
         """Write ``timeline`` with this model's format adapter (the suffix must be one it writes)."""
@@ -286,6 +295,7 @@ class MotionModel:
         m.pose_space_ = PoseSpace(energy=m.energy, random_state=m.seed)
         m.segmentation_ = object.__new__(Segmentation)
         m.speed_ = None
+        m.contacts_ = None
         values = {a.attr: arrays[a.key] for a in modelfile.ARRAYS if a.key in arrays}
         values.update({s.attr: meta[s.key] for s in modelfile.META if s.key != "params"})
         for attr, v in values.items():

@@ -80,6 +80,7 @@ SIZES = {
     "n_components": ("meta", "n_components", "value"),
     "n_labels": ("meta", "label_names", None),
     "n_clips": ("meta", "clip_names", None),
+    "n_contacts": ("meta", "contact_names", None),
 }
 
 ARRAYS = (
@@ -100,6 +101,7 @@ ARRAYS = (
     ArraySpec("clip_starts", "clip_starts_", "i", ("n_clips",), low=0, high="n_frames"),
     ArraySpec("clip_stops", "clip_stops_", "i", ("n_clips",), low=1, rule="tiles_frames"),
     ArraySpec("speed", "speed_", "f", ("n_frames",), low=0.0, rule="finite", optional=True),
+    ArraySpec("contacts", "contacts_", "i", ("n_frames", "n_contacts"), low=0, high=1, optional=True),
 )
 
 META = (
@@ -108,6 +110,7 @@ META = (
     MetaSpec("params", "params", dict, rule="params"),
     MetaSpec("label_names", "label_names_", list, rule="unique_strings"),
     MetaSpec("clip_names", "clip_names_", list, rule="unique_strings"),
+    MetaSpec("contact_names", "contact_names_", list, rule="unique_strings"),
     MetaSpec("n_components", "pose_space_.n_components_", int, number=_number(int, 1)),
     MetaSpec("pca_total_variance", "pose_space_.total_variance_", float, number=_number(float, 0, low_open=True)),
     MetaSpec("velocity_scale", "velocity_scale_", float, number=_number(float, 0)),

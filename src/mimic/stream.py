@@ -129,6 +129,7 @@ class SynthesisStream:
         self.fps = float(model.fps_)
         self.planner = model.planner(lookahead=lookahead)
         self.labels = self.planner.frame_labels
+        self._contacts = model.contact_table() if hasattr(model, "contact_table") else None
         self.horizon = max(1, int(round(horizon_s * self.fps)))
         self._ps = self.planner.stream(seed=seed, command=int(command))
         pos, prev, blend, cl = self._ps.first()
@@ -274,7 +275,8 @@ class SynthesisStream:
                         cluster=np.concatenate(parts["cluster"]).astype(np.int32),
                         label=self.labels[np.rint(pos).astype(np.int64)].astype(np.int32),
                         command=np.full(b - a, self._ps.command, dtype=np.int32), label_names=m.label_names_,
-                        clip_names=m.clip_names_, clip_starts=m.clip_starts_, clip_stops=m.clip_stops_)
+                        clip_names=m.clip_names_, clip_starts=m.clip_starts_,
+                        clip_stops=m.clip_stops_).with_contacts(self._contacts, m.contact_names_)
 
     def peek_segments(self) -> list[tuple[int, int, int]]:
         """``(start, stop, command)`` of every planned segment still held (for tests and the HUD)."""

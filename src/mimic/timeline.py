@@ -6,7 +6,9 @@ velocity interpolation warps time inside a transition), which frame it is
 blended with during a transition (``prev_pos``, NaN outside transitions) and
 with what weight (``blend`` = weight of the *previous* stream, falling from 1
 towards 0 across the transition), the cut-point cluster of the subsequence
-being played, the label of the frame shown and the command active then.
+being played, the label of the frame shown and the command active then,
+and which contact joints (feet) are planted (``contacts``: the contacts of
+the stream that dominates the frame — the new one where ``blend < 0.5``).
 
 Adapters never look at the motion model: a timeline plus the source payload
 is all they need to render losslessly from the original frames.
@@ -15,7 +17,7 @@ from __future__ import annotations
 
 import csv
 import io
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -26,7 +28,7 @@ __all__ = ["Timeline", "COLUMNS"]
 
 #: The timeline CSV's columns, in order (written by :meth:`Timeline.to_csv`, read by :meth:`Timeline.from_csv`).
 COLUMNS = ("frame", "time_s", "source_clip", "source_frame", "blend", "cluster", "label", "command",
-           "blend_clip", "blend_frame", "source_pos")
+           "blend_clip", "blend_frame", "source_pos", "contacts")
 
 
 def csv_frame(source_pos):
@@ -50,6 +52,8 @@ class Timeline:
     clip_names: list[str]
     clip_starts: np.ndarray
     clip_stops: np.ndarray
+    contacts: np.ndarray | None = None     # bool (T, n_contacts): planted contact joints, or None
+    contact_names: list[str] = field(default_factory=list)
 
     def __len__(self) -> int:
         return int(self.pos.shape[0])
@@ -93,8 +97,29 @@ class Timeline:
         frac[~valid] = 0.0
         return lo, hi, frac
 
+    def with_contacts(self, table: np.ndarray | None, names: list[str]) -> "Timeline":
+        """This timeline with the contacts of the frames it shows, from a per-source-frame ``table``.
+
+        Each output frame takes the contacts of the stream that dominates it: the shown stream, or the
+        blended-out one where its weight is at least 0.5.
+        """
+        if table is None:
+            return self
+        table = np.asarray(table, dtype=bool)
+        use_prev = np.isfinite(self.prev_pos) & (np.asarray(self.blend) >= 0.5)
+        src = np.where(use_prev, np.nan_to_num(self.prev_pos), self.pos)
+        idx = np.clip(np.floor(src + 0.5).astype(np.int64), 0, len(table) - 1)
+        return Timeline(fps=self.fps, pos=self.pos, prev_pos=self.prev_pos, blend=self.blend, cluster=self.cluster,
+                        label=self.label, command=self.command, label_names=self.label_names,
+                        clip_names=self.clip_names, clip_starts=self.clip_starts, clip_stops=self.clip_stops,
+                        contacts=table[idx], contact_names=list(names))
+
     def to_csv(self) -> str:
-        """CSV with a header row; one row per output frame."""
+        """CSV with a header row; one row per output frame.
+
+        ``contacts`` is a string of ``0``/``1``, one character per contact joint in ``contact_names``
+        order (empty without contacts).
+        """
         buf = io.StringIO()
         w = csv.writer(buf, lineterminator="\n")
         w.writerow(COLUMNS)
@@ -106,6 +131,10 @@ class Timeline:
         pf = np.rint(np.where(has_prev, self.prev_pos, 0)).astype(np.int64)
         pc = np.searchsorted(self.clip_starts, pf, side="right") - 1
         names = self.label_names
+        if self.contacts is not None and self.contacts.shape[1]:
+            cstr = ["".join("1" if c else "0" for c in row) for row in np.asarray(self.contacts, dtype=bool)]
+        else:
+            cstr = [""] * len(self)
         for t in range(len(self)):
             lab = names[self.label[t]] if self.label[t] >= 0 else ""
             cmd = names[self.command[t]] if self.command[t] >= 0 else ""
@@ -115,19 +144,20 @@ class Timeline:
                 bc, bf = "", ""
             w.writerow([t, f"{t / self.fps:.4f}", self.clip_names[ci[t]], int(fi[t] - self.clip_starts[ci[t]]),
                         f"{float(self.blend[t]):.4f}", int(self.cluster[t]), lab, cmd, bc, bf,
-                        f"{written[t]:.3f}"])
+                        f"{written[t]:.3f}", cstr[t]])
         return buf.getvalue()
 
     @classmethod
     def from_csv(cls, path: str | Path, *, fps: float, label_names: list[str], clip_names: list[str],
-                 clip_starts, clip_stops) -> "Timeline":
+                 clip_starts, clip_stops, contact_names=()) -> "Timeline":
         """Read a timeline CSV written by :meth:`to_csv` (``mimic synth --timeline``) back.
 
         Parameters
         ----------
         path : str or Path
-        fps, label_names, clip_names, clip_starts, clip_stops
-            The model's (labels and clips are named in the CSV).
+        fps, label_names, clip_names, clip_starts, clip_stops, contact_names
+            The model's (labels and clips are named in the CSV; ``contacts`` has one character per
+            contact name).
 
         Returns
         -------
@@ -159,6 +189,8 @@ class Timeline:
         cluster = np.zeros(T, dtype=np.int32)
         label = np.full(T, -1, dtype=np.int32)
         command = np.full(T, -1, dtype=np.int32)
+        K = len(contact_names)
+        contacts = np.zeros((T, K), dtype=bool)
         for t, r in enumerate(rows):
             where = f"{path}:{t + 2}"
             if len(r) != len(COLUMNS):
@@ -185,6 +217,10 @@ class Timeline:
                     if d[key] not in lab_ix:
                         raise MimicError(f"{where}: label {d[key]!r} is not in the model")
                     arr[t] = lab_ix[d[key]]
+            cs = d["contacts"]
+            if len(cs) != K or set(cs) - {"0", "1"}:
+                raise MimicError(f"{where}: contacts must be {K} characters 0 or 1 (the model's contact joints)")
+            contacts[t] = [c == "1" for c in cs]
             if d["blend_clip"]:
                 if d["blend_clip"] not in clip_ix:
                     raise MimicError(f"{where}: clip {d['blend_clip']!r} is not in the model")
@@ -193,21 +229,25 @@ class Timeline:
                 except ValueError:
                     raise MimicError(f"{where}: malformed blend_frame") from None
         return cls(fps=float(fps), pos=pos, prev_pos=prev, blend=blend, cluster=cluster, label=label,
-                        command=command, label_names=list(label_names), clip_names=list(clip_names),
-                        clip_starts=clip_starts, clip_stops=clip_stops)
+                   command=command, label_names=list(label_names), clip_names=list(clip_names),
+                   clip_starts=clip_starts, clip_stops=clip_stops, contacts=contacts if K else None,
+                   contact_names=list(contact_names))
 
     def slice(self, a: int, b: int) -> "Timeline":
         """Frames ``a:b``."""
         return Timeline(fps=self.fps, pos=self.pos[a:b], prev_pos=self.prev_pos[a:b], blend=self.blend[a:b],
                         cluster=self.cluster[a:b], label=self.label[a:b], command=self.command[a:b],
                         label_names=self.label_names, clip_names=self.clip_names, clip_starts=self.clip_starts,
-                        clip_stops=self.clip_stops)
+                        clip_stops=self.clip_stops, contacts=None if self.contacts is None else self.contacts[a:b],
+                        contact_names=self.contact_names)
 
     @staticmethod
     def concat(parts: list["Timeline"]) -> "Timeline":
         p0 = parts[0]
         cat = lambda k: np.concatenate([getattr(p, k) for p in parts])  # noqa: E731
+        has = all(p.contacts is not None for p in parts)
         return Timeline(fps=p0.fps, pos=cat("pos"), prev_pos=cat("prev_pos"), blend=cat("blend"),
                         cluster=cat("cluster"), label=cat("label"), command=cat("command"),
                         label_names=p0.label_names, clip_names=p0.clip_names,
-                        clip_starts=p0.clip_starts, clip_stops=p0.clip_stops)
+                        clip_starts=p0.clip_starts, clip_stops=p0.clip_stops,
+                        contacts=cat("contacts") if has else None, contact_names=p0.contact_names if has else [])

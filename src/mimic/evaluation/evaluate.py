@@ -49,7 +49,8 @@ def evaluate(model, output_path: str | Path, timeline: Timeline | str | Path | N
     tl = timeline
     if tl is not None and not isinstance(tl, Timeline):
         tl = Timeline.from_csv(tl, fps=model.fps_, label_names=model.label_names_, clip_names=model.clip_names_,
-                               clip_starts=model.clip_starts_, clip_stops=model.clip_stops_)
+                               clip_starts=model.clip_starts_, clip_stops=model.clip_stops_,
+                               contact_names=model.contact_names_)
     rep: dict = {"format": model.format_, "output": str(output_path), "fps": model.fps_}
     if model.format_ == "bvh":
         from ..formats.bvh import read_bvh

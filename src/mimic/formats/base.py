@@ -41,11 +41,13 @@ class Source:
     clip_names: list[str]
     #: How transitions are rendered by adapters that can mix streams (the ``transition`` fit parameter).
     transition: str = PARAMS["transition"].default
+    #: Contacts per source frame (n_frames, n_contacts) bool (:attr:`FrameSet.contacts`), or None.
+    contacts: np.ndarray | None = None
 
     @classmethod
     def of(cls, fs: FrameSet, transition: str = PARAMS["transition"].default) -> "Source":
         return cls(fs.format, fs.fps, fs.source, fs.source_meta, fs.clip_starts, fs.clip_stops, fs.clip_names,
-                   transition)
+                   transition, fs.contacts)
 
 
 class FormatAdapter:

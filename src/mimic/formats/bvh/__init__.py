@@ -18,7 +18,7 @@ from ...frames import FrameSet
 from ...ops.skeleton import Skeleton, forward_kinematics, up_matrix
 from ...timeline import Timeline
 from ..base import FormatAdapter, Source, resample_indices
-from .features import analyse
+from .features import analyse, floor_of
 from .io import bvh_text, format_fixed6, frame_time_for, hierarchy_text, parse_bvh, read_bvh, write_bvh
 from .render import BVHRenderer, RenderState, render_channels
 from .merge import combine, layout_difference
@@ -61,10 +61,13 @@ class BVHAdapter(FormatAdapter):
         if idx is not None:
             ch = ch[idx]
         rig = Rig.detect(skel, ch, up=up, feet=feet)
-        feats, arrays, speed, layout = analyse(skel, ch, out_fps, rig)
+        feats, arrays, speed, layout, contacts, thresholds = analyse(skel, ch, out_fps, rig)
         meta = {"skeleton": skel.to_meta(), "frame_time": 1.0 / out_fps, "file_frame_time": ft,
-                "up": rig.up, "rig": rig.to_meta(), "file": path.name, "features": layout}
-        return FrameSet.single_clip(feats, out_fps, path.stem, self.name, arrays, meta, speed=speed)
+                "up": rig.up, "rig": rig.to_meta(), "file": path.name, "features": layout,
+                "contacts": {"per_file": [{"file": path.name, **thresholds}]}}
+        floor_of(meta)
+        return FrameSet.single_clip(feats, out_fps, path.stem, self.name, arrays, meta, speed=speed,
+                                    contacts=contacts, contact_names=[skel.names[j] for j in rig.contact_joints])
 
     def combine(self, parts: list[FrameSet]) -> list[FrameSet]:
         """One skeleton layout (refused otherwise), one rest skeleton (converted, warned) and one rig reading
@@ -90,3 +93,4 @@ class BVHAdapter(FormatAdapter):
         ch = render_channels(source, timeline, transition=options.get("transition"))
         skel = Skeleton.from_meta(source.meta["skeleton"])
         write_bvh(out, skel, ch, frame_time_for(timeline.fps))
+

@@ -41,11 +41,12 @@ from __future__ import annotations
 import numpy as np
 
 from ...ops import rotations as rot
+from ...ops.contacts import foot_contacts
 from ...ops.skeleton import Skeleton, forward_kinematics
 from ..base import VELOCITY_TAU_S as TAU
 from .rig import Rig
 
-__all__ = ["analyse", "heading_of"]
+__all__ = ["analyse", "heading_of", "contacts_of", "floor_of"]
 
 
 def heading_of(rig: Rig, G_travel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -57,8 +58,34 @@ def heading_of(rig: Rig, G_travel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.unwrap(rot.heading_angle(W)), W
 
 
-def analyse(skel: Skeleton, ch: np.ndarray, fps: float, rig: Rig) -> tuple[np.ndarray, dict, np.ndarray, dict]:
-    """Features, source arrays, speed and feature-layout metadata of one clip."""
+def contacts_of(rig: Rig, P: np.ndarray, fps: float) -> tuple[np.ndarray, dict]:
+    """Contacts (n, K) of the rig's contact joints in one clip (analysis-frame positions ``P``) and the
+    thresholds (:func:`mimic.ops.contacts.foot_contacts`), as lists for the metadata."""
+    cj = rig.contact_joints
+    n = P.shape[0]
+    if not cj:
+        return np.zeros((n, 0), dtype=bool), {}
+    F = P[:, cj]
+    v = np.linalg.norm(np.gradient(F, axis=0), axis=-1) * fps if n > 1 else np.zeros((n, len(cj)))
+    c, th = foot_contacts(F[..., 1], v, rig.body_height)
+    low = np.where(c, F[..., 1], np.inf).min(axis=0)
+    th = {k: [float(x) for x in v_] for k, v_ in th.items()}
+    th["lowest_in_contact"] = [float(x) if np.isfinite(x) else None for x in low]
+    return c, th
+
+
+def floor_of(meta: dict) -> None:
+    """Set ``meta["contacts"]["floor"]``: under each contact joint, its lowest height in contact over every
+    file (analysis frame; None for a joint never in contact).  No rendered foot goes below it."""
+    per = [f["lowest_in_contact"] for f in meta["contacts"]["per_file"] if f.get("lowest_in_contact")]
+    if not per:
+        meta["contacts"]["floor"] = []
+        return
+    meta["contacts"]["floor"] = [min((v[k] for v in per if v[k] is not None), default=None) for k in range(len(per[0]))]
+
+
+def analyse(skel: Skeleton, ch: np.ndarray, fps: float, rig: Rig):
+    """Features, source arrays, speed, feature-layout metadata, contacts and contact thresholds of one clip."""
     n = ch.shape[0]
     tj = rig.travel
     sub = rig.subtree
@@ -98,4 +125,5 @@ def analyse(skel: Skeleton, ch: np.ndarray, fps: float, rig: Rig) -> tuple[np.nd
         "joints": [int(j) for j in sub], "tau_s": TAU, "velocity_scale": wv, "yaw_rate_scale": wy,
         "rest_radius": L,
     }
-    return feats, arrays, speed, layout
+    contacts, thresholds = contacts_of(rig, P, fps)
+    return feats, arrays, speed, layout, contacts, thresholds

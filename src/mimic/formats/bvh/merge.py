@@ -24,7 +24,7 @@ import numpy as np
 from ...errors import MimicError, warn
 from ...frames import FrameSet
 from ...ops.skeleton import Skeleton, forward_kinematics
-from .features import analyse
+from .features import analyse, floor_of
 from .rig import Rig, classify_positions, rest_size
 
 __all__ = ["combine", "layout_difference"]
@@ -144,13 +144,27 @@ def combine(parts: list[FrameSet]) -> list[FrameSet]:
               absolute=absolute, ignored=ignored, legs=list(rig0.legs), body_height=rig0.body_height)
     meta_rig = rig.to_meta()
     out = []
+    names = [s0.names[j] for j in rig.contact_joints]
     for p, ch, ch_changed in zip(parts, chans, changed):
         if not ch_changed and p.source_meta["rig"] == meta_rig:
             out.append(p)
             continue
-        feats, arrays, speed, layout = analyse(s0, ch, p.fps, rig)
-        meta = {**p.source_meta, "skeleton": s0.to_meta(), "rig": meta_rig, "up": rig.up, "features": layout}
+        feats, arrays, speed, layout, contacts, th = analyse(s0, ch, p.fps, rig)
+        meta = {**p.source_meta, "skeleton": s0.to_meta(), "rig": meta_rig, "up": rig.up, "features": layout,
+                "contacts": {"per_file": [{"file": p.source_meta["file"], **th}]}}
         out.append(FrameSet(features=feats, fps=p.fps, clip_starts=p.clip_starts, clip_stops=p.clip_stops,
                             clip_names=p.clip_names, labels=p.labels, label_names=p.label_names, format=p.format,
-                            source=arrays, source_meta=meta, speed=speed))
+                            source=arrays, source_meta=meta, speed=speed, contacts=contacts, contact_names=names))
+    # the model's metadata is the first clip's: it lists every file's contact thresholds and one floor
+    m = dict(out[0].source_meta)
+    m["contacts"] = {"per_file": [f for q in out for f in q.source_meta["contacts"]["per_file"]]}
+    floor_of(m)
+    out[0] = _with_meta(out[0], m)
     return out
+
+
+def _with_meta(fs: FrameSet, meta: dict) -> FrameSet:
+    return FrameSet(features=fs.features, fps=fs.fps, clip_starts=fs.clip_starts, clip_stops=fs.clip_stops,
+                    clip_names=fs.clip_names, labels=fs.labels, label_names=fs.label_names, format=fs.format,
+                    source=fs.source, source_meta=meta, speed=fs.speed, contacts=fs.contacts,
+                    contact_names=fs.contact_names)
