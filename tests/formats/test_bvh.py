@@ -389,7 +389,8 @@ def test_blend_is_quaternion_slerp(walk, w):
     src = Source.of(fs)
     skel = Skeleton.from_meta(fs.source_meta["skeleton"])
     a, b = 30, 300
-    ch = render_channels(src, timeline(fs, [a, a], prev=[np.nan, b], blend=[0.0, w]), transition="crossfade")
+    ch = render_channels(src, timeline(fs, [a, a], prev=[np.nan, b], blend=[0.0, w]), transition="crossfade",
+                         feet=False)
     R = _local_rotations(skel, ch)[1, 1:]
     S = _local_rotations(skel, fs.source["channels"][[a, b]])[:, 1:]
     d_ab = _angles(S[0], S[1])
@@ -412,7 +413,7 @@ def test_blend_rotations_are_continuous(walk):
     blend = np.zeros(pos.size)
     prev[cut:cut + L] = a0 + cut + np.arange(L)
     blend[cut:cut + L] = 1 - (np.arange(L) + 1) / (L + 1)
-    ch = render_channels(src, timeline(fs, pos, prev, blend), transition="crossfade")
+    ch = render_channels(src, timeline(fs, pos, prev, blend), transition="crossfade", feet=False)
     R = _local_rotations(skel, ch)[:, 1:]
     step = _angles(R[:-1], R[1:])  # (T-1, J-1): per-frame rotation change of every joint
     S = _local_rotations(skel, fs.source["channels"])[:, 1:]
@@ -434,7 +435,7 @@ def test_time_warp_interpolates(walk):
     src = Source.of(fs)
     skel = Skeleton.from_meta(fs.source_meta["skeleton"])
     pos = 100 + np.arange(21) * 0.5
-    ch = render_channels(src, timeline(fs, pos))
+    ch = render_channels(src, timeline(fs, pos), feet=False)
     raw = fs.source["channels"]
     # integral positions are the source frames (joints), half positions the rotation midpoints
     assert np.abs(ch[::2, 6:] - raw[100:111, 6:]).max() <= 1e-6
@@ -511,7 +512,7 @@ def test_render_at_scale_reproduces_unblended_source_frames(walk):
     blend = np.where(k < 10, 1 - (k + 1) / 11, 0.0)
     prev = np.where(k < 10, (pos + 100) % n, np.nan)
     tl = timeline(fs, pos, prev, blend)
-    ch = render_channels(Source.of(fs), tl)
+    ch = render_channels(Source.of(fs), tl, feet=False)   # locked feet change frames after blends, by design
     assert ch.shape == (T, 96) and np.all(np.isfinite(ch))
     plain = blend == 0
     src = fs.source["channels"][pos[plain]]

@@ -52,7 +52,7 @@ def test_first_blended_frame_is_the_old_stream_and_the_offset_is_gone_after_the_
     skel = Skeleton.from_meta(fs.source_meta["skeleton"])
     rig = Rig.from_meta(skel, fs.source_meta["rig"])
     tl = jump(fs)
-    ch = render_channels(Source.of(fs), tl, transition="inertialize")
+    ch = render_channels(Source.of(fs), tl, transition="inertialize", feet=False)
     R = _R(skel, ch)[:, 1:]
     S = _R(skel, fs.source["channels"])[:, 1:]
     old, new = A0 + CUT, Y0 + 1 + L
@@ -84,7 +84,7 @@ def test_inertialization_keeps_the_old_velocity_where_the_crossfade_jumps(walk):
     src_step = _angle(S[old - 1], S[old])
     out = {}
     for mode in ("inertialize", "crossfade"):
-        R = _R(skel, render_channels(Source.of(fs), jump(fs), transition=mode))[:, 1:]
+        R = _R(skel, render_channels(Source.of(fs), jump(fs), transition=mode, feet=False))[:, 1:]
         out[mode] = _angle(R[CUT - 1], R[CUT])
     np.testing.assert_allclose(out["inertialize"], src_step, atol=1e-9)
     gap = _angle(S[old], S[Y0 + 1])
@@ -95,13 +95,13 @@ def test_a_blend_cut_by_the_end_of_a_chunk_decays_at_its_own_pace(walk):
     """Rendered in two calls with the state between them (as the viewer does), the jump is the same."""
     fs = walk
     tl = jump(fs)
-    r = BVHRenderer(Source.of(fs))
+    r = BVHRenderer(Source.of(fs))          # with foot locks: their state crosses the cut too
     whole = r.render(tl)
     for cut in (CUT + 1, CUT + 3, CUT + L - 1):
         a, states = r.render(tl.slice(0, cut), with_states=True)
         b = r.render(tl.slice(cut, len(tl)), states[-1])
         np.testing.assert_allclose(np.concatenate([a, b]), whole, atol=1e-9)
     # without the state a timeline starting inside a blend still ends on the new stream
-    part = r.render(tl.slice(CUT + 2, len(tl)))
+    part = BVHRenderer(Source.of(fs), feet=False).render(tl.slice(CUT + 2, len(tl)))
     shown = np.rint(tl.pos[CUT + L:]).astype(int)
     np.testing.assert_allclose(part[L - 2:, 6:], fs.source["channels"][shown, 6:], atol=1e-6)

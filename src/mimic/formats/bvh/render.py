@@ -51,6 +51,7 @@ from ...ops.skeleton import Skeleton
 from ...params import PARAMS
 from ...timeline import Timeline
 from ..base import Source, stream_rates_of, timeline_streams
+from .feet import leg_states_at, lock_feet
 from .rig import Rig
 
 __all__ = ["render_channels", "BVHRenderer", "RenderState", "TRANSITIONS"]
@@ -85,7 +86,8 @@ class RenderState:
     (analysis frame); ``inert`` is an inertialization still decaying
     (``(offsets, D, k)``: the offsets of its jump, its length and the
     frames already shown) or None; ``pos`` and ``prev_pos`` are the frame's
-    source positions (the next frame's playback rate is measured from them).
+    source positions (the next frame's playback rate is measured from them);
+    ``feet`` the foot locks (:mod:`.feet`).
     """
 
     root: np.ndarray
@@ -93,6 +95,7 @@ class RenderState:
     inert: tuple | None = None
     pos: float = float("nan")         # the frame's source position and blended-out position (playback rates)
     prev_pos: float = float("nan")
+    feet: list | None = None          # per leg, a :class:`~mimic.formats.bvh.feet.LegState`
 
 
 def _rig_of(meta: dict, skel: Skeleton) -> Rig:
@@ -106,7 +109,7 @@ def _rig_of(meta: dict, skel: Skeleton) -> Rig:
 class BVHRenderer:
     """Renders timelines of one BVH source (``render_channels`` is one call of it)."""
 
-    def __init__(self, source: Source, transition: str | None = None):
+    def __init__(self, source: Source, transition: str | None = None, feet: bool = True):
         if source.format != "bvh":
             raise MimicError(f"cannot render a {source.format} model as BVH")
         meta = source.meta
@@ -116,6 +119,7 @@ class BVHRenderer:
         if mode not in TRANSITIONS:
             raise MimicError(f"transition must be one of {', '.join(TRANSITIONS)}, got {mode!r}")
         self.mode = mode
+        self.feet = bool(feet)          # lock planted feet (:mod:`.feet`); off: the transitions alone
         A = source.arrays
         try:
             self.ch, self.Q, self.heading, self.root_pos, self.step = (
@@ -139,6 +143,10 @@ class BVHRenderer:
         self.V = np.concatenate([self.root_pos[:, 1:2], eff[:, self.pose_cols]], axis=1)
         self.tpos_cols = [(ax, int(skel.pos_columns[tj, ax])) for ax in range(3) if skel.pos_columns[tj, ax] < skel.n_channels]
         self.tj_absolute = tj in rig.absolute
+        self.fps = float(source.fps)
+        self.contact_table = None if getattr(source, "contacts", None) is None else np.asarray(source.contacts, bool)
+        self.contact_names = [skel.names[j] for j in rig.contact_joints]
+        self.floor = (meta.get("contacts") or {}).get("floor") or []
 
     # -- helpers -----------------------------------------------------------------
     def _at(self, p: np.ndarray):
@@ -254,6 +262,7 @@ class BVHRenderer:
         root[:, 1] = y
 
         out = self.ch[lo]  # fancy indexing copies: raw values wherever a frame is shown as is
+        self._out = out
         self._write_travel(out, lo, qt, psi, root)
         if self.pose_cols.size and rows.size:
             eff = rig.effective(out[rows])
@@ -262,11 +271,35 @@ class BVHRenderer:
         others = [k for k, j in enumerate(self.joints) if j != tj]
         if others and rows.size:
             self._write_rotations(out, lo, rows, q, np.array(others, dtype=np.int64))
+        aff = f | has_prev
+        per_leg = [] if not self.feet else lock_feet(rig, out, None, self._contacts(timeline), self.contact_names, self.floor, aff, self.fps,
+                            None if state is None else state.feet, self._write_local)
         if not with_states:
             return out
         states = [RenderState(root[t].copy(), float(psi[t]), inert_states[t], float(timeline.pos[t]),
-                              float(timeline.prev_pos[t])) for t in range(T)]
+                              float(timeline.prev_pos[t]), leg_states_at(per_leg, t)) for t in range(T)]
         return out, states
+
+    def _contacts(self, tl: Timeline) -> np.ndarray | None:
+        """The timeline's contacts in this rig's contact-joint order (from the source's table if it has none)."""
+        if not self.contact_names:
+            return None
+        if tl.contacts is not None and list(tl.contact_names) == self.contact_names:
+            return np.asarray(tl.contacts, dtype=bool)
+        if self.contact_table is None or self.contact_table.shape[1] != len(self.contact_names):
+            return None
+        return tl.with_contacts(self.contact_table, self.contact_names).contacts
+
+    def _write_local(self, rows: np.ndarray, j: int, Rl: np.ndarray, out: np.ndarray | None = None) -> None:
+        """Joint ``j``'s local rotations ``Rl`` as Euler channels on ``rows`` of the output being rendered,
+        nearest to the values already there."""
+        out = self._out if out is None else out
+        skel = self.skel
+        cols = skel.rot_columns[j]
+        ext = np.concatenate([out[rows], np.zeros((rows.size, 1))], axis=1)
+        E = _closest_euler(rot.R2E(Rl, skel.full_orders[j]), ext[:, cols])
+        for m in range(skel.n_rot[j]):
+            out[rows, cols[m]] = E[:, m]
 
     def _jump_offsets(self, tl: Timeline, a: int, n: int, qn, Vn, sn, r_pos, r_prev):
         """Offsets (old − new) and their velocities at the jump starting output frame ``a``; blend length D.
@@ -384,10 +417,10 @@ def _closest_parts(e, ref):
 
 
 def render_channels(source: Source, timeline: Timeline, *, transition: str | None = None,
-                    state: RenderState | None = None) -> np.ndarray:
+                    state: RenderState | None = None, feet: bool = True) -> np.ndarray:
     """Channel values (T, C) of a timeline rendered from a BVH source (no I/O); see the module docstring.
 
     ``transition`` overrides the source's (``"inertialize"`` or ``"crossfade"``); ``state`` continues a
-    previous rendering (:class:`BVHRenderer`).
+    previous rendering (:class:`BVHRenderer`); ``feet=False`` leaves planted feet unlocked (:mod:`.feet`).
     """
-    return BVHRenderer(source, transition).render(timeline, state)
+    return BVHRenderer(source, transition, feet).render(timeline, state)

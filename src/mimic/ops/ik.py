@@ -1,0 +1,109 @@
+"""Two-bone inverse kinematics (hip → knee → ankle), vectorised over frames.
+
+Given the world positions of the hip ``a``, knee ``b`` and ankle ``c`` and a
+target ``t`` for the ankle, :func:`two_bone_ik` returns two world-space
+rotations:
+
+* ``K`` turns the shank about the knee, in the leg's own bend plane, so
+  that the ankle's distance from the hip becomes ``|t − a|`` (law of
+  cosines; the bone lengths never change);
+* ``H`` then turns the whole leg about the hip by the smallest rotation that
+  points the hip→ankle line at the target.
+
+New positions: ``b' = a + H (b − a)`` and ``c' = b' + H K (c − b)``; new world
+rotations of the thigh and the shank: ``H G_thigh`` and ``H K G_shank``.  A
+target out of reach is approached as far as the leg goes: the leg is
+stretched (to ``l1 + l2`` less a hair, so it never locks straight) along the
+line from the hip to the target; one too close is reached with the knee as
+bent as ``|l1 − l2|`` allows.  The knee keeps bending to the side it bends
+to in the input; for a straight input leg ``pole`` (a direction the knee
+should point to) chooses the side.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["two_bone_ik", "axis_angle_R", "rotation_between"]
+
+_EPS = 1e-9
+
+
+def _unit(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    n = np.linalg.norm(v, axis=-1, keepdims=True)
+    return v / np.where(n > 0, n, 1.0), n[..., 0]
+
+
+def axis_angle_R(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
+    """Rotation matrices about unit ``axis`` (..., 3) by ``angle`` (...) radians (Rodrigues)."""
+    axis = np.asarray(axis, dtype=np.float64)
+    ang = np.asarray(angle, dtype=np.float64)
+    x, y, z = axis[..., 0], axis[..., 1], axis[..., 2]
+    c, s = np.cos(ang), np.sin(ang)
+    C = 1.0 - c
+    R = np.empty(ang.shape + (3, 3))
+    R[..., 0, 0] = c + x * x * C
+    R[..., 0, 1] = x * y * C - z * s
+    R[..., 0, 2] = x * z * C + y * s
+    R[..., 1, 0] = y * x * C + z * s
+    R[..., 1, 1] = c + y * y * C
+    R[..., 1, 2] = y * z * C - x * s
+    R[..., 2, 0] = z * x * C - y * s
+    R[..., 2, 1] = z * y * C + x * s
+    R[..., 2, 2] = c + z * z * C
+    return R
+
+
+def _perpendicular(v: np.ndarray) -> np.ndarray:
+    """Some unit vector perpendicular to each ``v``."""
+    other = np.where(np.abs(v[..., :1]) < 0.9, np.array([1.0, 0, 0]), np.array([0, 1.0, 0]))
+    return _unit(np.cross(v, other))[0]
+
+
+def rotation_between(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """The smallest rotations taking directions ``u`` to ``v`` (..., 3); opposite vectors turn by π."""
+    u, _ = _unit(np.asarray(u, dtype=np.float64))
+    v, _ = _unit(np.asarray(v, dtype=np.float64))
+    axis, s = _unit(np.cross(u, v))
+    c = np.clip(np.sum(u * v, axis=-1), -1.0, 1.0)
+    flat = s < _EPS
+    if np.any(flat):
+        axis = np.where(flat[..., None], _perpendicular(u), axis)
+    return axis_angle_R(axis, np.arctan2(s, c))          # 0 or π where u and v are parallel
+
+
+def two_bone_ik(a, b, c, t, pole=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """World rotations ``(H, K)`` at hip and knee and the ankle position reached (see the module docstring).
+
+    Parameters
+    ----------
+    a, b, c : (..., 3) hip, knee and ankle positions
+    t : (..., 3) ankle target
+    pole : (..., 3) or None
+        Direction the knee points to, used where the input leg is straight.
+    """
+    a, b, c, t = (np.asarray(x, dtype=np.float64) for x in (a, b, c, t))
+    l1 = np.linalg.norm(b - a, axis=-1)
+    l2 = np.linalg.norm(c - b, axis=-1)
+    lo = np.abs(l1 - l2) + 1e-6 * (l1 + l2)
+    hi = (l1 + l2) * (1.0 - 1e-6)
+    d = np.clip(np.linalg.norm(t - a, axis=-1), lo, hi)
+    # knee: interior angle from its present value to the one giving |c' - a| = d
+    u_ab, _ = _unit(a - b)
+    u_cb, _ = _unit(c - b)
+    beta0 = np.arccos(np.clip(np.sum(u_ab * u_cb, axis=-1), -1.0, 1.0))
+    beta1 = np.arccos(np.clip((l1 * l1 + l2 * l2 - d * d) / np.maximum(2 * l1 * l2, 1e-300), -1.0, 1.0))
+    m, s = _unit(np.cross(c - b, a - b))          # turning c - b about m moves it towards a - b (closes the knee)
+    straight = s < 1e-9 * np.maximum(l1 * l2, 1e-300)
+    if np.any(straight):
+        if pole is None:
+            alt = _perpendicular(u_ab)
+        else:
+            # bend so the knee moves towards the pole: the ankle goes the other way
+            alt = _unit(np.cross(np.asarray(pole, dtype=np.float64) * -1.0, u_ab))[0]
+            alt = np.where((np.linalg.norm(alt, axis=-1) > 0.5)[..., None], alt, _perpendicular(u_ab))
+        m = np.where(straight[..., None], alt, m)
+    K = axis_angle_R(m, beta0 - beta1)
+    c1 = b + (K @ (c - b)[..., None])[..., 0]
+    H = rotation_between(c1 - a, t - a)
+    reached = a + (H @ (c1 - a)[..., None])[..., 0]
+    return H, K, reached

@@ -1,0 +1,89 @@
+"""mimic.ops.ik: two-bone IK on hand-computed legs, out of reach, and as a property over random legs."""
+import numpy as np
+from hypothesis import given, settings, strategies as st
+
+from mimic.ops.ik import axis_angle_R, rotation_between, two_bone_ik
+
+A = np.zeros(3)
+B = np.array([0.0, -1.0, 0.0])        # thigh straight down, length 1
+C = np.array([0.0, -1.0, 1.0])        # shank forward, length 1: knee bent 90 degrees
+
+
+def _pose(H, K, a=A, b=B, c=C):
+    b2 = a + H @ (b - a)
+    return b2, b2 + H @ K @ (c - b)
+
+
+def test_rotation_helpers_by_hand():
+    np.testing.assert_allclose(axis_angle_R(np.array([0, 0, 1.0]), np.pi / 2) @ [1, 0, 0], [0, 1, 0], atol=1e-15)
+    np.testing.assert_allclose(rotation_between(np.array([1.0, 0, 0]), np.array([0, 0, 2.0])) @ [1, 0, 0], [0, 0, 1],
+                               atol=1e-15)
+    R = rotation_between(np.array([1.0, 0, 0]), np.array([-1.0, 0, 0]))     # opposite: half a turn
+    np.testing.assert_allclose(R @ [1, 0, 0], [-1, 0, 0], atol=1e-15)
+
+
+def test_same_distance_only_aims_the_leg():
+    """Target (0, -√2, 0) is as far from the hip as the ankle: the knee stays at 90° and the leg turns
+    -45° about X: the knee goes to (0, -√½, -√½)."""
+    t = np.array([0.0, -np.sqrt(2), 0.0])
+    H, K, reached = two_bone_ik(A, B, C, t)
+    np.testing.assert_allclose(K, np.eye(3), atol=1e-12)
+    b2, c2 = _pose(H, K)
+    np.testing.assert_allclose(b2, [0, -np.sqrt(0.5), -np.sqrt(0.5)], atol=1e-12)
+    np.testing.assert_allclose(c2, t, atol=1e-12)
+    np.testing.assert_allclose(reached, t, atol=1e-12)
+
+
+def test_closer_target_bends_the_knee_to_its_own_side():
+    """Target (0, -1, 0) at distance 1 of two unit bones: an equilateral triangle (knee angle 60°); the knee
+    stays on the side of the hip-ankle line it was on (-Z): (0, -½, -√¾)."""
+    t = np.array([0.0, -1.0, 0.0])
+    H, K, reached = two_bone_ik(A, B, C, t)
+    b2, c2 = _pose(H, K)
+    np.testing.assert_allclose(c2, t, atol=1e-12)
+    np.testing.assert_allclose(b2, [0, -0.5, -np.sqrt(0.75)], atol=1e-12)
+
+
+def test_target_out_of_reach_stretches_the_leg_towards_it():
+    """Target (0, -3, 0) is beyond the leg's 2 units: the leg points straight at it, ankle at (0, -2, 0)."""
+    t = np.array([0.0, -3.0, 0.0])
+    H, K, reached = two_bone_ik(A, B, C, t)
+    b2, c2 = _pose(H, K)
+    np.testing.assert_allclose(c2, [0, -2, 0], atol=1e-5)
+    np.testing.assert_allclose(b2, [0, -1, 0], atol=2e-3)        # knee a hair off the line (never locks straight)
+    np.testing.assert_allclose(reached, c2, atol=1e-12)
+    assert np.linalg.norm(c2 - A) < 2.0
+
+
+def test_straight_input_leg_bends_away_from_the_pole():
+    a, b, c = np.zeros(3), np.array([0, -1.0, 0]), np.array([0, -2.0, 0])
+    t = np.array([0.0, -1.0, 0.0])
+    H, K, _ = two_bone_ik(a, b, c, t, pole=np.array([0, 0, 1.0]))
+    b2, c2 = _pose(H, K, a, b, c)
+    np.testing.assert_allclose(c2, t, atol=1e-9)
+    assert b2[2] > 0.8                        # the knee went forward, towards the pole
+
+
+vec = st.lists(st.floats(-2, 2), min_size=3, max_size=3).map(np.array)
+
+
+@settings(max_examples=200, deadline=None)
+@given(vec, vec, vec, vec)
+def test_reaches_any_reachable_target_and_keeps_the_bones(a, db, dc, dt):
+    b, c = a + db, a + db + dc
+    l1, l2 = np.linalg.norm(db), np.linalg.norm(dc)
+    if min(l1, l2) < 0.05 or np.linalg.norm(np.cross(db, dc)) < 1e-3 * l1 * l2:
+        return
+    t = a + dt
+    H, K, reached = two_bone_ik(a, b, c, t)
+    b2, c2 = _pose(H, K, a, b, c)
+    np.testing.assert_allclose([np.linalg.norm(b2 - a), np.linalg.norm(c2 - b2)], [l1, l2], rtol=1e-9)
+    np.testing.assert_allclose(c2, reached, atol=1e-9)
+    d = np.linalg.norm(dt)
+    lo, hi = abs(l1 - l2), l1 + l2
+    if lo + 1e-3 < d < hi - 1e-3:
+        np.testing.assert_allclose(c2, t, atol=1e-8)
+    else:   # as close as the leg goes, on the line from the hip towards the target
+        assert np.linalg.norm(c2 - t) <= abs(d - np.clip(d, lo, hi)) + 1e-5 * (l1 + l2)
+        if d > 1e-6:
+            np.testing.assert_allclose(np.cross(c2 - a, dt) / max(d, 1e-12), 0.0, atol=1e-6 * (l1 + l2))
