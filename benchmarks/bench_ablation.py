@@ -40,9 +40,10 @@ import time
 
 import numpy as np
 
-from mimic.evaluation.metrics import evaluate_mocap, evaluate_timeline, latency_summary
+from mimic.evaluation.evaluate import evaluate_bvh_channels
+from mimic.evaluation.metrics import evaluate_timeline, latency_summary
 from mimic.demo import fit_demo  # the demo model, fitted afresh (a cached one may be older)
-from mimic.formats.bvh import Skeleton, forward_kinematics, render_channels
+from mimic.formats.bvh import render_channels
 
 CONDITIONS = [
     ("a full", dict()),
@@ -83,9 +84,6 @@ def main() -> None:
     print(f"model: the demo model (five bundled walks, default parameters); {len(model.labels_)} source frames at "
           f"{model.fps_:g} fps, {len(model.segmentation_.cut_frames)} cut points, {len(model.segmentation_.medoids)} clusters, "
           f"labels {', '.join(model.label_names_)}")
-    skel = Skeleton.from_meta(model.source_meta_["skeleton"])
-    S = forward_kinematics(skel, model.source_["channels"])
-    up = str(model.source_meta_.get("up", "y"))
     src = model.source()
     print(f"{args.seeds} seeds ({args.first_seed}..{args.first_seed + args.seeds - 1}) × {args.seconds:g} s, "
           f"a command every {args.every:g} s "
@@ -100,8 +98,7 @@ def main() -> None:
         for seed in range(args.first_seed, args.first_seed + args.seeds):
             cmds = command_script(model.label_names_, args.seconds, args.every, seed)
             tl = model.synthesize(args.seconds, cmds, seed=seed, planner=pl)
-            P = forward_kinematics(skel, render_channels(src, tl))
-            q = evaluate_mocap(P, model.fps_, skel.names, S, model.clip_starts_, model.clip_stops_, tl, up=up)
+            q = evaluate_bvh_channels(model, render_channels(src, tl), tl)
             r = evaluate_timeline(tl, len(model.labels_))
             runs.append({"seed": seed, "quality": q, "timeline": r})
         results[name] = runs

@@ -97,3 +97,26 @@ def test_pickled_object_arrays_are_refused(tmp_path):
     np.savez(p, meta_json=np.array([{"library": "mimic"}], dtype=object))
     with pytest.raises(MimicError):
         MotionModel.load(p)
+
+
+def test_a_label_out_of_reach_within_the_smoothness_budget_is_reported():
+    """Two nearby loops (a, b) and a third one far away (c): under the budget no transition reaches c,
+    and fit and info say so instead of widening θ."""
+    from mimic import FrameSet
+    from mimic.cli import _summary
+
+    rng = np.random.default_rng(0)
+    A = rng.normal(size=(3, 12))
+    parts = []
+    for r, w, off in [(1.0, 0.21, 0.0), (1.1, 0.24, 0.0), (1.0, 0.22, 6.0)]:
+        t = np.arange(400) * w
+        base = np.stack([r * np.cos(t), r * np.sin(t), 0.3 * np.sin(2 * t)], 1) + [off, 0, 0]
+        parts.append(base @ A + rng.normal(scale=0.02, size=(400, 12)))
+    fs = FrameSet(features=np.concatenate(parts), fps=30, clip_starts=[0, 400, 800], clip_stops=[400, 800, 1200],
+                  clip_names=["a", "b", "c"], labels=np.repeat([0, 1, 2], 400), label_names=["a", "b", "c"],
+                  format="none", source={}, source_meta={})
+    m = MotionModel(seed=1).fit(fs)
+    info = m.info()
+    assert info["segmentation"]["jump"] <= info["segmentation"]["max_jump"]
+    assert list(info["unreachable_labels"]) == ["c"] and info["worst_wait_s"]["a"] is not None
+    assert "label c cannot be reached from every state" in _summary(m)

@@ -142,3 +142,33 @@ def test_waypoints_match_a_brute_force_oracle():
         np.testing.assert_array_equal(got, want)
     assert (_waypoints(Z, cut, 0.5) >= 0).sum() == len(cut)      # only the cut points themselves
     assert (_waypoints(Z, cut, 50.0) >= 0).all()
+
+
+# --------------------------------------------------------------------------- the smoothness budget of θ
+
+def test_smoothness_budget_and_largest_jump_by_hand():
+    from mimic.segmentation import DECAY_SLOPE, largest_jump, smoothness_budget
+
+    Z = np.zeros((21, 2))
+    Z[:, 0] = np.arange(21) * 0.5                     # every step 0.5 (p99 step 0.5)
+    assert smoothness_budget(Z, [0], [21], blend_frames=6) == pytest.approx(0.5 * 6 / DECAY_SLOPE)
+    # two clips: the step across the clip boundary does not count
+    Z2 = np.concatenate([Z, Z + 100.0])
+    assert smoothness_budget(Z2, [0, 21], [21, 42], blend_frames=6) == pytest.approx(0.5 * 6 / DECAY_SLOPE)
+    cut = np.array([0, 4, 10, 20])
+    cl = np.array([0, 0, 1, 1])                        # cluster 0: 0 and 2 apart; cluster 1: 5 apart
+    assert largest_jump(Z, cut, cl) == pytest.approx(5.0)
+    assert largest_jump(Z, cut[:1], cl[:1]) == 0.0
+
+
+def test_automatic_theta_keeps_to_the_budget_and_reports_it():
+    Y = np.concatenate([loops(8, 40, seed=1), loops(8, 40, seed=2) * 1.2])
+    labels = np.repeat([0, 1], 320)
+    cs, ce = np.array([0, 320]), np.array([320, 640])
+    free = segment(Y, cs, ce, labels, fps=30, seed=0, min_gap=4, n_medoids=12)
+    assert free.report["max_jump"] is None and free.report["jump"] > 0
+    budget = 0.5 * free.report["jump"]
+    tight = segment(Y, cs, ce, labels, fps=30, seed=0, min_gap=4, n_medoids=12, max_jump=budget)
+    assert tight.report["max_jump"] == pytest.approx(budget)
+    assert tight.report["jump"] <= budget and tight.theta < free.theta
+    assert all(t["within_budget"] == (t["jump"] <= budget) for t in tight.report["tries"])

@@ -86,6 +86,10 @@ def _summary(model) -> str:
             "longest wait for a label along the shortest route: "
             + ", ".join(f"{k} {v:.1f} s" if v is not None else f"{k} not from everywhere"
                         for k, v in i["worst_wait_s"].items())
+            + "".join(f"\nlabel {k} cannot be reached from every state ({v['why']}; best wait "
+                      + (f"{v['best_wait_s']:.1f} s, from {v['reachable_from']:.0%} of subsequences)"
+                         if v["best_wait_s"] is not None else "none)")
+                      for k, v in i.get("unreachable_labels", {}).items())
             + "".join(f"\n{k.replace('_', ' ')}: {', '.join(map(str, v)) if isinstance(v, list) else v}"
                       for k, v in i.get("source", {}).items() if v not in ([], None)))
 

@@ -25,7 +25,7 @@ from .frames import FrameSet
 from .params import PARAMS, defaults, validate
 from .planner import Planner
 from .posespace import PoseSpace
-from .segmentation import Segmentation, segment
+from .segmentation import Segmentation, segment, smoothness_budget
 from .timeline import Timeline
 from .transitions import transition_matrix
 
@@ -90,10 +90,11 @@ class MotionModel:
         Y = pca.transform(fs.features)
         Z, vscale = augment_with_velocity(Y, fs.clip_starts, fs.clip_stops, self.velocity_weight)
         blend_frames = int(round(self.blend_s * fs.fps))
+        budget = smoothness_budget(Z, fs.clip_starts, fs.clip_stops, blend_frames) if self.theta == "auto" else None
         seg = segment(Z, fs.clip_starts, fs.clip_stops, fs.labels, fps=fs.fps, n_medoids=self.medoids,
                       theta=self.theta, seed=self.seed, min_gap=blend_frames + 2,
                       min_cluster_size=self.min_cluster_size, target_segment_s=self.target_segment_s,
-                      max_reach_s=self.max_reach_s, progress=say)
+                      max_reach_s=self.max_reach_s, max_jump=budget, progress=say)
         say("pose-space PDF at cut points")
         dens = PoseDensity(alpha=self.alpha, n_neighbours=self.neighbours).fit(Z)
         cut_logp = dens.log_pdf_excluding(seg.cut_frames, fs.clip_of(), int(round(self.pdf_exclude_s * fs.fps)))
@@ -153,13 +154,22 @@ class MotionModel:
             return self._planner
         seg = self.segmentation_
         pl = Planner(seg.cut_frames, seg.cut_cluster, self.cut_logp_, self.transition_, self.symbol_probs_,
-                     self.labels_, self.clip_starts_, self.clip_stops_, self.speed_,
+                     self.labels_, self.clip_starts_, self.clip_stops_, self._warp_speed(),
                      lookahead=lookahead or self.lookahead, blend_frames=self.blend_frames_,
                      **{"pdf_weight": self.pdf_exponent(), "goal_tau": self.goal_tau_s * self.fps_,
                         "waypoint_cut": seg.waypoint_cut, "exit_margin": 0.5 * self.fps_, **overrides})
         if default:
             self._planner = pl
         return pl
+
+    def _warp_speed(self):
+        """The per-frame speed the planner's velocity interpolation (§IX-A) warps playback with.
+
+        Only a crossfade needs it (two streams moving at different speeds are mixed); an inertialized
+        transition carries the old stream's velocity over and lets it decay, so the new stream plays at
+        its own rate.
+        """
+        return self.speed_ if self.transition == "crossfade" else None
 
     def pdf_exponent(self) -> float:
         """Exponent β on P′ in φ = P(Cᶻ|C)·P′(z)^β·ω.
@@ -254,7 +264,7 @@ class MotionModel:
             "playable_subsequences": int(len(pl.t_start)),
             "mean_subsequence_s": float(lengths.mean() / self.fps_) if sub.size else 0.0,
             "labels": {n: int((self.labels_ == i).sum()) for i, n in enumerate(self.label_names_)},
-            "worst_wait_s": self._worst_wait(pl),
+            "worst_wait_s": self._worst_wait(pl), "unreachable_labels": self._unreachable(pl),
             "lookahead": self.lookahead, "blend_frames": self.blend_frames_,
             "seed": self.seed, "segmentation": seg.report, "source": self._describe_source(),
         }
@@ -279,6 +289,24 @@ class MotionModel:
             if np.any(self.symbol_probs_[i] > 0):
                 g = pl.goal_time(i)
                 out[name] = round(float(g.max() / self.fps_), 3) if np.all(np.isfinite(g)) else None
+        return out
+
+    def _unreachable(self, pl: Planner) -> dict:
+        """Labels that cannot be requested from every state of the walk: per label the best wait (s, the
+        shortest route from the best-placed subsequence; None: never) and the share of subsequence starts
+        it can be reached from.  Under the smoothness budget of the automatic θ, reachability is secondary."""
+        out = {}
+        for i, name in enumerate(self.label_names_):
+            if not np.any(self.symbol_probs_[i] > 0):
+                out[name] = {"best_wait_s": None, "reachable_from": 0.0, "why": "no cut point shows it"}
+                continue
+            g = pl.goal_time(i)
+            if np.all(np.isfinite(g)):
+                continue
+            fin = g[np.isfinite(g)]
+            out[name] = {"best_wait_s": round(float(fin.min() / self.fps_), 3) if fin.size else None,
+                         "reachable_from": round(float(np.isfinite(g).mean()), 3),
+                         "why": "not reachable from every state within the smoothness budget"}
         return out
 
     # -- persistence ---------------------------------------------------------------

@@ -22,7 +22,10 @@
 θ is given relative to the data's scale: ``theta_abs = theta * rms_radius``
 with ``rms_radius = sqrt(total variance of the pose space)``, so one value
 means the same across data sets.  ``"auto"`` picks, per Nc, the smallest θ
-for which the cut-point graph is strongly connected over ``min_coverage``
+within the smoothness budget (``max_jump``: no two cut points of a cluster
+further apart, so no transition adds more per frame than the source's own
+p99 step) for which the cut-point graph is strongly connected over
+``min_coverage``
 of its transitions, has at least ``min_cut_points`` cut points and a mean
 subsequence no longer than 4 × ``target_segment_s``, reaches every label,
 and from every cluster some
@@ -44,6 +47,30 @@ from .errors import MimicError
 
 _BLOCK = 2048
 WAYPOINT_RADIUS = 1.0   # waypoints lie within this share of θ of a cut point
+#: Largest slope of the transition decay (the quintic h0 of mimic.ops.inertialize, at half-way): 15/8.
+DECAY_SLOPE = 1.875
+
+
+def smoothness_budget(Z: np.ndarray, clip_starts, clip_stops, blend_frames: int, q: float = 99.0) -> float:
+    """The largest jump (pose+velocity distance) a transition may make: spread over a blend of
+    ``blend_frames`` by the decay, at its steepest it must add no more per frame than the source's own
+    ``q``-th percentile frame-to-frame step, i.e. ``step_q × blend_frames / DECAY_SLOPE``."""
+    steps = [np.linalg.norm(np.diff(Z[int(a):int(b)].astype(np.float64), axis=0), axis=1)
+             for a, b in zip(clip_starts, clip_stops) if b - a > 1]
+    steps = np.concatenate(steps) if steps else np.zeros(1)
+    return float(np.percentile(steps, q)) * max(int(blend_frames), 1) / DECAY_SLOPE
+
+
+def largest_jump(Z: np.ndarray, cut_frames: np.ndarray, cut_cluster: np.ndarray) -> float:
+    """The largest distance between two cut points of one cluster: the largest jump a transition can make."""
+    worst = 0.0
+    for k in np.unique(cut_cluster):
+        f = cut_frames[cut_cluster == k]
+        if len(f) > 1:
+            X = Z[f].astype(np.float64)
+            d2 = np.einsum("ij,ij->i", X, X)[:, None] + np.einsum("ij,ij->i", X, X)[None, :] - 2 * X @ X.T
+            worst = max(worst, float(np.sqrt(max(d2.max(), 0.0))))
+    return worst
 
 
 @dataclass
@@ -265,7 +292,7 @@ def segment(Z: np.ndarray, clip_starts: np.ndarray, clip_stops: np.ndarray, labe
             *, fps: float = 30.0, n_medoids: int | str = "auto", theta: float | str = "auto",
             seed: int = 0, min_gap: int = 4, min_cluster_size: int = 2, min_coverage: float = 0.9,
             target_segment_s: float = 0.5, max_reach_s: float = 3.0, min_cut_points: int = 8,
-            max_full: int = 5000, clara_draws: int = 3,
+            max_full: int = 5000, clara_draws: int = 3, max_jump: float | None = None,
             progress=None) -> Segmentation:
     """Find medoids, cut points and clusters in pose space.
 
@@ -280,6 +307,10 @@ def segment(Z: np.ndarray, clip_starts: np.ndarray, clip_stops: np.ndarray, labe
     theta : float (relative to the rms radius) or "auto"
     min_gap : int
         Minimum frames between two cut points of one clip.
+    max_jump : float or None
+        The smoothness budget of the automatic θ (:func:`smoothness_budget`): a θ whose clusters hold two
+        cut points further apart (:func:`largest_jump`) is not accepted (unless no θ is: then the
+        smallest) — reachability of labels is secondary.  None: no budget.
     progress : callable(str) or None
         Called with a short message at each step.
 
@@ -341,6 +372,9 @@ def segment(Z: np.ndarray, clip_starts: np.ndarray, clip_stops: np.ndarray, labe
             cf, cc, cd = _cut_points(near_idx, near_dist, mc, clip_of, clip_starts, clip_stops,
                                      th_abs, min_gap, min_cluster_size)
             st = _graph_stats(cf, cc, clip_starts, labels, int(mc.max()) + 1)
+            st["jump"] = largest_jump(Z, cf, cc)
+            if max_jump is not None and len(thetas) > 1 and st["jump"] > max_jump and fallback is not None:
+                continue                           # over the smoothness budget: never accepted
             cand = (th, mc, cf, cc, cd, st)
             reach_s = st.get("reach_frames", np.inf) / fps
             score = (st["labels_covered"], min(st["coverage"], min_coverage), -reach_s)
@@ -360,7 +394,9 @@ def segment(Z: np.ndarray, clip_starts: np.ndarray, clip_stops: np.ndarray, labe
         tries.append({"medoids": int(k), "theta": round(float(th), 4), "cut_points": int(len(cf)),
                       "coverage": round(st["coverage"], 3), "labels_covered": st["labels_covered"],
                       "mean_segment_s": round(float(seg_s), 3),
-                      "reach_s": round(float(st.get("reach_frames", np.inf) / fps), 3), "connected": ok})
+                      "reach_s": round(float(st.get("reach_frames", np.inf) / fps), 3), "connected": ok,
+                      "jump": round(float(st["jump"]), 6),
+                      "within_budget": None if max_jump is None else bool(st["jump"] <= max_jump)})
         tries[-1]["_cand"] = (k, med, chosen, ok, seg_s)
 
     # choose Nc: among the connected tries, trade the distance of the mean subsequence length from
@@ -386,6 +422,7 @@ def segment(Z: np.ndarray, clip_starts: np.ndarray, clip_stops: np.ndarray, labe
     reps, cc = _relabel(med, mc, cf, cc)
     report = {"k_medoids": km.method, "tries": tries, "auto_medoids": n_medoids == "auto",
               "auto_theta": theta == "auto", "coverage": st["coverage"], "labels_covered": st["labels_covered"],
+              "max_jump": None if max_jump is None else float(max_jump), "jump": float(st["jump"]),
               "merged_medoids": int(len(med) - (mc.max() + 1)),
               "pruned_clusters": int(mc.max() + 1 - len(reps))}
     waypoint = _waypoints(Z, cf, th * scale)

@@ -64,7 +64,7 @@ def test_cli_evaluate_table_and_errors(synthesized, cli):
     d = synthesized
     code, out, err = _run(cli, "evaluate", d / "m.npz", d / "out.bvh", "--timeline", d / "tl.csv")
     assert code == 0, err
-    for word in ("acceleration", "jerk", "foot skating", "root trajectory", "novelty", "responsiveness",
+    for word in ("acceleration", "jerk", "foot skating", "travel joint (Hips) trajectory", "floor", "novelty", "responsiveness",
                  "transition", "latency median"):
         assert word in out
     code, out, err = _run(cli, "evaluate", d / "m.npz", d / "out.bvh")   # no timeline: quality only

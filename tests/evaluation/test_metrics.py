@@ -3,8 +3,9 @@ import numpy as np
 import pytest
 
 from fixture_models import make_timeline
-from mimic.evaluation.metrics import (accel_magnitudes, clipwise, command_compliance, command_latencies, contact_thresholds, copied_runs,
-                            evaluate_mocap, foot_joints, frame_change, jerk_magnitudes, latency_summary, novelty,
+from mimic.evaluation.metrics import (accel_magnitudes, clipwise, command_compliance, command_latencies, copied_runs,
+                            evaluate_mocap, floor_range, frame_change, jerk_magnitudes, latency_summary,
+                            lowest_per_second, novelty,
                             repetition, root_jumps, root_steps, skating, stalls, transition_mask,
                             transition_spans)
 
@@ -85,46 +86,51 @@ def test_stationary_foot_has_zero_skating():
     n = 60
     F = np.zeros((n, 1, 3))
     F[:, 0] = [3.0, 0.5, -2.0]              # y-up: height 0.5, not moving
-    sk = skating(F, FPS, np.array([1.0]), np.array([5.0]))
+    sk = skating(F, FPS, np.ones((n, 1), bool))
     assert sk["contact_share"] == 1.0
     assert sk["mean_speed"] == 0.0 and sk["slide_per_s"] == 0.0
 
 
-def test_sliding_foot_skates_at_its_speed_and_lifted_foot_is_not_in_contact():
+def test_skating_is_the_speed_while_the_contact_label_is_on():
+    """One definition: whatever the height or speed, a frame counts if its contact is on, and only then."""
     n = 60
     t = np.arange(n) / FPS
     F = np.zeros((n, 2, 3))
-    F[:, 0, 0] = 2.0 * t                     # foot 0: on the ground, sliding at 2 units/s along x
-    F[:, 1, 1] = 10.0                        # foot 1: lifted high (and still)
-    F[:, 1, 2] = 1.0 * t
-    sk = skating(F, FPS, np.array([1.0, 1.0]), np.array([5.0, 5.0]))
+    F[:, 0, 0] = 2.0 * t                     # joint 0: sliding at 2 units/s along x, labelled in contact
+    F[:, 1, 1] = 10.0 + t                    # joint 1: rising and moving at 15 units/s, not in contact
+    F[:, 1, 2] = 15.0 * t
+    c = np.zeros((n, 2), bool)
+    c[:, 0] = True
+    sk = skating(F, FPS, c)
     assert sk["contact_share"] == pytest.approx(0.5)
-    assert sk["mean_speed"] == pytest.approx(2.0)
+    assert sk["mean_speed"] == pytest.approx(2.0) and sk["p95_speed"] == pytest.approx(2.0)
     assert sk["slide_per_s"] == pytest.approx(2.0)
-    # a z-up file: height is z
-    Fz = F[:, :, [0, 2, 1]]
-    assert skating(Fz, FPS, np.array([1.0, 1.0]), np.array([5.0, 5.0]), up="z")["mean_speed"] == pytest.approx(2.0)
+    c[:, 1] = True                          # labelled in contact: a fast slide cannot escape the figure
+    assert skating(F, FPS, c)["mean_speed"] == pytest.approx(8.5)
 
 
-def test_contact_thresholds_come_from_the_source():
-    rng = np.random.default_rng(0)
-    h = np.concatenate([np.full(500, 0.1), rng.uniform(2, 10, 500)])[:, None]         # half stance, half swing
-    v = np.concatenate([rng.uniform(0, 1, 500), rng.uniform(20, 40, 500)])[:, None]
-    h_thr, v_thr = contact_thresholds(h, v, height_q=30, speed_q=50)
-    assert h_thr[0] == pytest.approx(0.1)
-    assert 1 < v_thr[0] < 20                         # the median falls between stance and swing speeds
+def test_skating_inside_and_outside_transitions():
+    n = 90
+    F = np.zeros((n, 1, 3))
+    F[:, 0, 0] = np.cumsum(np.where(np.arange(n) < 30, 3.0, 1.0)) / FPS     # 3 units/s, then 1 unit/s
+    blend = np.zeros(n)
+    blend[5:25] = 0.5
+    sk = skating(F, FPS, np.ones((n, 1), bool), blend)
+    assert sk["blend_mean_speed"] == pytest.approx(3.0) and sk["plain_mean_speed"] < 1.6
+    assert sk["blend_ratio"] == pytest.approx(sk["blend_mean_speed"] / sk["plain_mean_speed"])
 
 
-def test_fast_slide_escapes_contact_but_not_the_height_only_figure():
-    F = np.zeros((30, 1, 3))
-    F[:, 0, 0] = np.arange(30) * 0.5                 # on the ground, 15 units/s
-    sk = skating(F, FPS, np.array([1.0]), np.array([5.0]))
-    assert sk["contact_share"] == 0.0 and sk["low_mean_speed"] == pytest.approx(15.0)
-
-
-def test_foot_joints_by_name():
-    names = ["Hips", "LeftUpLeg", "LeftLeg", "LeftFoot", "LeftToeBase", "RightFoot", "RightToeBase", "Head"]
-    assert foot_joints(names) == [3, 4, 5, 6]
+def test_lowest_foot_per_second_and_the_floor_range():
+    fps = 10
+    h = np.concatenate([np.full(10, 1.0), np.full(10, 0.2), np.full(5, -5.0)])   # the half second is left out
+    F = np.zeros((25, 2, 3))
+    F[:, 0, 1] = h
+    F[:, 1, 1] = 3.0
+    assert lowest_per_second(F, fps).tolist() == [1.0, 0.2]
+    assert lowest_per_second(F, fps, [0, 10], [10, 25]).tolist() == [1.0, 0.2]
+    r = floor_range(np.array([0.1, 0.5, 1.25]), np.array([0.2, 1.0]), body_height=10.0)
+    assert r["allowed"] == [pytest.approx(0.1), pytest.approx(1.1)]
+    assert r["within"] == pytest.approx(2 / 3) and r["source_min"] == 0.2 and r["output_max"] == 1.25
 
 
 # --------------------------------------------------------------------------- root

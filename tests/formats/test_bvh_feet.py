@@ -87,7 +87,7 @@ def test_a_planted_foot_stays_put_while_its_contact_is_on(rendered):
         pivot = np.array([st.feet[i].pivot if st.feet else 0 for st in states])
         lock = np.array([st.feet[i].lock_ankle if st.feet and st.feet[i].lock_ankle is not None else [np.nan] * 3
                          for st in states])
-        on = pivot == 1
+        on = (pivot == 1) | (pivot == 3)                                  # heel or flat foot: the ankle holds
         assert np.all(tl.contacts[on, col[sk.names[lg.ankle]]])        # locks only while the contact is on
         np.testing.assert_allclose(P[True][on, lg.ankle], lock[on], atol=1e-6)
         for s, e in _runs(on):
@@ -95,7 +95,7 @@ def test_a_planted_foot_stays_put_while_its_contact_is_on(rendered):
             assert np.abs(seg - seg[0]).max() <= 1e-6
             free = P[False][s:e, lg.ankle]
             slid += int(np.abs(free - free[0]).max() > 1e-2)           # ... where the unlocked foot slides
-        toe_on = pivot == 2          # heel off (or rolled onto the toe by the floor): the toe holds
+        toe_on = (pivot == 2) | (pivot == 3)      # heel off (or rolled onto the toe), flat foot: the toe holds
         for s, e in _runs(toe_on):
             seg = P[True][s:e, lg.toe]
             assert np.abs(seg - seg[0]).max() <= 1e-6

@@ -13,16 +13,31 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import MimicError
-from ..ops.skeleton import Skeleton, forward_kinematics
 from ..timeline import Timeline
 from .metrics import clipwise, distribution, evaluate_mocap, evaluate_timeline, frame_change, transition_mask, transition_spans
 
-__all__ = ["evaluate"]
+__all__ = ["evaluate", "evaluate_bvh_channels", "mocap_rig"]
 
 
-def _mocap_source_positions(model):
-    skel = Skeleton.from_meta(model.source_meta_["skeleton"])
-    return skel, forward_kinematics(skel, model.source_["channels"])
+def mocap_rig(model):
+    """The BVH rig of a model: which joint travels, what its channels mean, its feet (:mod:`mimic.formats.bvh`)."""
+    from ..formats.bvh.rig import Rig
+
+    rig = Rig.of_source(model.source_meta_)
+    return rig.skeleton, rig
+
+
+def evaluate_bvh_channels(model, channels: np.ndarray, tl: Timeline | None, jump_factor: float = 2.0) -> dict:
+    """:func:`~mimic.evaluation.metrics.evaluate_mocap` of rendered channel values of a BVH model, with the
+    rig's reading of the channels (the analysis frame, Y up), travel joint and contacts."""
+    skel, rig = mocap_rig(model)
+    P = rig.positions(channels)
+    S = rig.positions(model.source_["channels"])
+    if tl is not None and tl.contacts is None and model.contact_table() is not None:
+        tl = tl.with_contacts(model.contact_table(), model.contact_names_)
+    return evaluate_mocap(P, model.fps_, skel.names, S, model.clip_starts_, model.clip_stops_, tl,
+                          travel=rig.travel, contact_joints=rig.contact_joints, source_contacts=model.contact_table(),
+                          body_height=rig.body_height, jump_factor=jump_factor)
 
 
 def evaluate(model, output_path: str | Path, timeline: Timeline | str | Path | None = None,
@@ -55,19 +70,17 @@ def evaluate(model, output_path: str | Path, timeline: Timeline | str | Path | N
     if model.format_ == "bvh":
         from ..formats.bvh import read_bvh
 
-        skel, S = _mocap_source_positions(model)
+        skel, _ = mocap_rig(model)
         oskel, ch, ft = read_bvh(output_path)
         if oskel.layout_key() != skel.layout_key():
             raise MimicError(f"{output_path}: its skeleton is not the model's")
         if abs(1.0 / ft - model.fps_) > 1e-3 * model.fps_:
             raise MimicError(f"{output_path}: frame rate {1 / ft:g} differs from the model's {model.fps_:g}")
-        P = forward_kinematics(oskel, ch)
-        if tl is not None and len(tl) != P.shape[0]:
-            raise MimicError(f"the timeline has {len(tl)} frames but {output_path} has {P.shape[0]}")
-        rep["frames"] = int(P.shape[0])
+        if tl is not None and len(tl) != ch.shape[0]:
+            raise MimicError(f"the timeline has {len(tl)} frames but {output_path} has {ch.shape[0]}")
+        rep["frames"] = int(ch.shape[0])
         rep["units"] = "file units (as in the BVH; no unit is declared, none assumed)"
-        rep["quality"] = evaluate_mocap(P, model.fps_, skel.names, S, model.clip_starts_, model.clip_stops_, tl,
-                                        up=str(model.source_meta_.get("up", "y")), jump_factor=jump_factor)
+        rep["quality"] = evaluate_bvh_channels(model, ch, tl, jump_factor)
     elif model.format_ == "video":
         rep.update(_evaluate_video(model, output_path, tl))
     else:

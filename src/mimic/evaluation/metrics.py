@@ -10,13 +10,15 @@ Motion quality (mocap)
       output frames, over *transition* frames (stencils touching a blend
       span, see :func:`transition_mask`) and over the source clips (never
       differencing across a clip boundary).
-    * **foot skating**: horizontal foot speed while the foot is in contact;
-      contact = foot height below a height threshold AND horizontal speed
-      below a speed threshold, both derived from the source data
-      (:func:`contact_thresholds`).  Source and output use the same
-      thresholds.
-    * **root continuity**: per-frame root displacement; a step larger than
-      ``jump_factor`` × the source's p99.9 step is a detected jump.
+    * **foot skating**: the horizontal speed of a contact joint while its
+      contact is on — the model's contact labels for the source (found
+      once, from each file's own thresholds), the timeline's for the output
+      (:func:`skating`); split into frames inside and outside transitions.
+    * **floor**: each second's lowest contact-joint height, against the
+      source's range (:func:`lowest_per_second`, :func:`floor_range`).
+    * **root continuity**: per-frame displacement of the travel joint; a
+      step larger than ``jump_factor`` × the source's p99.9 step is a
+      detected jump.
 
 Novelty and responsiveness (any format, from the timeline)
     * longest run copied from one source clip, distinct source frames used,
@@ -45,8 +47,8 @@ SUCCESS_S = 5.0
 
 __all__ = [
     "PERCENTILES", "SUCCESS_S", "accel_magnitudes", "jerk_magnitudes", "clipwise", "percentiles",
-    "transition_spans", "transition_mask", "foot_joints", "horizontal_speed", "contact_thresholds",
-    "foot_contact", "skating", "root_steps", "root_jumps", "copied_runs", "novelty", "command_latencies",
+    "transition_spans", "transition_mask", "horizontal_speed", "skating", "lowest_per_second",
+    "floor_range", "root_steps", "root_jumps", "copied_runs", "novelty", "command_latencies",
     "latency_summary", "command_compliance", "stalls", "repetition", "frame_change", "evaluate_mocap",
     "evaluate_timeline", "distribution",
 ]
@@ -185,25 +187,8 @@ def transition_mask(spans: list[tuple[int, int]], n_frames: int, stencil: int) -
 
 # --------------------------------------------------------------------------- feet
 
-def foot_joints(names: list[str]) -> list[int]:
-    """Indices of the ankle and toe joints of a skeleton, by name.
-
-    Joints whose lower-cased name contains ``foot``, ``ankle`` or ``toe``
-    (``LeftFoot``, ``RightToeBase`` …); End Sites are not joints here.
-    """
-    keys = ("foot", "ankle", "toe")
-    return [j for j, n in enumerate(names) if any(k in n.lower() for k in keys)]
-
-
-def _height_and_horizontal(P: np.ndarray, up: str) -> tuple[np.ndarray, np.ndarray]:
-    """Height ``(…,)`` and horizontal coordinates ``(…, 2)`` of positions ``(…, 3)``."""
-    if up == "z":
-        return P[..., 2], P[..., :2]
-    return P[..., 1], P[..., [0, 2]]
-
-
-def horizontal_speed(F: np.ndarray, fps: float, up: str = "y") -> np.ndarray:
-    """Horizontal speed of points, central differences (one-sided at the ends).
+def horizontal_speed(F: np.ndarray, fps: float) -> np.ndarray:
+    """Horizontal speed of points in a Y-up frame, central differences (one-sided at the ends).
 
     Parameters
     ----------
@@ -212,77 +197,87 @@ def horizontal_speed(F: np.ndarray, fps: float, up: str = "y") -> np.ndarray:
     -------
     ndarray of shape (n, K)
     """
-    _, H = _height_and_horizontal(np.asarray(F, dtype=np.float64), up)
+    H = np.asarray(F, dtype=np.float64)[..., [0, 2]]
     if H.shape[0] < 2:
         return np.zeros(H.shape[:-1])
     return np.linalg.norm(np.gradient(H, axis=0), axis=-1) * fps
 
 
-def contact_thresholds(heights: np.ndarray, speeds: np.ndarray, height_q: float = 30.0,
-                       speed_q: float = 50.0) -> tuple[np.ndarray, np.ndarray]:
-    """Per-foot contact thresholds derived from the source.
-
-    Parameters
-    ----------
-    heights, speeds : ndarray of shape (n, K)
-        Source foot heights and horizontal speeds (K foot joints).
-    height_q : float
-        Height threshold = this percentile of each foot's source height.
-    speed_q : float
-        Speed threshold = this percentile of each foot's source horizontal
-        speed.  In walking a foot is still (stance) for roughly half of the
-        time and fast (swing) otherwise, so the median falls between the two.
-
-    Returns
-    -------
-    h_thr, v_thr : ndarray of shape (K,)
-    """
-    heights = np.asarray(heights, dtype=np.float64)
-    speeds = np.asarray(speeds, dtype=np.float64)
-    return np.percentile(heights, height_q, axis=0), np.percentile(speeds, speed_q, axis=0)
-
-
-def foot_contact(heights: np.ndarray, speeds: np.ndarray, h_thr: np.ndarray, v_thr: np.ndarray) -> np.ndarray:
-    """Contact mask ``(n, K)``: height ≤ h_thr and horizontal speed ≤ v_thr."""
-    return (np.asarray(heights) <= np.asarray(h_thr)) & (np.asarray(speeds) <= np.asarray(v_thr))
-
-
-def skating(F: np.ndarray, fps: float, h_thr: np.ndarray, v_thr: np.ndarray, up: str = "y") -> dict:
-    """Foot skating: horizontal foot speed while in contact.
+def skating(F: np.ndarray, fps: float, contacts: np.ndarray, blend: np.ndarray | None = None,
+            speeds: np.ndarray | None = None) -> dict:
+    """Foot skating: the horizontal speed of a contact joint in the frames where its contact is on.
 
     Parameters
     ----------
     F : ndarray of shape (n, K, 3)
-        Positions of K foot joints.
+        Positions of K contact joints, Y up.
     fps : float
-    h_thr, v_thr : ndarray of shape (K,)
-        Contact thresholds (:func:`contact_thresholds`).
+    contacts : ndarray of bool, shape (n, K)
+        The contact labels: the model's for source frames, the timeline's for output frames.
+    blend : ndarray of shape (n,) or None
+        With the timeline's blend weights, the figures are also split into frames inside transitions
+        (``blend > 0``) and the others.
+    speeds : ndarray of shape (n, K) or None
+        Precomputed horizontal speeds (e.g. clip by clip); default: from ``F``.
 
     Returns
     -------
-    dict with ``mean_speed`` (mean horizontal speed over contact frames,
-    units/s), ``p95_speed``, ``contact_share`` (share of foot-frames in
-    contact), ``slide_per_s`` (horizontal distance slid in contact per
-    second of motion, summed over the feet) and ``low_mean_speed`` (mean
-    horizontal speed over all frames below the height threshold, whatever
-    their speed: the height-only definition, which a fast slide cannot
-    escape).
+    dict with ``mean_speed`` (mean horizontal speed over contact frames, units/s), ``p95_speed``,
+    ``contact_share`` (share of joint-frames in contact) and ``slide_per_s`` (horizontal distance slid
+    in contact per second, summed over the joints); with ``blend`` also ``blend_mean_speed``,
+    ``plain_mean_speed`` and ``blend_ratio`` (their ratio).
     """
-    F = np.asarray(F, dtype=np.float64)
-    h, _ = _height_and_horizontal(F, up)
-    return _skating_from(h, horizontal_speed(F, fps, up), fps, h_thr, v_thr)
-
-
-def _skating_from(h: np.ndarray, v: np.ndarray, fps: float, h_thr, v_thr) -> dict:
-    c = foot_contact(h, v, h_thr, v_thr)
-    low = h <= np.asarray(h_thr)
+    v = horizontal_speed(F, fps) if speeds is None else np.asarray(speeds, dtype=np.float64)
+    c = np.asarray(contacts, dtype=bool)
     sv = v[c]
-    dur = h.shape[0] / fps if h.shape[0] else 1.0
-    return {"mean_speed": float(sv.mean()) if sv.size else 0.0,
-            "p95_speed": float(np.percentile(sv, 95)) if sv.size else 0.0,
-            "contact_share": float(c.mean()) if c.size else 0.0,
-            "slide_per_s": float(sv.sum() / fps / dur) if sv.size else 0.0,
-            "low_mean_speed": float(v[low].mean()) if low.any() else 0.0}
+    n = v.shape[0]
+    dur = n / fps if n else 1.0
+    out = {"mean_speed": float(sv.mean()) if sv.size else 0.0,
+           "p95_speed": float(np.percentile(sv, 95)) if sv.size else 0.0,
+           "contact_share": float(c.mean()) if c.size else 0.0,
+           "slide_per_s": float(sv.sum() / fps / dur) if sv.size else 0.0}
+    if blend is not None:
+        inb = (np.asarray(blend) > 0)[:, None] & c
+        pl = ~(np.asarray(blend) > 0)[:, None] & c
+        bm = float(v[inb].mean()) if inb.any() else None
+        pm = float(v[pl].mean()) if pl.any() else None
+        out.update({"blend_mean_speed": bm, "plain_mean_speed": pm,
+                    "blend_ratio": (bm / pm) if (bm is not None and pm) else None})
+    return out
+
+
+def lowest_per_second(F: np.ndarray, fps: float, clip_starts=None, clip_stops=None) -> np.ndarray:
+    """The lowest height (Y) of any of the points ``F (n, K, 3)`` in each whole second (within clips)."""
+    F = np.asarray(F, dtype=np.float64)
+    n = F.shape[0]
+    starts = [0] if clip_starts is None else list(clip_starts)
+    stops = [n] if clip_stops is None else list(clip_stops)
+    step = max(1, int(round(fps)))
+    out = []
+    for a, b in zip(starts, stops):
+        h = F[int(a):int(b), :, 1].min(axis=1)
+        m = (len(h) // step) * step
+        if m:
+            out.append(h[:m].reshape(-1, step).min(axis=1))
+    return np.concatenate(out) if out else np.zeros(0)
+
+
+def floor_range(out_low: np.ndarray, src_low: np.ndarray, body_height: float, margin: float = 0.01) -> dict:
+    """Each second's lowest foot height, output against source.
+
+    Returns p5 and p95 of both, the source's min and max, and ``within``: the share of output seconds
+    whose lowest foot height lies in the source's [min, max] widened by ``margin`` × body height.
+    """
+    o, s = np.asarray(out_low, dtype=np.float64), np.asarray(src_low, dtype=np.float64)
+    lo = float(s.min()) - margin * body_height if s.size else None
+    hi = float(s.max()) + margin * body_height if s.size else None
+    ok = (o >= lo) & (o <= hi) if s.size else np.zeros(0, bool)
+    pc = lambda x, q: float(np.percentile(x, q)) if x.size else None   # noqa: E731
+    return {"output_p5": pc(o, 5), "output_p95": pc(o, 95), "output_min": float(o.min()) if o.size else None,
+            "output_max": float(o.max()) if o.size else None, "source_p5": pc(s, 5), "source_p95": pc(s, 95),
+            "source_min": float(s.min()) if s.size else None, "source_max": float(s.max()) if s.size else None,
+            "allowed": [lo, hi], "margin_share_of_body_height": margin, "body_height": float(body_height),
+            "within": float(ok.mean()) if o.size else None, "seconds": int(o.size)}
 
 
 # --------------------------------------------------------------------------- root
@@ -531,27 +526,35 @@ def distribution(values: np.ndarray, source: np.ndarray) -> dict:
 
 
 def evaluate_mocap(P: np.ndarray, fps: float, joint_names: list[str], source_P: np.ndarray,
-                   clip_starts, clip_stops, tl: Timeline | None = None, up: str = "y",
+                   clip_starts, clip_stops, tl: Timeline | None = None, *, travel: int = 0,
+                   contact_joints=(), source_contacts: np.ndarray | None = None, body_height: float | None = None,
                    jump_factor: float = 2.0) -> dict:
     """Motion-quality metrics of mocap output against its source.
 
     Parameters
     ----------
     P : ndarray of shape (T, J, 3)
-        World joint positions of the output.
+        World joint positions of the output, Y up (the rig's analysis frame).
     fps : float
     joint_names : list of str, length J
     source_P : ndarray of shape (n_source, J, 3)
-        World joint positions of every source frame (clips concatenated).
+        World joint positions of every source frame (clips concatenated), Y up.
     clip_starts, clip_stops : ndarray of shape (n_clips,)
     tl : Timeline or None
-        Gives the transition frames; without it only all-frame figures.
-    up : {"y", "z"}
+        Gives the transition frames and the output's contacts; without it only all-frame figures.
+    travel : int
+        The travel joint (root continuity is measured on it).
+    contact_joints : sequence of int
+        The joints with contacts, in the order of the contact columns.
+    source_contacts : ndarray of bool (n_source, len(contact_joints)) or None
+        The model's contacts of every source frame.
+    body_height : float or None
+        For the floor's margin (default: the source's median extent in Y).
 
     Returns
     -------
-    dict with ``acceleration``, ``jerk`` (each ``all`` and ``transition``:
-    output/source percentiles and ratios), ``foot_skating`` and ``root``.
+    dict with ``acceleration``, ``jerk`` (each ``all`` and ``transition``: output/source percentiles and
+    ratios), ``foot_skating`` (None without contacts), ``floor`` and ``root``.
     """
     P = np.asarray(P, dtype=np.float64)
     S = np.asarray(source_P, dtype=np.float64)
@@ -566,29 +569,25 @@ def evaluate_mocap(P: np.ndarray, fps: float, joint_names: list[str], source_P: 
         ma, mj = transition_mask(spans, T, 3), transition_mask(spans, T, 4)
         out["acceleration"]["transition"] = distribution(acc[ma], src_acc)
         out["jerk"]["transition"] = distribution(jrk[mj], src_jrk)
-    # feet
-    feet = foot_joints(joint_names)
+    feet = list(contact_joints)
+    H = float(body_height) if body_height else float(np.median(np.ptp(S[..., 1], axis=1)))
+    out["foot_skating"] = None
+    out["floor"] = None
     if feet:
-        Sh, _ = _height_and_horizontal(S[:, feet], up)
-        Sv = clipwise(horizontal_speed, S[:, feet], clip_starts, clip_stops, fps, up)
-        h_thr, v_thr = contact_thresholds(Sh, Sv)
-        src_sk = _skating_clipwise(S[:, feet], fps, h_thr, v_thr, up, clip_starts, clip_stops)
-        out["foot_skating"] = {
-            "joints": [joint_names[j] for j in feet],
-            "height_threshold": dict(zip([joint_names[j] for j in feet], h_thr.round(4).tolist())),
-            "speed_threshold": dict(zip([joint_names[j] for j in feet], v_thr.round(4).tolist())),
-            "rule": "contact: height <= p30 of the foot's source height and horizontal speed <= p50 of its "
-                    "source horizontal speed",
-            "output": skating(P[:, feet], fps, h_thr, v_thr, up), "source": src_sk}
-    else:
-        out["foot_skating"] = None
-    rs = root_steps(P[:, 0])
-    src_rs = clipwise(root_steps, S[:, 0], clip_starts, clip_stops)
-    out["root"] = root_jumps(rs, src_rs, jump_factor)
+        names = [joint_names[j] for j in feet]
+        if source_contacts is not None and tl is not None and tl.contacts is not None:
+            sv = clipwise(horizontal_speed, S[:, feet], clip_starts, clip_stops, fps)
+            out["foot_skating"] = {
+                "joints": names,
+                "rule": "horizontal speed of a contact joint while its contact is on (source: the model's "
+                        "contacts; output: the timeline's)",
+                "output": skating(P[:, feet], fps, tl.contacts, tl.blend),
+                "source": skating(S[:, feet], fps, source_contacts, speeds=sv)}
+            o, s_ = out["foot_skating"]["output"]["mean_speed"], out["foot_skating"]["source"]["mean_speed"]
+            out["foot_skating"]["ratio"] = o / s_ if s_ else None
+        out["floor"] = {"joints": names, **floor_range(lowest_per_second(P[:, feet], fps),
+                                                       lowest_per_second(S[:, feet], fps, clip_starts, clip_stops), H)}
+    rs = root_steps(P[:, travel])
+    src_rs = clipwise(root_steps, S[:, travel], clip_starts, clip_stops)
+    out["root"] = {"joint": joint_names[travel], **root_jumps(rs, src_rs, jump_factor)}
     return out
-
-
-def _skating_clipwise(F, fps, h_thr, v_thr, up, clip_starts, clip_stops) -> dict:
-    """:func:`skating` over clips: speeds are never differenced across a clip boundary."""
-    h, _ = _height_and_horizontal(F, up)
-    return _skating_from(h, clipwise(horizontal_speed, F, clip_starts, clip_stops, fps, up), fps, h_thr, v_thr)

@@ -34,13 +34,20 @@ def format_report(rep: dict) -> list[tuple[str, list[tuple[str, ...]]]]:
             o, s = fs["output"], fs["source"]
             rows = [("metric", "output", "source")]
             for k, lab in (("mean_speed", "mean speed in contact (units/s)"), ("p95_speed", "p95 speed in contact"),
-                           ("slide_per_s", "slide per second (units/s)"), ("contact_share", "contact share"),
-                           ("low_mean_speed", "mean speed below height thr.")):
+                           ("slide_per_s", "slide per second (units/s)"), ("contact_share", "contact share")):
                 rows.append((lab, _f(o[k]), _f(s[k])))
-            sections.append(("foot skating (" + fs["rule"] + ")", rows))
-            rows = [("foot joint", "height threshold", "speed threshold")]
-            rows += [(j, _f(fs["height_threshold"][j]), _f(fs["speed_threshold"][j])) for j in fs["joints"]]
-            sections.append(("contact thresholds (file units, units/s)", rows))
+            rows.append(("output / source mean speed", _f(fs["ratio"], 2), ""))
+            rows.append(("in transitions / outside", _f(o.get("blend_ratio"), 2),
+                         f"{_f(o.get('blend_mean_speed'))} / {_f(o.get('plain_mean_speed'))}"))
+            sections.append(("foot skating (" + fs["rule"] + "; joints " + ", ".join(fs["joints"]) + ")", rows))
+        fl = q.get("floor")
+        if fl:
+            rows = [("each second's lowest foot", "p5", "p95", "min", "max")]
+            rows.append(("output", _f(fl["output_p5"]), _f(fl["output_p95"]), _f(fl["output_min"]), _f(fl["output_max"])))
+            rows.append(("source", _f(fl["source_p5"]), _f(fl["source_p95"]), _f(fl["source_min"]), _f(fl["source_max"])))
+            rows.append((f"seconds within source range ± {fl['margin_share_of_body_height']:.0%} of body height",
+                         _f(fl["within"]), "", "", ""))
+            sections.append(("floor (file units, up)", rows))
         r = q.get("root")
         if r:
             rows = [("metric", "value")]
@@ -48,7 +55,7 @@ def format_report(rep: dict) -> list[tuple[str, list[tuple[str, ...]]]]:
                      ("largest / source p99.9", _f(r["max_ratio"], 2)),
                      (f"jumps (> {r['jump_factor']:g} × source p99.9)", str(r["jumps"])),
                      ("jump frames", ", ".join(map(str, r["jump_frames"])) or "none")]
-            sections.append(("root trajectory", rows))
+            sections.append((f"travel joint ({r.get('joint', 'root')}) trajectory", rows))
     if "novelty" in rep:
         n = rep["novelty"]
         rows = [("metric", "value")]

@@ -43,20 +43,42 @@ __all__ = ["lock_feet", "LegState", "RELEASE_S"]
 #: Seconds over which a released foot lock returns to the animation.
 RELEASE_S = 0.2
 #: A lock is given up when its target lies further from the hip than this share of the leg's length.
-REACH = 0.995
-NONE, ANKLE, TOE = 0, 1, 2
+REACH = 1.0
+NONE, ANKLE, TOE, FLAT = 0, 1, 2, 3
 
 
 @dataclass
 class LegState:
-    """One leg's lock after a frame: the pivot (0 none, 1 ankle, 2 toe), the locked positions of ankle and
-    toe (analysis frame; NaN where unset) and a release in progress (offset, frames done)."""
+    """One leg's lock after a frame (analysis frame).
 
-    pivot: int = NONE
+    ``pivot``: 0 none, 1 heel (ankle), 2 toe, 3 flat (both); ``lock_ankle``, ``lock_toe`` and
+    ``lock_rot`` (the flat foot's world rotation) are the held values; ``pos_release`` and ``rot_release``
+    are offsets from the animation being released (ankle position; foot rotation as a rotation vector) with
+    ``release_k`` and ``rot_release_k`` frames of their release done.
+    """
+
+    pivot: int = 0
     lock_ankle: np.ndarray | None = None
     lock_toe: np.ndarray | None = None
-    release: np.ndarray | None = None
+    lock_rot: np.ndarray | None = None
+    pos_release: np.ndarray | None = None
     release_k: int = 0
+    rot_release: np.ndarray | None = None
+    rot_release_k: int = 0
+    given_up: bool = False
+    rolled: bool = False
+    last_target: np.ndarray | None = None     # the frame's ankle output, its offset from the (lifted)
+    last_offset: np.ndarray | None = None     # animation, the foot's rotation offset and the output
+    last_rot: np.ndarray | None = None        # ankle -> toe vector
+    last_toe_vec: np.ndarray | None = None
+    last_foot: np.ndarray | None = None       # the foot's output world rotation (3, 3)
+
+    def copy(self) -> "LegState":
+        c = lambda x: None if x is None else np.array(x, dtype=np.float64, copy=True)   # noqa: E731
+        return LegState(self.pivot, c(self.lock_ankle), c(self.lock_toe), c(self.lock_rot), c(self.pos_release),
+                        self.release_k, c(self.rot_release), self.rot_release_k, self.given_up, self.rolled,
+                        c(self.last_target), c(self.last_offset), c(self.last_rot), c(self.last_toe_vec),
+                        c(self.last_foot))
 
 
 def _chain(skel: Skeleton, joints) -> list[int]:
@@ -89,35 +111,38 @@ def chain_kinematics(rig: Rig, ch: np.ndarray, joints) -> tuple[dict, dict]:
 
 
 def _pivots(contacts: np.ndarray, names: list[str], skel: Skeleton, rig: Rig) -> np.ndarray:
-    """Pivot per frame and leg (T, n_legs)."""
+    """Pivot per frame and leg (T, n_legs): heel, toe or flat (both planted)."""
     col = {n: k for k, n in enumerate(names)}
     T = contacts.shape[0]
     out = np.zeros((T, len(rig.legs)), dtype=np.int8)
     for i, lg in enumerate(rig.legs):
         ca = contacts[:, col[skel.names[lg.ankle]]] if skel.names[lg.ankle] in col else np.zeros(T, bool)
         ce = contacts[:, col[skel.names[lg.toe]]] if lg.toe >= 0 and skel.names[lg.toe] in col else np.zeros(T, bool)
-        out[:, i] = np.where(ca, ANKLE, np.where(ce, TOE, NONE))
+        out[:, i] = np.where(ca & ce, FLAT, np.where(ca, ANKLE, np.where(ce, TOE, NONE)))
     return out
 
 
-def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
-    m = np.concatenate([[False], np.asarray(mask, dtype=bool), [False]])
-    d = np.diff(m.astype(np.int8))
-    return list(zip(np.flatnonzero(d == 1).tolist(), np.flatnonzero(d == -1).tolist()))
+def _rotvec_R(v: np.ndarray) -> np.ndarray:
+    return rot.Q2R(rot.qexp(v))
 
 
-def _plan_leg(piv: np.ndarray, aff: np.ndarray, A: np.ndarray, E: np.ndarray | None, floor_a, floor_e,
-              R: int, st: LegState, hip: np.ndarray, reach: float):
-    """Ankle targets (T, 3), where they apply (T,), and the leg state after every frame.
+def _R_rotvec(R: np.ndarray) -> np.ndarray:
+    return rot.qlog(rot.R2Q(R))
 
-    A lock whose target the leg cannot reach from the (animated) ``hip`` (further than ``reach``) is
-    released there, and not taken again before its contact ends.
+
+def _plan_leg(piv: np.ndarray, aff: np.ndarray, A: np.ndarray, E: np.ndarray | None, G: np.ndarray,
+              floor_a, floor_e, R: int, st: LegState, hip: np.ndarray, reach: float, keep_states: bool = True):
+    """Per frame: the ankle target (T, 3), the foot's world-rotation offset (T, 3, rotation vectors), where
+    they apply (T,), and the leg state after the frame.
+
+    ``A``/``E`` are the animated ankle and toe, ``G`` the animated foot rotation (T, 3, 3).  A lock whose
+    target the leg cannot reach from the animated ``hip`` (further than ``reach``) is released there and
+    not taken again before its contact ends.  Without ``keep_states`` only the last frame's state is kept.
     """
     T = len(piv)
-    given_up = rolled = False
     tgt = A.copy()
+    rv = np.zeros((T, 3))
     active = np.zeros(T, dtype=bool)
-    # the floor, in frames that are not plain source frames
     lift = np.zeros(T)
     if floor_a is not None:
         lift = np.maximum(lift, floor_a - A[:, 1])
@@ -126,102 +151,146 @@ def _plan_leg(piv: np.ndarray, aff: np.ndarray, A: np.ndarray, E: np.ndarray | N
     lift = np.where(aff, np.maximum(lift, 0.0), 0.0)
     Al = A.copy()
     Al[:, 1] += lift
-    Ed = None if E is None else E - A                           # ankle -> toe, as animated
-    pv = np.zeros(T, dtype=np.int8)
-    la = np.full((T, 3), np.nan)
-    lt = np.full((T, 3), np.nan)
-    rel = np.full((T, 3), np.nan)
-    relk = np.zeros(T, dtype=np.int64)
-    # state entering frame 0
-    pivot, lock_a, lock_t = st.pivot, st.lock_ankle, st.lock_toe
-    r_off, r_k = st.release, st.release_k
+    Ed = np.zeros((T, 3)) if E is None else E - A                # ankle -> toe, as animated
+    has_toe = E is not None
+    st = st.copy()
+    states = [None] * T
+    ident = np.zeros(3)
+
+    def cur_rot(t):                 # the foot's rotation offset in frame t if nothing holds it
+        if st.rot_release is not None:
+            return st.rot_release * h0(min(st.rot_release_k, R) / R)
+        return ident
+
     t = 0
     while t < T:
         p = int(piv[t])
+        if not has_toe and p in (TOE, FLAT):
+            p = ANKLE if p == FLAT else NONE
         if p == NONE:
-            given_up = False
-        if p != ANKLE:
-            rolled = False
-        elif rolled:
+            st.given_up = False
+        if p not in (ANKLE, FLAT):
+            st.rolled = False
+        elif st.rolled:
             p = TOE                                        # rolled onto the toe: the toe stays the pivot
-        releasing = r_off is not None and r_k < R
-        engaged = pivot != NONE
-        if p != NONE and not engaged and not given_up:
-            # a contact starts (or goes on) here: lock it if this frame is not shown as it is or a release runs
-            if aff[t] or releasing:
-                cur = Al[t] + (r_off * h0(r_k / R) if releasing else 0.0)
-                if p == ANKLE:
-                    lock_a = cur.copy()
-                    if floor_a is not None:
-                        lock_a[1] = max(lock_a[1], floor_a)
-                else:
-                    lock_t = cur + Ed[t]
-                    if floor_e is not None:
-                        lock_t[1] = max(lock_t[1], floor_e)
-                pivot, engaged = p, True
-                r_off, releasing = None, False
-        if engaged and p == NONE:                          # the contact ends: release from the last target
-            r_off, r_k, releasing = tgt[t - 1] - Al[t - 1] if t > 0 else np.zeros(3), 0, True
-            pivot, engaged, lock_a, lock_t = NONE, False, None, None
-        if engaged and p != pivot:                         # heel off / heel down: lock the new pivot where it is
-            prev_tgt = tgt[t - 1] if t > 0 else (lock_a if pivot == ANKLE else Al[t] + (lock_t - (Al[t] + Ed[t])))
-            if p == TOE:
-                lock_t = prev_tgt + (Ed[t - 1] if t > 0 else Ed[t])
-                if floor_e is not None:
-                    lock_t[1] = max(lock_t[1], floor_e)
+        engaged = st.pivot != NONE
+        releasing = st.pos_release is not None or st.rot_release is not None
+        if not engaged and not releasing and not aff[t] and p == NONE and lift[t] == 0:
+            # plain frames with nothing to hold or release: skip ahead
+            nxt = t + 1
+            while nxt < T and not aff[nxt] and piv[nxt] == NONE:
+                nxt += 1
+            rng = range(t, nxt) if keep_states else range(nxt - 1, nxt) if nxt == T else range(0)
+            for i in rng:                  # plain frames: the output is the animation
+                st.last_target, st.last_offset, st.last_rot = A[i].copy(), ident.copy(), ident.copy()
+                st.last_toe_vec, st.last_foot = Ed[i].copy(), G[i].copy()
+                states[i] = st.copy()
+            st.last_target, st.last_offset, st.last_rot = A[nxt - 1].copy(), ident.copy(), ident.copy()
+            st.last_toe_vec, st.last_foot = Ed[nxt - 1].copy(), G[nxt - 1].copy()
+            t = nxt
+            continue
+        prev_ankle = st.last_target                     # the previous frame's output (None before any)
+        if p != NONE and not engaged and not st.given_up and (aff[t] or releasing):
+            # a contact to hold: lock the pivot where the output has it now
+            off = st.pos_release * h0(min(st.release_k, R) / R) if st.pos_release is not None else ident
+            ankle = Al[t] + off
+            Rf = _rotvec_R(cur_rot(t)) @ G[t]
+            toe = ankle + _rotvec_R(cur_rot(t)) @ Ed[t]
+            st.lock_ankle = ankle.copy() if p in (ANKLE, FLAT) else None
+            st.lock_toe = toe.copy() if p in (TOE, FLAT) else None
+            st.lock_rot = Rf if p == FLAT else None
+            if p == FLAT:
+                st.rot_release = None
+            st.pivot, engaged = p, True
+            st.pos_release = None
+        elif engaged and p == NONE:                        # the contact ends: release from the last output
+            st.pos_release = st.last_offset.copy() if st.last_offset is not None else ident.copy()
+            st.release_k = 0
+            if st.last_rot is not None and np.any(st.last_rot != 0):
+                st.rot_release, st.rot_release_k = st.last_rot.copy(), 0
+            st.pivot, st.lock_ankle, st.lock_toe, st.lock_rot, engaged = NONE, None, None, None, False
+        elif engaged and p != st.pivot:                   # heel down, heel off, foot flat: lock where it is now
+            r_prev = st.last_rot if st.last_rot is not None else cur_rot(t)
+            ankle = prev_ankle if prev_ankle is not None else (st.lock_ankle if st.lock_ankle is not None else Al[t])
+            toe = ankle + (st.last_toe_vec if st.last_toe_vec is not None else _rotvec_R(r_prev) @ Ed[t])
+            if p in (ANKLE, FLAT):
+                st.lock_ankle = ankle.copy()
+            if p in (TOE, FLAT):
+                st.lock_toe = toe.copy()
+            if p == FLAT:
+                st.lock_rot = st.last_foot.copy() if st.last_foot is not None else _rotvec_R(r_prev) @ G[t]
+                st.rot_release = None
             else:
-                lock_a = prev_tgt.copy()
-                if floor_a is not None:
-                    lock_a[1] = max(lock_a[1], floor_a)
-            pivot = p
-        if engaged and pivot == ANKLE and Ed is not None and floor_e is not None and lock_a[1] + Ed[t, 1] < floor_e:
-            # a held heel would push the toe into the floor: the foot rolls onto its toe, which holds from here
-            lock_t = lock_a + Ed[t]
-            lock_t[1] = floor_e
-            pivot, rolled = TOE, True
-        if engaged:
-            tgt[t] = lock_a if pivot == ANKLE else Al[t] + (lock_t - (Al[t] + Ed[t]))
-            if np.linalg.norm(tgt[t] - hip[t]) > reach:      # out of the leg's reach: let go, smoothly
-                r_off, r_k, releasing = (tgt[t - 1] if t > 0 else tgt[t]) - Al[t - 1 if t > 0 else t], 0, True
-                pivot, engaged, lock_a, lock_t, given_up = NONE, False, None, None, True
-        if engaged:
-            active[t] = True
-        elif releasing:
-            r_k += 1
-            tgt[t] = Al[t] + r_off * h0(r_k / R)
-            low = max(0.0 if floor_a is None else floor_a - tgt[t, 1],
-                      0.0 if Ed is None or floor_e is None else floor_e - tgt[t, 1] - Ed[t, 1])
-            tgt[t, 1] += max(low, 0.0)
-            active[t] = True
-            if r_k >= R:
-                r_off, releasing = None, False
+                if st.pivot == FLAT and np.any(r_prev != 0):
+                    st.rot_release, st.rot_release_k = r_prev.copy(), 0
+                st.lock_rot = None
+            st.pivot = p
+        # ---- this frame's output
+        if st.pivot == FLAT:
+            r = _R_rotvec(st.lock_rot @ G[t].T)
         else:
-            tgt[t] = Al[t]
-            active[t] = bool(lift[t] > 0)
-            if not aff[t] and not releasing and not given_up:
-                # plain frames with nothing to hold: jump ahead to the next frame that may change that
-                nxt = t + 1
-                while nxt < T and not aff[nxt] and piv[nxt] == NONE:
-                    tgt[nxt] = Al[nxt]
-                    nxt += 1
-                if nxt > t + 1:
-                    pv[t:nxt] = NONE
-                    t = nxt
-                    continue
-        pv[t] = pivot
-        if lock_a is not None:
-            la[t] = lock_a
-        if lock_t is not None:
-            lt[t] = lock_t
-        if r_off is not None:
-            rel[t] = r_off
-            relk[t] = r_k
+            if st.rot_release is not None:
+                st.rot_release_k += 1
+            r = cur_rot(t)
+            if st.rot_release is not None and st.rot_release_k >= R:
+                st.rot_release = None
+        if engaged:
+            if st.pivot in (ANKLE, FLAT):
+                a_t = st.lock_ankle
+                if (st.pivot == ANKLE and has_toe and floor_e is not None
+                        and a_t[1] + (_rotvec_R(r) @ Ed[t])[1] < floor_e):
+                    # a held heel would push the toe into the floor: the foot rolls onto its toe
+                    st.lock_toe = a_t + _rotvec_R(r) @ Ed[t]
+                    st.lock_toe[1] = floor_e
+                    st.pivot, st.rolled = TOE, True
+                    a_t = st.lock_toe - _rotvec_R(r) @ Ed[t]
+            else:
+                a_t = st.lock_toe - _rotvec_R(r) @ Ed[t]
+            if np.linalg.norm(a_t - hip[t]) > reach and st.pivot in (ANKLE, FLAT) and has_toe and piv[t] in (TOE, FLAT):
+                # the heel cannot stay where it is but the toe is planted: heel off, the foot turns about its toe
+                r_prev = st.last_rot if st.last_rot is not None else r
+                st.lock_toe = (prev_ankle if prev_ankle is not None else a_t) + (
+                    st.last_toe_vec if st.last_toe_vec is not None else _rotvec_R(r_prev) @ Ed[t])
+                if st.pivot == FLAT and np.any(r_prev != 0):
+                    st.rot_release, st.rot_release_k = r_prev.copy(), 0
+                    r = cur_rot(t)
+                st.pivot, st.lock_ankle, st.lock_rot, st.rolled = TOE, None, None, True
+                a_t = st.lock_toe - _rotvec_R(r) @ Ed[t]
+            if np.linalg.norm(a_t - hip[t]) > reach:      # out of the leg's reach: let go, smoothly
+                a_t = prev_ankle if prev_ankle is not None else a_t
+                st.pos_release, st.release_k = a_t - Al[t], 0
+                if np.any(r != 0):
+                    st.rot_release, st.rot_release_k = r.copy(), 0
+                st.pivot, st.lock_ankle, st.lock_toe, st.lock_rot, st.given_up = NONE, None, None, None, True
+                engaged = False
+        if engaged:
+            tgt[t] = a_t
+        else:
+            if st.pos_release is not None:
+                st.release_k += 1
+                tgt[t] = Al[t] + st.pos_release * h0(min(st.release_k, R) / R)
+                if st.release_k >= R:
+                    st.pos_release = None
+            else:
+                tgt[t] = Al[t]
+            if floor_a is not None:
+                tgt[t, 1] = max(tgt[t, 1], floor_a)
+            if has_toe and floor_e is not None:
+                tgt[t, 1] = max(tgt[t, 1], floor_e - (_rotvec_R(r) @ Ed[t])[1])
+        rv[t] = r
+        active[t] = engaged or bool(np.any(tgt[t] != A[t])) or bool(np.any(r != 0))
+        st.last_target, st.last_offset, st.last_rot = tgt[t].copy(), tgt[t] - Al[t], r.copy()
+        Rr = _rotvec_R(r)
+        st.last_toe_vec, st.last_foot = Rr @ Ed[t], Rr @ G[t]
+        if keep_states or t == T - 1:
+            states[t] = st.copy()
         t += 1
-    return tgt, active, (pv, la, lt, rel, relk)
+    return tgt, rv, active, states
 
 
 def lock_feet(rig: Rig, out: np.ndarray, raw_lo: np.ndarray, contacts: np.ndarray | None, names: list[str],
-              floor: list, aff: np.ndarray, fps: float, states: list[LegState] | None, write_euler) -> list:
+              floor: list, aff: np.ndarray, fps: float, states: list[LegState] | None, write_euler,
+              keep_states: bool = True) -> list:
     """Hold planted feet in ``out`` (channels, modified in place); returns per-frame leg-state arrays.
 
     ``raw_lo`` are the source channels of the frames shown (Euler references); ``write_euler(rows, joint,
@@ -235,7 +304,7 @@ def lock_feet(rig: Rig, out: np.ndarray, raw_lo: np.ndarray, contacts: np.ndarra
     piv = _pivots(contacts, names, skel, rig)
     fl = {skel.names[j]: f for j, f in zip(rig.contact_joints, floor or [])} if floor else {}
     R = max(1, int(round(RELEASE_S * fps)))
-    need = aff.any() or any(s.pivot != NONE or s.release is not None for s in states)
+    need = aff.any() or any(s.pivot != NONE or s.pos_release is not None or s.rot_release is not None for s in states)
     if not need:
         return []
     joints = [j for lg in rig.legs for j in (lg.hip, lg.knee, lg.ankle, lg.toe) if j >= 0]
@@ -246,11 +315,11 @@ def lock_feet(rig: Rig, out: np.ndarray, raw_lo: np.ndarray, contacts: np.ndarra
         E = P[lg.toe] if lg.toe >= 0 else None
         reach = REACH * float(np.median(np.linalg.norm(P[lg.knee] - P[lg.hip], axis=-1)
                                         + np.linalg.norm(A - P[lg.knee], axis=-1)))
-        tgt, active, arrays = _plan_leg(piv[:, i], aff, A, E, fl.get(skel.names[lg.ankle]),
-                                        fl.get(skel.names[lg.toe]) if lg.toe >= 0 else None, R, states[i],
-                                        P[lg.hip], reach)
-        per_leg.append(arrays)
-        rows = np.flatnonzero(active & (np.linalg.norm(tgt - A, axis=1) > 0))
+        tgt, rv, active, leg_states = _plan_leg(piv[:, i], aff, A, E, G[lg.ankle], fl.get(skel.names[lg.ankle]),
+                                                fl.get(skel.names[lg.toe]) if lg.toe >= 0 else None, R,
+                                                states[i], P[lg.hip], reach, keep_states)
+        per_leg.append(leg_states)
+        rows = np.flatnonzero(active)
         if rows.size == 0:
             continue
         a, b, c = P[lg.hip][rows], P[lg.knee][rows], A[rows]
@@ -258,19 +327,15 @@ def lock_feet(rig: Rig, out: np.ndarray, raw_lo: np.ndarray, contacts: np.ndarra
         Gh = H @ G[lg.hip][rows]
         Gk = H @ K @ G[lg.knee][rows]
         Gp = G[skel.parents[lg.hip]][rows]
+        Ga = _rotvec_R(rv[rows]) @ G[lg.ankle][rows]          # the foot: its animated world pose, or held
         write_euler(rows, lg.hip, np.swapaxes(Gp, -1, -2) @ Gh)
         write_euler(rows, lg.knee, np.swapaxes(Gh, -1, -2) @ Gk)
-        write_euler(rows, lg.ankle, np.swapaxes(Gk, -1, -2) @ G[lg.ankle][rows])     # the foot keeps its world pose
+        write_euler(rows, lg.ankle, np.swapaxes(Gk, -1, -2) @ Ga)
     return per_leg
 
 
 def leg_states_at(per_leg: list, t: int) -> list[LegState] | None:
-    """The :class:`LegState` of every leg after output frame ``t`` (None without locks)."""
-    if not per_leg:
+    """The :class:`LegState` of every leg after output frame ``t`` (None without locks or when not kept)."""
+    if not per_leg or any(states[t] is None for states in per_leg):
         return None
-    out = []
-    for pv, la, lt, rel, relk in per_leg:
-        out.append(LegState(int(pv[t]), None if np.isnan(la[t, 0]) else la[t].copy(),
-                            None if np.isnan(lt[t, 0]) else lt[t].copy(),
-                            None if np.isnan(rel[t, 0]) else rel[t].copy(), int(relk[t])))
-    return out
+    return [states[t] for states in per_leg]

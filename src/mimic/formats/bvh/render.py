@@ -47,7 +47,6 @@ import numpy as np
 from ...errors import MimicError
 from ...ops import rotations as rot
 from ...ops.inertialize import quintic_decay
-from ...ops.skeleton import Skeleton
 from ...params import PARAMS
 from ...timeline import Timeline
 from ..base import Source, stream_rates_of, timeline_streams
@@ -98,14 +97,6 @@ class RenderState:
     feet: list | None = None          # per leg, a :class:`~mimic.formats.bvh.feet.LegState`
 
 
-def _rig_of(meta: dict, skel: Skeleton) -> Rig:
-    if "rig" in meta:
-        return Rig.from_meta(skel, meta["rig"])
-    # a source from before travel-joint detection: the root travels, +Z forward
-    return Rig(skeleton=skel, travel=0, up=str(meta.get("up", "y")), forward=[0.0, 0.0, 1.0],
-               local_up=[0.0, 1.0, 0.0])
-
-
 class BVHRenderer:
     """Renders timelines of one BVH source (``render_channels`` is one call of it)."""
 
@@ -113,8 +104,8 @@ class BVHRenderer:
         if source.format != "bvh":
             raise MimicError(f"cannot render a {source.format} model as BVH")
         meta = source.meta
-        self.skel = skel = Skeleton.from_meta(meta["skeleton"])
-        self.rig = rig = _rig_of(meta, skel)
+        self.rig = rig = Rig.of_source(meta)
+        self.skel = skel = rig.skeleton
         mode = transition or getattr(source, "transition", None) or PARAMS["transition"].default
         if mode not in TRANSITIONS:
             raise MimicError(f"transition must be one of {', '.join(TRANSITIONS)}, got {mode!r}")
@@ -273,7 +264,7 @@ class BVHRenderer:
             self._write_rotations(out, lo, rows, q, np.array(others, dtype=np.int64))
         aff = f | has_prev
         per_leg = [] if not self.feet else lock_feet(rig, out, None, self._contacts(timeline), self.contact_names, self.floor, aff, self.fps,
-                            None if state is None else state.feet, self._write_local)
+                            None if state is None else state.feet, self._write_local, keep_states=with_states)
         if not with_states:
             return out
         states = [RenderState(root[t].copy(), float(psi[t]), inert_states[t], float(timeline.pos[t]),

@@ -191,6 +191,16 @@ class Rig:
                 "body_height": float(self.body_height)}
 
     @classmethod
+    def of_source(cls, source_meta: dict) -> "Rig":
+        """The rig of a BVH source's metadata (a source from before rig detection: the root travels, +Z
+        forward, no feet)."""
+        skel = Skeleton.from_meta(source_meta["skeleton"])
+        if "rig" in source_meta:
+            return cls.from_meta(skel, source_meta["rig"])
+        return cls(skeleton=skel, travel=0, up=up_key(source_meta.get("up", "y")), forward=[0.0, 0.0, 1.0],
+                   local_up=[0.0, 1.0, 0.0])
+
+    @classmethod
     def from_meta(cls, skeleton: Skeleton, d: dict) -> "Rig":
         try:
             return cls(skeleton=skeleton, travel=int(d["travel"]), up=str(d["up"]),
