@@ -87,3 +87,41 @@ def test_reaches_any_reachable_target_and_keeps_the_bones(a, db, dc, dt):
         assert np.linalg.norm(c2 - t) <= abs(d - np.clip(d, lo, hi)) + 1e-5 * (l1 + l2)
         if d > 1e-6:
             np.testing.assert_allclose(np.cross(c2 - a, dt) / max(d, 1e-12), 0.0, atol=1e-6 * (l1 + l2))
+
+
+def test_a_hinge_axis_bends_a_nearly_straight_leg_the_same_way_every_time():
+    """Near full extension the bend plane of the input is noise; about the hinge the knee goes forward."""
+    a = np.zeros(3)
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        wobble = rng.normal(scale=1e-7, size=3)
+        b, c = np.array([0, -1.0, 0]) + wobble, np.array([0, -2.0, 1e-6]) - wobble
+        t = np.array([0.0, -1.6, 0.0])
+        H, K, reached = two_bone_ik(a, b, c, t, axis=np.array([1.0, 0, 0]))   # +X turn closes: ankle goes back
+        b2, c2 = _pose(H, K, a, b, c)
+        np.testing.assert_allclose(c2, t, atol=1e-9)
+        assert b2[2] > 0.5                       # the knee forward, ankle behind: the same side each time
+
+
+@settings(max_examples=100, deadline=None)
+@given(vec, vec, vec, vec, vec)
+def test_about_any_hinge_the_target_is_reached_where_the_hinge_circle_allows(a, db, dc, dt, ax):
+    """The shank need not be perpendicular to the hinge: the turn about it is solved exactly."""
+    b, c = a + db, a + db + dc
+    l1, l2 = np.linalg.norm(db), np.linalg.norm(dc)
+    if min(l1, l2) < 0.05 or np.linalg.norm(ax) < 0.1:
+        return
+    ax = ax / np.linalg.norm(ax)
+    u_perp = dc - np.dot(dc, ax) * ax
+    if np.linalg.norm(u_perp) < 0.2 * l2:
+        return
+    t = a + dt
+    H, K, reached = two_bone_ik(a, b, c, t, axis=ax)
+    b2, c2 = _pose(H, K, a, b, c)
+    np.testing.assert_allclose(c2, reached, atol=1e-9)
+    # the distances the hinge circle can give: the ankle's distance from the hip along the circle
+    th = np.linspace(-np.pi, np.pi, 2001)
+    circ = np.array([np.linalg.norm(b + axis_angle_R(ax, x) @ dc - a) for x in th])
+    d = np.linalg.norm(dt)
+    if circ.min() + 1e-3 < d < circ.max() - 1e-3 and abs(l1 - l2) + 1e-3 < d < l1 + l2 - 1e-3:
+        np.testing.assert_allclose(c2, t, atol=1e-7)

@@ -17,7 +17,7 @@ stretched (to ``l1 + l2`` less a hair, so it never locks straight) along the
 line from the hip to the target; one too close is reached with the knee as
 bent as ``|l1 − l2|`` allows.  The knee keeps bending to the side it bends
 to in the input; for a straight input leg ``pole`` (a direction the knee
-should point to) chooses the side.
+should point to) chooses the side, and a hinge ``axis`` fixes it always.
 """
 from __future__ import annotations
 
@@ -71,7 +71,27 @@ def rotation_between(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     return axis_angle_R(axis, np.arctan2(s, c))          # 0 or π where u and v are parallel
 
 
-def two_bone_ik(a, b, c, t, pole=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _hinge_angle(a, b, c, m, d, guess):
+    """The turn θ of the shank about the hinge ``m`` (through the knee ``b``) that puts the ankle at distance
+    ``d`` from the hip ``a``, exactly (the shank need not be perpendicular to the hinge): of the two
+    solutions of ``A cos θ + B sin θ = C`` the one nearest ``guess``; where ``d`` is not reachable on the
+    hinge's circle, the nearest distance it has."""
+    u = c - b
+    w = b - a
+    up = np.sum(u * m, axis=-1, keepdims=True) * m
+    uq = u - up
+    A = np.sum(w * uq, axis=-1)
+    B = np.sum(w * np.cross(m, uq), axis=-1)
+    Cc = 0.5 * (d * d - np.sum(w * w, axis=-1) - np.sum(u * u, axis=-1)) - np.sum(w * up, axis=-1)
+    r = np.hypot(A, B)
+    phi = np.arctan2(B, A)
+    delta = np.arccos(np.clip(Cc / np.maximum(r, 1e-300), -1.0, 1.0))
+    th1, th2 = phi + delta, phi - delta
+    wrap = lambda x: (x + np.pi) % (2 * np.pi) - np.pi   # noqa: E731
+    return np.where(np.abs(wrap(th1 - guess)) <= np.abs(wrap(th2 - guess)), th1, th2)
+
+
+def two_bone_ik(a, b, c, t, pole=None, axis=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """World rotations ``(H, K)`` at hip and knee and the ankle position reached (see the module docstring).
 
     Parameters
@@ -80,6 +100,10 @@ def two_bone_ik(a, b, c, t, pole=None) -> tuple[np.ndarray, np.ndarray, np.ndarr
     t : (..., 3) ankle target
     pole : (..., 3) or None
         Direction the knee points to, used where the input leg is straight.
+    axis : (..., 3) or None
+        The knee's hinge axis in world space, oriented so that turning the shank about it by a positive
+        angle bends the knee (closes it).  Given, the knee turns about it alone — stable where the leg is
+        nearly straight and its bend plane is ill-defined; the input should bend about it.
     """
     a, b, c, t = (np.asarray(x, dtype=np.float64) for x in (a, b, c, t))
     l1 = np.linalg.norm(b - a, axis=-1)
@@ -94,6 +118,9 @@ def two_bone_ik(a, b, c, t, pole=None) -> tuple[np.ndarray, np.ndarray, np.ndarr
     beta1 = np.arccos(np.clip((l1 * l1 + l2 * l2 - d * d) / np.maximum(2 * l1 * l2, 1e-300), -1.0, 1.0))
     m, s = _unit(np.cross(c - b, a - b))          # turning c - b about m moves it towards a - b (closes the knee)
     straight = s < 1e-9 * np.maximum(l1 * l2, 1e-300)
+    if axis is not None:
+        m = _unit(np.broadcast_to(np.asarray(axis, dtype=np.float64), m.shape))[0]
+        straight = np.zeros_like(straight)
     if np.any(straight):
         if pole is None:
             alt = _perpendicular(u_ab)
@@ -102,7 +129,10 @@ def two_bone_ik(a, b, c, t, pole=None) -> tuple[np.ndarray, np.ndarray, np.ndarr
             alt = _unit(np.cross(np.asarray(pole, dtype=np.float64) * -1.0, u_ab))[0]
             alt = np.where((np.linalg.norm(alt, axis=-1) > 0.5)[..., None], alt, _perpendicular(u_ab))
         m = np.where(straight[..., None], alt, m)
-    K = axis_angle_R(m, beta0 - beta1)
+    ang = beta0 - beta1
+    if axis is not None:
+        ang = _hinge_angle(a, b, c, m, d, ang)
+    K = axis_angle_R(m, ang)
     c1 = b + (K @ (c - b)[..., None])[..., 0]
     H = rotation_between(c1 - a, t - a)
     reached = a + (H @ (c1 - a)[..., None])[..., 0]

@@ -9,8 +9,9 @@ the toe if the toe is, else none.
   (inside a transition or a time warp), or while a previous lock is still
   being released, is **locked** from that frame until it ends: the pivot's
   world position is held (the ankle at its lock; with the toe as pivot the
-  foot is moved so the toe stays at its lock).  When the pivot changes from
-  ankle to toe (heel off) or back, the new pivot is locked where it stands.
+  foot is moved so the toe stays at its lock; with the foot flat, ankle,
+  toe and the foot's orientation).  When the pivot changes (heel off, heel
+  down), the new pivot is locked where it stands.
 * When the contact ends the lock is **released** smoothly: the offset from
   the animated ankle decays to zero over :data:`RELEASE_S` (the quintic
   :func:`~mimic.ops.inertialize.h0`).
@@ -18,10 +19,15 @@ the toe if the toe is, else none.
   the source (``source_meta["contacts"]["floor"]``): in those frames the
   ankle target is raised where the ankle or toe would be lower.
 * Two-bone IK (:func:`mimic.ops.ik.two_bone_ik`) on hip, knee and ankle
-  moves the ankle to its target; the foot keeps its world orientation.  A
-  target further from the hip than :data:`REACH` of the leg's length cannot
-  be held: the lock is released there (the foot follows the animation
-  again, smoothly) and is not taken again before that contact ends.
+  moves the ankle to its target, the knee turning about its own hinge
+  (:func:`knee_hinge`, from the source: a straight leg's bend plane is
+  noise, and a knee that flips plane jerks); the foot keeps its world
+  orientation (held while the foot is flat).  Where a held foot is a little beyond the
+  leg's reach (:data:`REACH`), the whole body sinks just enough (at most
+  :data:`DROP_MAX` of the leg, released smoothly over :data:`RELEASE_S`),
+  the other feet kept where they are; a lock needing more cannot be held:
+  it is released there (the foot follows the animation again, smoothly)
+  and is not taken again before that contact ends.
 
 Source frames shown as they are, outside locks and releases, are not touched,
 so plain playback reproduces the source exactly.
@@ -38,12 +44,25 @@ from ...ops.inertialize import h0
 from ...ops.skeleton import Skeleton
 from .rig import Rig
 
-__all__ = ["lock_feet", "LegState", "RELEASE_S"]
+__all__ = ["lock_feet", "LegState", "RELEASE_S", "knee_hinge"]
 
 #: Seconds over which a released foot lock returns to the animation.
 RELEASE_S = 0.2
-#: A lock is given up when its target lies further from the hip than this share of the leg's length.
-REACH = 1.0
+#: The leg never stretches beyond this share of its length (the knee keeps a hair of bend).
+REACH = 0.999
+#: To keep a locked foot in reach the whole body may sink by up to this share of the leg's length; a lock
+#: needing more (or out of reach horizontally) is released.
+DROP_MAX = 0.04
+
+
+def needed_drop(v: np.ndarray, reach: float) -> np.ndarray:
+    """How far the hip must sink (along -Y) for targets ``hip + v`` (..., 3) to lie within ``reach`` of it
+    (0: in reach now; inf: out of reach whatever the sinking)."""
+    v = np.asarray(v, dtype=np.float64)
+    h2 = v[..., 0] ** 2 + v[..., 2] ** 2
+    room = np.sqrt(np.maximum(reach * reach - h2, 0.0))
+    d = np.maximum(-v[..., 1] - room, 0.0)
+    return np.where((h2 >= reach * reach) | (v[..., 1] > room), np.inf, d)
 NONE, ANKLE, TOE, FLAT = 0, 1, 2, 3
 
 
@@ -131,7 +150,8 @@ def _R_rotvec(R: np.ndarray) -> np.ndarray:
 
 
 def _plan_leg(piv: np.ndarray, aff: np.ndarray, A: np.ndarray, E: np.ndarray | None, G: np.ndarray,
-              floor_a, floor_e, R: int, st: LegState, hip: np.ndarray, reach: float, keep_states: bool = True):
+              floor_a, floor_e, R: int, st: LegState, hip: np.ndarray, reach: float, keep_states: bool = True,
+              drop_max: float = 0.0):
     """Per frame: the ankle target (T, 3), the foot's world-rotation offset (T, 3, rotation vectors), where
     they apply (T,), and the leg state after the frame.
 
@@ -196,6 +216,10 @@ def _plan_leg(piv: np.ndarray, aff: np.ndarray, A: np.ndarray, E: np.ndarray | N
             ankle = Al[t] + off
             Rf = _rotvec_R(cur_rot(t)) @ G[t]
             toe = ankle + _rotvec_R(cur_rot(t)) @ Ed[t]
+            if floor_a is not None:
+                ankle[1] = max(ankle[1], floor_a)
+            if floor_e is not None:
+                toe[1] = max(toe[1], floor_e)
             st.lock_ankle = ankle.copy() if p in (ANKLE, FLAT) else None
             st.lock_toe = toe.copy() if p in (TOE, FLAT) else None
             st.lock_rot = Rf if p == FLAT else None
@@ -246,7 +270,8 @@ def _plan_leg(piv: np.ndarray, aff: np.ndarray, A: np.ndarray, E: np.ndarray | N
                     a_t = st.lock_toe - _rotvec_R(r) @ Ed[t]
             else:
                 a_t = st.lock_toe - _rotvec_R(r) @ Ed[t]
-            if np.linalg.norm(a_t - hip[t]) > reach and st.pivot in (ANKLE, FLAT) and has_toe and piv[t] in (TOE, FLAT):
+            if (needed_drop(a_t - hip[t], reach) > drop_max and st.pivot in (ANKLE, FLAT) and has_toe
+                    and piv[t] in (TOE, FLAT)):
                 # the heel cannot stay where it is but the toe is planted: heel off, the foot turns about its toe
                 r_prev = st.last_rot if st.last_rot is not None else r
                 st.lock_toe = (prev_ankle if prev_ankle is not None else a_t) + (
@@ -256,7 +281,7 @@ def _plan_leg(piv: np.ndarray, aff: np.ndarray, A: np.ndarray, E: np.ndarray | N
                     r = cur_rot(t)
                 st.pivot, st.lock_ankle, st.lock_rot, st.rolled = TOE, None, None, True
                 a_t = st.lock_toe - _rotvec_R(r) @ Ed[t]
-            if np.linalg.norm(a_t - hip[t]) > reach:      # out of the leg's reach: let go, smoothly
+            if needed_drop(a_t - hip[t], reach) > drop_max:      # out of the leg's reach: let go, smoothly
                 a_t = prev_ankle if prev_ankle is not None else a_t
                 st.pos_release, st.release_k = a_t - Al[t], 0
                 if np.any(r != 0):
@@ -290,40 +315,61 @@ def _plan_leg(piv: np.ndarray, aff: np.ndarray, A: np.ndarray, E: np.ndarray | N
 
 def lock_feet(rig: Rig, out: np.ndarray, raw_lo: np.ndarray, contacts: np.ndarray | None, names: list[str],
               floor: list, aff: np.ndarray, fps: float, states: list[LegState] | None, write_euler,
-              keep_states: bool = True) -> list:
-    """Hold planted feet in ``out`` (channels, modified in place); returns per-frame leg-state arrays.
+              keep_states: bool = True, pelvis: tuple | None = None, hinges=None):
+    """Hold planted feet in ``out`` (channels, modified in place).
 
     ``raw_lo`` are the source channels of the frames shown (Euler references); ``write_euler(rows, joint,
-    R_local)`` writes a joint's local rotations on some rows.
+    R_local)`` writes a joint's local rotations on some rows; ``pelvis`` is the sinking state
+    ``(value, peak, k)`` the previous frame ended with; ``hinges`` the knees' flexion axes in their
+    parents' frames (:func:`knee_hinge`), one per leg or None.  Returns per-leg lists of :class:`LegState`, the
+    sinking of the body per frame (T,) and the sinking state after every frame (None where not kept).
     """
     skel = rig.skeleton
     T = out.shape[0]
+    none = ([], np.zeros(T), [None] * T)
     if not rig.legs or contacts is None or contacts.shape[1] == 0:
-        return []
+        return none
     states = states or [LegState() for _ in rig.legs]
+    pelvis = pelvis or (0.0, 0.0, 0)
     piv = _pivots(contacts, names, skel, rig)
     fl = {skel.names[j]: f for j, f in zip(rig.contact_joints, floor or [])} if floor else {}
     R = max(1, int(round(RELEASE_S * fps)))
-    need = aff.any() or any(s.pivot != NONE or s.pos_release is not None or s.rot_release is not None for s in states)
+    need = (aff.any() or pelvis[0] > 0
+            or any(s.pivot != NONE or s.pos_release is not None or s.rot_release is not None for s in states))
     if not need:
-        return []
+        return none
     joints = [j for lg in rig.legs for j in (lg.hip, lg.knee, lg.ankle, lg.toe) if j >= 0]
     P, G = chain_kinematics(rig, out, joints)
-    per_leg = []
+    per_leg, plans, reaches = [], [], []
     for i, lg in enumerate(rig.legs):
         A = P[lg.ankle]
         E = P[lg.toe] if lg.toe >= 0 else None
-        reach = REACH * float(np.median(np.linalg.norm(P[lg.knee] - P[lg.hip], axis=-1)
-                                        + np.linalg.norm(A - P[lg.knee], axis=-1)))
+        length = float(np.median(np.linalg.norm(P[lg.knee] - P[lg.hip], axis=-1) + np.linalg.norm(A - P[lg.knee], axis=-1)))
+        reach = REACH * length
         tgt, rv, active, leg_states = _plan_leg(piv[:, i], aff, A, E, G[lg.ankle], fl.get(skel.names[lg.ankle]),
                                                 fl.get(skel.names[lg.toe]) if lg.toe >= 0 else None, R,
-                                                states[i], P[lg.hip], reach, keep_states)
+                                                states[i], P[lg.hip], reach, keep_states, DROP_MAX * length)
         per_leg.append(leg_states)
-        rows = np.flatnonzero(active)
+        plans.append((tgt, rv, active))
+        reaches.append(reach)
+    # sink the body where a held foot needs it (the largest need over the legs), released smoothly
+    want = np.zeros(T)
+    for (tgt, _, active), lg, reach in zip(plans, rig.legs, reaches):
+        d = np.where(active, needed_drop(tgt - P[lg.hip], reach), 0.0)
+        want = np.maximum(want, np.where(np.isfinite(d), d, 0.0))
+    drop, drop_states = _sink(want, pelvis, R, keep_states)
+    sunk = drop > 0
+    for i, ((tgt, rv, active), lg) in enumerate(zip(plans, rig.legs)):
+        rows = np.flatnonzero(active | sunk)     # a sunk body moves every foot: IK keeps the others in place
         if rows.size == 0:
             continue
-        a, b, c = P[lg.hip][rows], P[lg.knee][rows], A[rows]
-        H, K, _ = two_bone_ik(a, b, c, tgt[rows], pole=b - 0.5 * (a + c))
+        down = np.zeros((rows.size, 3))
+        down[:, 1] = drop[rows]
+        a, b, c = P[lg.hip][rows] - down, P[lg.knee][rows] - down, P[lg.ankle][rows] - down
+        axis = None
+        if hinges is not None and hinges[i] is not None:
+            axis = G[lg.hip][rows] @ hinges[i]      # the knee bends about its own hinge, never flips
+        H, K, _ = two_bone_ik(a, b, c, tgt[rows], pole=b - 0.5 * (a + c), axis=axis)
         Gh = H @ G[lg.hip][rows]
         Gk = H @ K @ G[lg.knee][rows]
         Gp = G[skel.parents[lg.hip]][rows]
@@ -331,7 +377,49 @@ def lock_feet(rig: Rig, out: np.ndarray, raw_lo: np.ndarray, contacts: np.ndarra
         write_euler(rows, lg.hip, np.swapaxes(Gp, -1, -2) @ Gh)
         write_euler(rows, lg.knee, np.swapaxes(Gh, -1, -2) @ Gk)
         write_euler(rows, lg.ankle, np.swapaxes(Gk, -1, -2) @ Ga)
-    return per_leg
+    return per_leg, drop, drop_states
+
+
+def knee_hinge(Q_knee: np.ndarray) -> np.ndarray | None:
+    """A knee's flexion axis in its parent's frame, from its local rotations (n, 4) in the source: the
+    direction of their mean rotation vector (knees bend one way, so the mean points along the hinge and a
+    positive turn about it bends the knee).  None where the knee hardly turns."""
+    v = rot.qlog(np.asarray(Q_knee, dtype=np.float64)).mean(axis=0)
+    n = float(np.linalg.norm(v))
+    return v / n if n > 1e-3 else None
+
+
+def _sink(want: np.ndarray, start: tuple, R: int, keep_states: bool):
+    """The body's sinking per frame: at least ``want``, and a lower need eased in over ``R`` frames (quintic)
+    from the last peak; the state ``(value, peak, k)`` after every frame."""
+    T = len(want)
+    out = np.zeros(T)
+    states = [None] * T
+    value, peak, k = start
+    nz = np.flatnonzero(want > 0)
+    t = 0
+    while t < T:
+        if value <= 0 and (nz.size == 0 or nz[-1] < t):
+            break                                   # nothing sunk and nothing more wanted
+        if value <= 0 and want[t] <= 0:
+            t = int(nz[np.searchsorted(nz, t)])
+            continue
+        rel = peak * h0(min(k + 1, R) / R) if k + 1 < R else 0.0
+        if want[t] >= rel:
+            value, peak, k = float(want[t]), float(want[t]), 0
+        else:
+            value, k = rel, k + 1
+        out[t] = value
+        if keep_states:
+            states[t] = (value, peak, k)
+        t += 1
+    if keep_states:
+        for i in range(T):
+            if states[i] is None:
+                states[i] = (0.0, 0.0, 0)
+    elif T:
+        states[T - 1] = (value, peak, k) if (t >= T and value > 0) else (0.0, 0.0, 0)
+    return out, states
 
 
 def leg_states_at(per_leg: list, t: int) -> list[LegState] | None:

@@ -50,7 +50,7 @@ from ...ops.inertialize import quintic_decay
 from ...params import PARAMS
 from ...timeline import Timeline
 from ..base import Source, stream_rates_of, timeline_streams
-from .feet import leg_states_at, lock_feet
+from .feet import knee_hinge, leg_states_at, lock_feet
 from .rig import Rig
 
 __all__ = ["render_channels", "BVHRenderer", "RenderState", "TRANSITIONS"]
@@ -95,6 +95,7 @@ class RenderState:
     pos: float = float("nan")         # the frame's source position and blended-out position (playback rates)
     prev_pos: float = float("nan")
     feet: list | None = None          # per leg, a :class:`~mimic.formats.bvh.feet.LegState`
+    pelvis: tuple | None = None       # the body's sinking for locked feet: (value, peak, frames released)
 
 
 class BVHRenderer:
@@ -138,6 +139,7 @@ class BVHRenderer:
         self.contact_table = None if getattr(source, "contacts", None) is None else np.asarray(source.contacts, bool)
         self.contact_names = [skel.names[j] for j in rig.contact_joints]
         self.floor = (meta.get("contacts") or {}).get("floor") or []
+        self.hinges = [knee_hinge(self.Q[:, lg.knee]) for lg in rig.legs]
 
     # -- helpers -----------------------------------------------------------------
     def _at(self, p: np.ndarray):
@@ -263,12 +265,21 @@ class BVHRenderer:
         if others and rows.size:
             self._write_rotations(out, lo, rows, q, np.array(others, dtype=np.int64))
         aff = f | has_prev
-        per_leg = [] if not self.feet else lock_feet(rig, out, None, self._contacts(timeline), self.contact_names, self.floor, aff, self.fps,
-                            None if state is None else state.feet, self._write_local, keep_states=with_states)
+        per_leg, pelvis = [], [None] * T
+        if self.feet:
+            per_leg, drop, pelvis = lock_feet(rig, out, None, self._contacts(timeline), self.contact_names,
+                                              self.floor, aff, self.fps, None if state is None else state.feet,
+                                              self._write_local, keep_states=with_states,
+                                              pelvis=None if state is None else state.pelvis,
+                                              hinges=self.hinges)
+            sunk = np.flatnonzero(drop > 0)
+            if sunk.size:                      # the body sank to keep a held foot in reach
+                root[sunk, 1] -= drop[sunk]
+                self._write_travel(out, lo, qt, psi, root, rows=sunk)
         if not with_states:
             return out
         states = [RenderState(root[t].copy(), float(psi[t]), inert_states[t], float(timeline.pos[t]),
-                              float(timeline.prev_pos[t]), leg_states_at(per_leg, t)) for t in range(T)]
+                              float(timeline.prev_pos[t]), leg_states_at(per_leg, t), pelvis[t]) for t in range(T)]
         return out, states
 
     def _contacts(self, tl: Timeline) -> np.ndarray | None:
@@ -316,9 +327,14 @@ class BVHRenderer:
         v_step = (so[0] - so[1]) - (sn - sn_prev[0])
         return {"rot": (x_rot, v_rot), "vec": (x_vec, v_vec), "step": (x_step, v_step)}, D
 
-    def _write_travel(self, out, lo, q_travel, psi, root) -> None:
+    def _write_travel(self, out, lo, q_travel, psi, root, rows=None) -> None:
         """The travel joint's channels from its integrated pose, under the joints above it as shown."""
         skel, rig = self.skel, self.rig
+        if rows is not None:
+            sub = out[rows]
+            self._write_travel(sub, lo[rows], q_travel[rows], psi[rows], root[rows])
+            out[rows] = sub
+            return
         tj = rig.travel
         G = self.C.T @ (rot.yaw_R(psi) @ rot.Q2R(q_travel) @ self.B.T)        # local -> file axes
         Pf = root @ self.C                                                      # file coordinates
