@@ -20,7 +20,8 @@ every ``--every`` seconds (a label other than the last, seeded) and renders it w
 transitions and with the crossfade (both with foot locks).  Reported per case and transition mode
 (``mimic.evaluation.evaluate.evaluate_bvh_channels``, definitions in docs/evaluate.md):
 
-* acceleration and jerk p99.9 at transition frames ÷ the source's p99.9;
+* acceleration and jerk p99.9 at transition frames ÷ the source's p99.9 (and, in brackets, ÷ the p99.9 of
+  the source's own values at the source frames those transition frames show);
 * skating in contact, output ÷ source, and inside ÷ outside transitions;
 * largest step of the travel joint ÷ the source's p99.9 step;
 * each second's lowest foot height: the output's p5–p95 against the source's, and the share of seconds
@@ -131,6 +132,8 @@ def run_case(files: list[Path], labels_csv, minutes: float, every: float, seed: 
             "render_s": round(t_render, 2),
             "acc_p999_transition": q["acceleration"]["transition"]["ratio"]["p99.9"],
             "jerk_p999_transition": q["jerk"]["transition"]["ratio"]["p99.9"],
+            "acc_p999_transition_vs_shown": q["acceleration"]["transition_vs_shown"]["ratio"]["p99.9"],
+            "jerk_p999_transition_vs_shown": q["jerk"]["transition_vs_shown"]["ratio"]["p99.9"],
             "skating_ratio": None if sk is None else sk["ratio"],
             "skating_blend_ratio": None if sk is None else sk["output"]["blend_ratio"],
             "skating_out": None if sk is None else sk["output"]["mean_speed"],
@@ -165,8 +168,7 @@ def check_readers(path: Path, n_bones: int, n_frames: int) -> dict:
         bones = int(line.split("bones=")[1].split()[0]) if line else -1
         fr = line.split("frames=")[1].split()[0] if line else ""
         last = int(fr.split("-")[1]) if fr else -1
-        out["blender"] = {"bones": bones, "frames": fr, "ok": bones == n_bones and last - 1 + 1 == n_frames + 1 - 1 + 0
-                          or (bones == n_bones and last == n_frames)}
+        out["blender"] = {"bones": bones, "frames": fr, "ok": bones == n_bones and last == n_frames}
     return out
 
 
@@ -209,7 +211,8 @@ def main() -> None:
                 for mode in MODES:
                     m = r["modes"][mode]
                     fl = m["floor"] or {}
-                    print(f"{tag:<28} {mode:<11} acc {fmt(m['acc_p999_transition'])} jerk {fmt(m['jerk_p999_transition'])} "
+                    print(f"{tag:<28} {mode:<11} acc {fmt(m['acc_p999_transition'])} ({fmt(m['acc_p999_transition_vs_shown'])}) "
+                          f"jerk {fmt(m['jerk_p999_transition'])} ({fmt(m['jerk_p999_transition_vs_shown'])}) "
                           f"skate {fmt(m['skating_ratio'])} blend/plain {fmt(m['skating_blend_ratio'])} "
                           f"root {fmt(m['root_step_ratio'])} floor {fmt(fl.get('within'))} "
                           f"cmds {fmt(r['commands']['reachable']['success'])} travel60 {fmt(m['net_travel_60s'])} "

@@ -123,3 +123,43 @@ def test_evaluate_video_output_against_its_source(tmp_path):
     assert 0 < fc["all"]["output"]["p50"] < 255
     with pytest.raises(MimicError, match="timeline has"):
         evaluate(m, tmp_path / "o.mp4", m.synthesize(3, seed=1))
+
+
+@pytest.fixture(scope="module")
+def loaded_models(synthesized):
+    from mimic import MotionModel
+
+    m = MotionModel.load(synthesized / "m.npz")
+    x = MotionModel.load(synthesized / "m.npz").set_params(transition="crossfade")   # time-warped blends
+    x._planner = None
+    return m, x
+
+
+from hypothesis import given, settings, strategies as st  # noqa: E402
+
+
+@settings(max_examples=20, deadline=None)
+@given(seed=st.integers(0, 2 ** 31 - 1), crossfade=st.booleans(), n_cmds=st.integers(0, 4))
+def test_evaluate_reads_every_timeline_synth_writes(loaded_models, tmp_path_factory, seed, crossfade, n_cmds):
+    """Whatever the seed, commands and blend kind (fractional positions under the crossfade's time warp),
+    the timeline CSV synth writes is read back by evaluate exactly."""
+    from mimic.evaluation.evaluate import evaluate
+    from mimic.timeline import Timeline
+
+    model = loaded_models[1 if crossfade else 0]
+    rng = np.random.default_rng(seed)
+    cmds = [(float(rng.uniform(0, 6)), model.label_names_[int(rng.integers(len(model.label_names_)))])
+            for _ in range(n_cmds)]
+    tl = model.synthesize(6.0, cmds, seed=seed)
+    d = tmp_path_factory.mktemp("rt")
+    (d / "tl.csv").write_text(tl.to_csv())
+    back = Timeline.from_csv(d / "tl.csv", fps=model.fps_, label_names=model.label_names_,
+                             clip_names=model.clip_names_, clip_starts=model.clip_starts_,
+                             clip_stops=model.clip_stops_, contact_names=model.contact_names_)
+    assert np.abs(back.pos - tl.pos).max() <= 5e-4
+    np.testing.assert_array_equal(back.contacts, tl.contacts)
+    np.testing.assert_array_equal(back.command, tl.command)
+    if seed % 5 == 0:                   # the whole of `mimic evaluate` now and then (it renders a file)
+        model.render(tl, d / "out.bvh")
+        rep = evaluate(model, d / "out.bvh", d / "tl.csv")
+        assert rep["frames"] == len(tl) and rep["quality"]["foot_skating"] is not None

@@ -229,3 +229,21 @@ def test_frame_change():
     f[1] = 1.0
     f[2] = 3.0
     np.testing.assert_allclose(frame_change(f), [1.0, 2.0])
+
+
+def test_transition_frames_against_the_source_frames_they_show():
+    """A clean copy of the fastest source frames at transitions: against the whole source its transition
+    p99 is high (those frames are rare and fast), against the same frames in the source it is 1."""
+    n = 4000
+    src = np.zeros((n, 1, 3))
+    t = np.arange(n) / FPS
+    fast = (np.arange(n) >= 2000) & (np.arange(n) < 2030)             # 0.75 % of the source
+    src[:, 0, 0] = np.sin(t) + 0.5 * np.sin(20 * t) * fast
+    pos = np.arange(1900, 2100, dtype=float)               # a stretch of the source played as it is ...
+    blend = np.zeros(len(pos))
+    blend[105:120] = 0.5        # ... with a "transition" marked over fast frames
+    tl = make_timeline(pos, blend=blend, prev=np.where(blend > 0, 0.0, np.nan), clips=((0, n),))
+    rep = evaluate_mocap(src[pos.astype(int)], FPS, ["j"], src, [0], [n], tl)
+    acc = rep["acceleration"]
+    assert acc["transition"]["ratio"]["p99"] > 2
+    assert acc["transition_vs_shown"]["ratio"]["p99"] == pytest.approx(1.0, rel=0.05)

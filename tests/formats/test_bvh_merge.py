@@ -11,9 +11,9 @@ from mimic.formats.bvh import variants as V
 
 ROOT = Path(__file__).resolve().parents[2]
 DATA = ROOT / "src" / "mimic" / "data" / "cmu"
-IDLE = ROOT / "tests" / "data" / "reactidle"
-GENUINE = IDLE / "idle_genuine_003_reactidle_mit_12fps.bvh"
-ACTED = IDLE / "idle_acted_003_reactidle_mit_12fps.bvh"
+from reactidle import reactidle_paths  # noqa: E402
+
+GENUINE, ACTED = reactidle_paths()
 
 
 def _fit_args(tmp_path, *inputs):
@@ -27,7 +27,7 @@ def test_different_skeletons_are_refused_with_one_line_and_exit_2(cli, tmp_path,
     other = tmp_path / "other.bvh"
     if case == "other-rig":
         other = GENUINE
-        want = "142_02.bvh and idle_genuine_003_reactidle_mit_12fps.bvh have different skeletons (joint 0 is 'Hips' vs 'pelvis')"
+        want = "142_02.bvh and idle_genuine_003_reactidle_mit.bvh have different skeletons (joint 0 is 'Hips' vs 'pelvis')"
     elif case == "channel-order":
         sk, c = V.reordered(skel, ch, "XYZ")
         write_bvh(other, sk, c, ft)
@@ -51,9 +51,9 @@ def test_other_rest_offsets_are_retargeted_to_one_skeleton_with_one_warning(caps
     lowered by the change of its rest height above the feet, so the feet keep their floor."""
     fs = read_inputs([ACTED, GENUINE])
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and err[0].startswith("mimic: warning: idle_genuine_003_reactidle_mit_12fps.bvh has "
+    assert len(err) == 1 and err[0].startswith("mimic: warning: idle_genuine_003_reactidle_mit.bvh has "
                                                "other rest offsets than idle_acted"), err
-    assert "brought to idle_acted_003_reactidle_mit_12fps.bvh's rest skeleton" in err[0]
+    assert "brought to idle_acted_003_reactidle_mit.bvh's rest skeleton" in err[0]
     assert "the travel joint moves -0.06" in err[0]
     sk0 = Skeleton.from_meta(fs.source_meta["skeleton"])
     assert sk0.to_meta() == read_bvh(ACTED)[0].to_meta()

@@ -14,9 +14,9 @@ from mimic.timeline import Timeline
 
 ROOT = Path(__file__).resolve().parents[2]
 WALK = ROOT / "src" / "mimic" / "data" / "cmu" / "142_02.bvh"
-IDLE = ROOT / "tests" / "data" / "reactidle"
-GENUINE = IDLE / "idle_genuine_003_reactidle_mit_12fps.bvh"
-ACTED = IDLE / "idle_acted_003_reactidle_mit_12fps.bvh"
+from reactidle import reactidle_paths  # noqa: E402
+
+GENUINE, ACTED = reactidle_paths()
 
 
 @pytest.fixture(scope="module")

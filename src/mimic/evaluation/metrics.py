@@ -115,6 +115,16 @@ def clipwise(fn, P: np.ndarray, clip_starts, clip_stops, *args) -> np.ndarray:
     return np.concatenate(parts, axis=0)
 
 
+def _per_source_frame(fn, S: np.ndarray, clip_starts, clip_stops, fps: float, lead: int) -> np.ndarray:
+    """A difference metric of the source (``fn``: accel or jerk magnitudes) indexed by source frame: value
+    ``k`` of a clip belongs to frame ``k + lead``; NaN where a clip has none."""
+    out = np.full(S.shape[:2], np.nan)
+    for a, b in zip(clip_starts, clip_stops):
+        v = fn(S[int(a):int(b)], fps)
+        out[int(a) + lead:int(a) + lead + len(v)] = v
+    return out
+
+
 def percentiles(x: np.ndarray, qs=PERCENTILES) -> dict:
     """``{"p50": …, "p99": …, "p99.9": …}`` of all values of ``x`` (None if empty)."""
     x = np.asarray(x, dtype=np.float64).ravel()
@@ -569,6 +579,15 @@ def evaluate_mocap(P: np.ndarray, fps: float, joint_names: list[str], source_P: 
         ma, mj = transition_mask(spans, T, 3), transition_mask(spans, T, 4)
         out["acceleration"]["transition"] = distribution(acc[ma], src_acc)
         out["jerk"]["transition"] = distribution(jrk[mj], src_jrk)
+        # the same frames against the source's own values at the source frames they show: what playing those
+        # frames as they are would give (transitions favour some styles, whose motion may be faster)
+        shown = np.clip(np.floor(np.asarray(tl.pos, dtype=np.float64) + 0.5).astype(np.int64), 0, len(S) - 1)
+        for key, vals, mask, fn, lead in (("acceleration", acc, ma, accel_magnitudes, 1),
+                                          ("jerk", jrk, mj, jerk_magnitudes, 1)):
+            per = _per_source_frame(fn, S, clip_starts, clip_stops, fps, lead)
+            ref = per[shown[1:1 + len(vals)]][mask[: len(vals)]]
+            keep = np.isfinite(ref[:, 0]) if ref.size else np.zeros(0, bool)
+            out[key]["transition_vs_shown"] = distribution(vals[mask][keep], ref[keep])
     feet = list(contact_joints)
     H = float(body_height) if body_height else float(np.median(np.ptp(S[..., 1], axis=1)))
     out["foot_skating"] = None

@@ -34,6 +34,7 @@ so plain playback reproduces the source exactly.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -145,8 +146,99 @@ def _rotvec_R(v: np.ndarray) -> np.ndarray:
     return rot.Q2R(rot.qexp(v))
 
 
-def _R_rotvec(R: np.ndarray) -> np.ndarray:
-    return rot.qlog(rot.R2Q(R))
+# ---- small-vector arithmetic on Python floats: the per-frame loop below runs ~10x faster than on numpy
+
+def _h0(t: float) -> float:
+    t = 0.0 if t < 0.0 else 1.0 if t > 1.0 else t
+    t3 = t * t * t
+    return 1.0 - 10.0 * t3 + 15.0 * t3 * t - 6.0 * t3 * t * t
+
+
+def _rv2R(r):
+    """Rotation vector -> rotation matrix (9-tuple, row-major)."""
+    x, y, z = r
+    th = math.sqrt(x * x + y * y + z * z)
+    if th < 1e-12:
+        return (1.0, -z, y, z, 1.0, -x, -y, x, 1.0)
+    k = 1.0 / th
+    ux, uy, uz = x * k, y * k, z * k
+    c, sn = math.cos(th), math.sin(th)
+    C = 1.0 - c
+    return (c + ux * ux * C, ux * uy * C - uz * sn, ux * uz * C + uy * sn,
+            uy * ux * C + uz * sn, c + uy * uy * C, uy * uz * C - ux * sn,
+            uz * ux * C - uy * sn, uz * uy * C + ux * sn, c + uz * uz * C)
+
+
+def _R2rv(R):
+    """Rotation matrix (9-tuple) -> rotation vector (the shorter way round)."""
+    m00, m01, m02, m10, m11, m12, m20, m21, m22 = R
+    tr = m00 + m11 + m22
+    if tr >= max(m00, m11, m22):
+        s = math.sqrt(max(1.0 + tr, 0.0)) * 2
+        w, x, y, z = s / 4, (m21 - m12) / s, (m02 - m20) / s, (m10 - m01) / s
+    elif m00 >= m11 and m00 >= m22:
+        s = math.sqrt(max(1.0 + m00 - m11 - m22, 0.0)) * 2
+        w, x, y, z = (m21 - m12) / s, s / 4, (m01 + m10) / s, (m02 + m20) / s
+    elif m11 >= m22:
+        s = math.sqrt(max(1.0 - m00 + m11 - m22, 0.0)) * 2
+        w, x, y, z = (m02 - m20) / s, (m01 + m10) / s, s / 4, (m12 + m21) / s
+    else:
+        s = math.sqrt(max(1.0 - m00 - m11 + m22, 0.0)) * 2
+        w, x, y, z = (m10 - m01) / s, (m02 + m20) / s, (m12 + m21) / s, s / 4
+    if w < 0:
+        w, x, y, z = -w, -x, -y, -z
+    n = math.sqrt(x * x + y * y + z * z)
+    if n < 1e-12:
+        return [2.0 * x, 2.0 * y, 2.0 * z]
+    k = 2.0 * math.atan2(n, w) / n
+    return [x * k, y * k, z * k]
+
+
+def _Rv(R, v):
+    return [R[0] * v[0] + R[1] * v[1] + R[2] * v[2], R[3] * v[0] + R[4] * v[1] + R[5] * v[2],
+            R[6] * v[0] + R[7] * v[1] + R[8] * v[2]]
+
+
+def _RR(A, B):
+    a0, a1, a2, a3, a4, a5, a6, a7, a8 = A
+    b0, b1, b2, b3, b4, b5, b6, b7, b8 = B
+    return (a0 * b0 + a1 * b3 + a2 * b6, a0 * b1 + a1 * b4 + a2 * b7, a0 * b2 + a1 * b5 + a2 * b8,
+            a3 * b0 + a4 * b3 + a5 * b6, a3 * b1 + a4 * b4 + a5 * b7, a3 * b2 + a4 * b5 + a5 * b8,
+            a6 * b0 + a7 * b3 + a8 * b6, a6 * b1 + a7 * b4 + a8 * b7, a6 * b2 + a7 * b5 + a8 * b8)
+
+
+def _RRt(A, B):
+    a0, a1, a2, a3, a4, a5, a6, a7, a8 = A
+    b0, b1, b2, b3, b4, b5, b6, b7, b8 = B
+    return (a0 * b0 + a1 * b1 + a2 * b2, a0 * b3 + a1 * b4 + a2 * b5, a0 * b6 + a1 * b7 + a2 * b8,
+            a3 * b0 + a4 * b1 + a5 * b2, a3 * b3 + a4 * b4 + a5 * b5, a3 * b6 + a4 * b7 + a5 * b8,
+            a6 * b0 + a7 * b1 + a8 * b2, a6 * b3 + a7 * b4 + a8 * b5, a6 * b6 + a7 * b7 + a8 * b8)
+
+
+def _add(a, b):
+    return [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
+
+
+def _sub(a, b):
+    return [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+
+
+def _scale(a, k):
+    return [a[0] * k, a[1] * k, a[2] * k]
+
+
+def _drop(v, reach: float) -> float:
+    """:func:`needed_drop` of one vector."""
+    h2 = v[0] * v[0] + v[2] * v[2]
+    if h2 >= reach * reach:
+        return math.inf
+    room = math.sqrt(reach * reach - h2)
+    if v[1] > room:
+        return math.inf
+    return max(-v[1] - room, 0.0)
+
+
+_ZERO = [0.0, 0.0, 0.0]
 
 
 def _plan_leg(piv: np.ndarray, aff: np.ndarray, A: np.ndarray, E: np.ndarray | None, G: np.ndarray,
@@ -160,31 +252,40 @@ def _plan_leg(piv: np.ndarray, aff: np.ndarray, A: np.ndarray, E: np.ndarray | N
     not taken again before its contact ends.  Without ``keep_states`` only the last frame's state is kept.
     """
     T = len(piv)
-    tgt = A.copy()
-    rv = np.zeros((T, 3))
-    active = np.zeros(T, dtype=bool)
     lift = np.zeros(T)
     if floor_a is not None:
         lift = np.maximum(lift, floor_a - A[:, 1])
     if E is not None and floor_e is not None:
         lift = np.maximum(lift, floor_e - E[:, 1])
     lift = np.where(aff, np.maximum(lift, 0.0), 0.0)
-    Al = A.copy()
-    Al[:, 1] += lift
-    Ed = np.zeros((T, 3)) if E is None else E - A                # ankle -> toe, as animated
+    Al_np = A.copy()
+    Al_np[:, 1] += lift
+    Ed_np = np.zeros((T, 3)) if E is None else E - A                # ankle -> toe, as animated
     has_toe = E is not None
-    st = st.copy()
+    # the next frame from each one on that may need anything: a changed frame, a contact or a floor lift
+    busy = aff | (piv != NONE) | (lift > 0)
+    idx = np.where(busy, np.arange(T), T)
+    next_busy = np.minimum.accumulate(idx[::-1])[::-1].tolist()
+    Al, Al0, Ed = Al_np.tolist(), A.tolist(), Ed_np.tolist()
+    Gl = G.reshape(T, 9).tolist()
+    H = hip.tolist()
+    pivl, affl = piv.tolist(), aff.tolist()
+    tgt = [None] * T
+    rvl = [None] * T
+    active = [False] * T
     states = [None] * T
-    ident = np.zeros(3)
+    st = _as_lists(st)
+    fa = floor_a
+    fe = floor_e if has_toe else None
 
-    def cur_rot(t):                 # the foot's rotation offset in frame t if nothing holds it
+    def cur_rot():                  # the foot's rotation offset if nothing holds it
         if st.rot_release is not None:
-            return st.rot_release * h0(min(st.rot_release_k, R) / R)
-        return ident
+            return _scale(st.rot_release, _h0(min(st.rot_release_k, R) / R))
+        return _ZERO
 
     t = 0
     while t < T:
-        p = int(piv[t])
+        p = pivl[t]
         if not has_toe and p in (TOE, FLAT):
             p = ANKLE if p == FLAT else NONE
         if p == NONE:
@@ -195,122 +296,141 @@ def _plan_leg(piv: np.ndarray, aff: np.ndarray, A: np.ndarray, E: np.ndarray | N
             p = TOE                                        # rolled onto the toe: the toe stays the pivot
         engaged = st.pivot != NONE
         releasing = st.pos_release is not None or st.rot_release is not None
-        if not engaged and not releasing and not aff[t] and p == NONE and lift[t] == 0:
-            # plain frames with nothing to hold or release: skip ahead
-            nxt = t + 1
-            while nxt < T and not aff[nxt] and piv[nxt] == NONE:
-                nxt += 1
-            rng = range(t, nxt) if keep_states else range(nxt - 1, nxt) if nxt == T else range(0)
-            for i in rng:                  # plain frames: the output is the animation
-                st.last_target, st.last_offset, st.last_rot = A[i].copy(), ident.copy(), ident.copy()
-                st.last_toe_vec, st.last_foot = Ed[i].copy(), G[i].copy()
-                states[i] = st.copy()
-            st.last_target, st.last_offset, st.last_rot = A[nxt - 1].copy(), ident.copy(), ident.copy()
-            st.last_toe_vec, st.last_foot = Ed[nxt - 1].copy(), G[nxt - 1].copy()
+        if not engaged and not releasing and p == NONE and next_busy[t] > t:
+            # plain frames with nothing to hold or release: the output is the animation
+            nxt = next_busy[t]
+            rng = range(t, nxt) if keep_states else range(T - 1, T) if nxt == T else range(0)
+            for i in rng:
+                st.last_target, st.last_offset, st.last_rot = Al0[i], _ZERO, _ZERO
+                st.last_toe_vec, st.last_foot = Ed[i], Gl[i]
+                states[i] = _frozen(st)
+            for i in range(t, nxt):
+                tgt[i] = Al0[i]
+                rvl[i] = _ZERO
+            st.last_target, st.last_offset, st.last_rot = Al0[nxt - 1], _ZERO, _ZERO
+            st.last_toe_vec, st.last_foot = Ed[nxt - 1], Gl[nxt - 1]
             t = nxt
             continue
         prev_ankle = st.last_target                     # the previous frame's output (None before any)
-        if p != NONE and not engaged and not st.given_up and (aff[t] or releasing):
+        if p != NONE and not engaged and not st.given_up and (affl[t] or releasing):
             # a contact to hold: lock the pivot where the output has it now
-            off = st.pos_release * h0(min(st.release_k, R) / R) if st.pos_release is not None else ident
-            ankle = Al[t] + off
-            Rf = _rotvec_R(cur_rot(t)) @ G[t]
-            toe = ankle + _rotvec_R(cur_rot(t)) @ Ed[t]
-            if floor_a is not None:
-                ankle[1] = max(ankle[1], floor_a)
-            if floor_e is not None:
-                toe[1] = max(toe[1], floor_e)
-            st.lock_ankle = ankle.copy() if p in (ANKLE, FLAT) else None
-            st.lock_toe = toe.copy() if p in (TOE, FLAT) else None
-            st.lock_rot = Rf if p == FLAT else None
+            off = _scale(st.pos_release, _h0(min(st.release_k, R) / R)) if st.pos_release is not None else _ZERO
+            ankle = _add(Al[t], off)
+            Rc = _rv2R(cur_rot())
+            toe = _add(ankle, _Rv(Rc, Ed[t]))
+            if fa is not None:
+                ankle[1] = max(ankle[1], fa)
+            if fe is not None:
+                toe[1] = max(toe[1], fe)
+            st.lock_ankle = ankle if p in (ANKLE, FLAT) else None
+            st.lock_toe = toe if p in (TOE, FLAT) else None
+            st.lock_rot = _RR(Rc, Gl[t]) if p == FLAT else None
             if p == FLAT:
                 st.rot_release = None
             st.pivot, engaged = p, True
             st.pos_release = None
         elif engaged and p == NONE:                        # the contact ends: release from the last output
-            st.pos_release = st.last_offset.copy() if st.last_offset is not None else ident.copy()
+            st.pos_release = st.last_offset if st.last_offset is not None else _ZERO
             st.release_k = 0
-            if st.last_rot is not None and np.any(st.last_rot != 0):
-                st.rot_release, st.rot_release_k = st.last_rot.copy(), 0
+            if st.last_rot is not None and any(x != 0.0 for x in st.last_rot):
+                st.rot_release, st.rot_release_k = st.last_rot, 0
             st.pivot, st.lock_ankle, st.lock_toe, st.lock_rot, engaged = NONE, None, None, None, False
         elif engaged and p != st.pivot:                   # heel down, heel off, foot flat: lock where it is now
-            r_prev = st.last_rot if st.last_rot is not None else cur_rot(t)
+            r_prev = st.last_rot if st.last_rot is not None else cur_rot()
             ankle = prev_ankle if prev_ankle is not None else (st.lock_ankle if st.lock_ankle is not None else Al[t])
-            toe = ankle + (st.last_toe_vec if st.last_toe_vec is not None else _rotvec_R(r_prev) @ Ed[t])
+            toe = _add(ankle, st.last_toe_vec if st.last_toe_vec is not None else _Rv(_rv2R(r_prev), Ed[t]))
             if p in (ANKLE, FLAT):
-                st.lock_ankle = ankle.copy()
+                st.lock_ankle = list(ankle)
             if p in (TOE, FLAT):
-                st.lock_toe = toe.copy()
+                st.lock_toe = toe
             if p == FLAT:
-                st.lock_rot = st.last_foot.copy() if st.last_foot is not None else _rotvec_R(r_prev) @ G[t]
+                st.lock_rot = st.last_foot if st.last_foot is not None else _RR(_rv2R(r_prev), Gl[t])
                 st.rot_release = None
             else:
-                if st.pivot == FLAT and np.any(r_prev != 0):
-                    st.rot_release, st.rot_release_k = r_prev.copy(), 0
+                if st.pivot == FLAT and any(x != 0.0 for x in r_prev):
+                    st.rot_release, st.rot_release_k = r_prev, 0
                 st.lock_rot = None
             st.pivot = p
         # ---- this frame's output
         if st.pivot == FLAT:
-            r = _R_rotvec(st.lock_rot @ G[t].T)
+            r = _R2rv(_RRt(st.lock_rot, Gl[t]))
         else:
             if st.rot_release is not None:
                 st.rot_release_k += 1
-            r = cur_rot(t)
+            r = cur_rot()
             if st.rot_release is not None and st.rot_release_k >= R:
                 st.rot_release = None
+        Rr = _rv2R(r)
+        toe_vec = _Rv(Rr, Ed[t])
         if engaged:
             if st.pivot in (ANKLE, FLAT):
                 a_t = st.lock_ankle
-                if (st.pivot == ANKLE and has_toe and floor_e is not None
-                        and a_t[1] + (_rotvec_R(r) @ Ed[t])[1] < floor_e):
+                if st.pivot == ANKLE and fe is not None and a_t[1] + toe_vec[1] < fe:
                     # a held heel would push the toe into the floor: the foot rolls onto its toe
-                    st.lock_toe = a_t + _rotvec_R(r) @ Ed[t]
-                    st.lock_toe[1] = floor_e
+                    st.lock_toe = _add(a_t, toe_vec)
+                    st.lock_toe[1] = fe
                     st.pivot, st.rolled = TOE, True
-                    a_t = st.lock_toe - _rotvec_R(r) @ Ed[t]
+                    a_t = _sub(st.lock_toe, toe_vec)
             else:
-                a_t = st.lock_toe - _rotvec_R(r) @ Ed[t]
-            if (needed_drop(a_t - hip[t], reach) > drop_max and st.pivot in (ANKLE, FLAT) and has_toe
-                    and piv[t] in (TOE, FLAT)):
+                a_t = _sub(st.lock_toe, toe_vec)
+            if (st.pivot in (ANKLE, FLAT) and has_toe and pivl[t] in (TOE, FLAT)
+                    and _drop(_sub(a_t, H[t]), reach) > drop_max):
                 # the heel cannot stay where it is but the toe is planted: heel off, the foot turns about its toe
                 r_prev = st.last_rot if st.last_rot is not None else r
-                st.lock_toe = (prev_ankle if prev_ankle is not None else a_t) + (
-                    st.last_toe_vec if st.last_toe_vec is not None else _rotvec_R(r_prev) @ Ed[t])
-                if st.pivot == FLAT and np.any(r_prev != 0):
-                    st.rot_release, st.rot_release_k = r_prev.copy(), 0
-                    r = cur_rot(t)
+                st.lock_toe = _add(prev_ankle if prev_ankle is not None else a_t,
+                                   st.last_toe_vec if st.last_toe_vec is not None else _Rv(_rv2R(r_prev), Ed[t]))
+                if st.pivot == FLAT and any(x != 0.0 for x in r_prev):
+                    st.rot_release, st.rot_release_k = r_prev, 0
+                    r = cur_rot()
+                    Rr = _rv2R(r)
+                    toe_vec = _Rv(Rr, Ed[t])
                 st.pivot, st.lock_ankle, st.lock_rot, st.rolled = TOE, None, None, True
-                a_t = st.lock_toe - _rotvec_R(r) @ Ed[t]
-            if needed_drop(a_t - hip[t], reach) > drop_max:      # out of the leg's reach: let go, smoothly
+                a_t = _sub(st.lock_toe, toe_vec)
+            if _drop(_sub(a_t, H[t]), reach) > drop_max:      # out of the leg's reach: let go, smoothly
                 a_t = prev_ankle if prev_ankle is not None else a_t
-                st.pos_release, st.release_k = a_t - Al[t], 0
-                if np.any(r != 0):
-                    st.rot_release, st.rot_release_k = r.copy(), 0
+                st.pos_release, st.release_k = _sub(a_t, Al[t]), 0
+                if any(x != 0.0 for x in r):
+                    st.rot_release, st.rot_release_k = r, 0
                 st.pivot, st.lock_ankle, st.lock_toe, st.lock_rot, st.given_up = NONE, None, None, None, True
                 engaged = False
         if engaged:
-            tgt[t] = a_t
+            out_t = list(a_t)
         else:
             if st.pos_release is not None:
                 st.release_k += 1
-                tgt[t] = Al[t] + st.pos_release * h0(min(st.release_k, R) / R)
+                out_t = _add(Al[t], _scale(st.pos_release, _h0(min(st.release_k, R) / R)))
                 if st.release_k >= R:
                     st.pos_release = None
             else:
-                tgt[t] = Al[t]
-            if floor_a is not None:
-                tgt[t, 1] = max(tgt[t, 1], floor_a)
-            if has_toe and floor_e is not None:
-                tgt[t, 1] = max(tgt[t, 1], floor_e - (_rotvec_R(r) @ Ed[t])[1])
-        rv[t] = r
-        active[t] = engaged or bool(np.any(tgt[t] != A[t])) or bool(np.any(r != 0))
-        st.last_target, st.last_offset, st.last_rot = tgt[t].copy(), tgt[t] - Al[t], r.copy()
-        Rr = _rotvec_R(r)
-        st.last_toe_vec, st.last_foot = Rr @ Ed[t], Rr @ G[t]
+                out_t = list(Al[t])
+            if fa is not None:
+                out_t[1] = max(out_t[1], fa)
+            if fe is not None:
+                out_t[1] = max(out_t[1], fe - toe_vec[1])
+        tgt[t], rvl[t] = out_t, r
+        active[t] = engaged or out_t != Al0[t] or any(x != 0.0 for x in r)
+        st.last_target, st.last_offset, st.last_rot = out_t, _sub(out_t, Al[t]), r
+        st.last_toe_vec, st.last_foot = toe_vec, _RR(Rr, Gl[t])
         if keep_states or t == T - 1:
-            states[t] = st.copy()
+            states[t] = _frozen(st)
         t += 1
-    return tgt, rv, active, states
+    return np.array(tgt, dtype=np.float64), np.array(rvl, dtype=np.float64), np.array(active, dtype=bool), states
+
+
+def _as_lists(st: LegState) -> LegState:
+    """A copy of a leg state with plain lists (and 9-tuples for rotations) for the per-frame loop."""
+    c = lambda x: None if x is None else np.asarray(x, dtype=np.float64).ravel().tolist()   # noqa: E731
+    r = lambda x: None if x is None else tuple(np.asarray(x, dtype=np.float64).ravel().tolist())   # noqa: E731
+    return LegState(st.pivot, c(st.lock_ankle), c(st.lock_toe), r(st.lock_rot), c(st.pos_release), st.release_k,
+                    c(st.rot_release), st.rot_release_k, st.given_up, st.rolled, c(st.last_target),
+                    c(st.last_offset), c(st.last_rot), c(st.last_toe_vec), r(st.last_foot))
+
+
+def _frozen(st: LegState) -> LegState:
+    """A snapshot of the loop's state (its lists are never changed in place, so sharing them is safe)."""
+    return LegState(st.pivot, st.lock_ankle, st.lock_toe, st.lock_rot, st.pos_release, st.release_k,
+                    st.rot_release, st.rot_release_k, st.given_up, st.rolled, st.last_target, st.last_offset,
+                    st.last_rot, st.last_toe_vec, st.last_foot)
 
 
 def lock_feet(rig: Rig, out: np.ndarray, raw_lo: np.ndarray, contacts: np.ndarray | None, names: list[str],

@@ -46,7 +46,7 @@ import numpy as np
 
 from ...errors import MimicError
 from ...ops import rotations as rot
-from ...ops.inertialize import quintic_decay
+from ...ops.inertialize import h0, h1
 from ...params import PARAMS
 from ...timeline import Timeline
 from ..base import Source, stream_rates_of, timeline_streams
@@ -198,23 +198,7 @@ class BVHRenderer:
                 so = r_prev[hp][:, None] * self.step[np.where(pfr[hp] > 0, phi[hp], plo[hp])]
                 s[hp] = s[hp] + w[hp][:, None] * (so - s[hp])
             else:
-                for a, b in runs:
-                    ra = int(np.searchsorted(rows, a))
-                    rb = ra + (b - a)
-                    if state is not None and state.inert is not None and a == 0:
-                        off, D, k0 = state.inert
-                    else:
-                        off, D = self._jump_offsets(timeline, a, b - a, q[ra], V[a], s[a], r_pos, r_prev)
-                        k0 = 0
-                    k = k0 + np.arange(b - a)
-                    kk = k[:, None]
-                    xr = quintic_decay(off["rot"][0][None], off["rot"][1][None], kk[..., None], D)
-                    q[ra:rb] = rot.qmul(rot.qexp(xr), q[ra:rb])
-                    V[a:b] += quintic_decay(off["vec"][0], off["vec"][1], kk, D)
-                    s[a:b] += quintic_decay(off["step"][0], off["step"][1], kk, D)
-                    if with_states:
-                        for i, kn in zip(range(a, b), k + 1):
-                            inert_states[i] = (off, D, int(kn)) if kn < D else None
+                self._inertialize(timeline, runs, rows, q, V, s, r_pos, r_prev, state, inert_states)
         if rows.size:
             qt = qt.copy()
             qt[rows] = q[:, kt]
@@ -303,29 +287,60 @@ class BVHRenderer:
         for m in range(skel.n_rot[j]):
             out[rows, cols[m]] = E[:, m]
 
-    def _jump_offsets(self, tl: Timeline, a: int, n: int, qn, Vn, sn, r_pos, r_prev):
-        """Offsets (old − new) and their velocities at the jump starting output frame ``a``; blend length D.
+    def _inertialize(self, tl: Timeline, runs, rows, q, V, s, r_pos, r_prev, state, inert_states) -> None:
+        """Add the decaying offsets of every jump (blend run) to the new stream's ``q``, ``V`` and ``s``, in place.
 
-        ``n`` blended frames follow in this timeline; the blend's length is read from its first weight
-        (``L/(L+1)``), so a blend cut short by the end of the timeline still decays at its own pace.
+        A run at frame 0 continues the inertialization of ``state`` if it has one.  The blend's length is
+        read from its first weight (``L/(L+1)``), so a blend cut short by the end of the timeline still
+        decays at its own pace.
         """
-        w0 = float(tl.blend[a])
-        D = max(n, int(round(w0 / (1.0 - w0))) if w0 < 1.0 else n, 1)
-        po = float(tl.prev_pos[a])
-        pn = float(tl.pos[a])
-        qo, vo = self._at(np.array([po, po - 1.0]))
-        qn_prev, vn_prev = self._at(np.array([pn - r_pos[a]]))
-        qo = qo[:, self.joints]
-        qn_prev = qn_prev[0, self.joints]
-        x_rot = rot.qlog(rot.qmul(qo[0], rot.qinv(qn)))
-        v_rot = rot.qlog(rot.qmul(qo[0], rot.qinv(qo[1]))) - rot.qlog(rot.qmul(qn, rot.qinv(qn_prev)))
-        x_vec = vo[0] - Vn
-        v_vec = (vo[0] - vo[1]) - (Vn - vn_prev[0])
-        so = self._step_at(np.array([po, po - 1.0]), np.array([r_prev[a], 1.0]))
-        sn_prev = self._step_at(np.array([pn - r_pos[a]]), np.array([r_pos[a]]))
-        x_step = so[0] - sn
-        v_step = (so[0] - so[1]) - (sn - sn_prev[0])
-        return {"rot": (x_rot, v_rot), "vec": (x_vec, v_vec), "step": (x_step, v_step)}, D
+        starts = np.array([a for a, _ in runs], dtype=np.int64)
+        lens = np.array([b - a for a, b in runs], dtype=np.int64)
+        cont = state is not None and state.inert is not None and starts[0] == 0
+        new = np.arange(len(runs))[1:] if cont else np.arange(len(runs))
+        offs: list = [None] * len(runs)
+        if new.size:
+            a = starts[new]
+            ra = np.searchsorted(rows, a)
+            w0 = np.asarray(tl.blend, dtype=np.float64)[a]
+            L = np.where(w0 < 1.0, np.rint(w0 / np.maximum(1.0 - w0, 1e-12)), lens[new])
+            D = np.maximum(np.maximum(lens[new], L), 1).astype(np.int64)
+            po = np.asarray(tl.prev_pos, dtype=np.float64)[a]
+            pn = np.asarray(tl.pos, dtype=np.float64)[a]
+            m = len(a)
+            qo, vo = self._at(np.concatenate([po, po - 1.0]))          # the old stream at the jump and before
+            qp, vp = self._at(pn - r_pos[a])                           # the new stream before the jump
+            qo, qp = qo[:, self.joints], qp[:, self.joints]
+            qn, Vn, sn = q[ra], V[a], s[a]
+            x_rot = rot.qlog(rot.qmul(qo[:m], rot.qinv(qn)))
+            v_rot = rot.qlog(rot.qmul(qo[:m], rot.qinv(qo[m:]))) - rot.qlog(rot.qmul(qn, rot.qinv(qp)))
+            x_vec = vo[:m] - Vn
+            v_vec = (vo[:m] - vo[m:]) - (Vn - vp)
+            so = self._step_at(np.concatenate([po, po - 1.0]), np.concatenate([r_prev[a], np.ones(m)]))
+            sp = self._step_at(pn - r_pos[a], r_pos[a])
+            x_step = so[:m] - sn
+            v_step = (so[:m] - so[m:]) - (sn - sp)
+            for i, r in enumerate(new):
+                offs[r] = ({"rot": (x_rot[i], v_rot[i]), "vec": (x_vec[i], v_vec[i]), "step": (x_step[i], v_step[i])},
+                           int(D[i]), 0)
+        if cont:
+            offs[0] = state.inert
+        # every blended frame at once: its run's offsets, decayed k frames into the run
+        run_of = np.repeat(np.arange(len(runs)), lens)
+        k = np.concatenate([np.arange(n) for n in lens]) + np.repeat([o[2] for o in offs], lens)
+        Dr = np.repeat([o[1] for o in offs], lens).astype(np.float64)
+        frames = np.concatenate([np.arange(a, b) for a, b in runs])
+        rr = np.searchsorted(rows, frames)
+        pick = lambda key, j: np.stack([o[0][key][j] for o in offs])[run_of]   # noqa: E731
+        t = np.clip(k / Dr, 0.0, 1.0)
+        h0t, h1t = h0(t), h1(t) * Dr
+        q[rr] = rot.qmul(rot.qexp(pick("rot", 0) * h0t[:, None, None] + pick("rot", 1) * h1t[:, None, None]), q[rr])
+        V[frames] += pick("vec", 0) * h0t[:, None] + pick("vec", 1) * h1t[:, None]
+        s[frames] += pick("step", 0) * h0t[:, None] + pick("step", 1) * h1t[:, None]
+        if inert_states is not None:
+            for f, r, kn in zip(frames.tolist(), run_of.tolist(), (k + 1).tolist()):
+                off, D, _ = offs[r]
+                inert_states[f] = (off, D, kn) if kn < D else None
 
     def _write_travel(self, out, lo, q_travel, psi, root, rows=None) -> None:
         """The travel joint's channels from its integrated pose, under the joints above it as shown."""
