@@ -123,3 +123,15 @@ def in_chunks(x, rng, lo: int, hi: int):
         n = int(rng.integers(lo, hi + 1))
         yield x[i:i + n]
         i += n
+
+
+def frameset_timeline(fs, pos, prev=None, blend=None) -> Timeline:
+    """A timeline over a frame set's clips showing ``pos`` (blended with ``prev`` by ``blend``)."""
+    pos = np.asarray(pos, dtype=np.float64)
+    T = len(pos)
+    return Timeline(fps=fs.fps, pos=pos,
+                    prev_pos=np.full(T, np.nan) if prev is None else np.asarray(prev, dtype=np.float64),
+                    blend=np.zeros(T, np.float32) if blend is None else np.asarray(blend, dtype=np.float32),
+                    cluster=np.zeros(T, np.int32), label=np.zeros(T, np.int32), command=np.full(T, -1, np.int32),
+                    label_names=list(fs.label_names), clip_names=list(fs.clip_names),
+                    clip_starts=fs.clip_starts, clip_stops=fs.clip_stops)

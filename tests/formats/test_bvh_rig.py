@@ -10,7 +10,7 @@ from mimic.formats.bvh import BVHAdapter, Rig, read_bvh, render_channels, write_
 from mimic.formats.bvh import variants as V
 from mimic.frames import FrameSet
 from mimic.ops import rotations as rot
-from mimic.timeline import Timeline
+from fixture_models import frameset_timeline
 
 ROOT = Path(__file__).resolve().parents[2]
 WALK = ROOT / "src" / "mimic" / "data" / "cmu" / "142_02.bvh"
@@ -157,11 +157,7 @@ def test_features_are_the_same_on_every_variant(walk, tmp_path, plain_fs, name):
 
 
 def _timeline(fs, pos, prev, blend):
-    T = len(pos)
-    return Timeline(fps=fs.fps, pos=np.asarray(pos, float), prev_pos=np.asarray(prev, float),
-                    blend=np.asarray(blend, np.float32), cluster=np.zeros(T, np.int32), label=np.zeros(T, np.int32),
-                    command=np.full(T, -1, np.int32), label_names=fs.label_names, clip_names=fs.clip_names,
-                    clip_starts=fs.clip_starts, clip_stops=fs.clip_stops)
+    return frameset_timeline(fs, pos, prev, blend)
 
 
 def _jumpy_timeline(fs):

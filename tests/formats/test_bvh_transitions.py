@@ -7,7 +7,7 @@ import pytest
 from mimic.formats.base import Source
 from mimic.formats.bvh import BVHAdapter, BVHRenderer, Rig, Skeleton, render_channels
 from mimic.ops import rotations as rot
-from mimic.timeline import Timeline
+from fixture_models import frameset_timeline
 
 WALK = Path(__file__).resolve().parents[2] / "src" / "mimic" / "data" / "cmu" / "142_02.bvh"
 L = 6                   # blended frames
@@ -20,11 +20,7 @@ def walk():
 
 
 def _timeline(fs, pos, prev, blend):
-    T = len(pos)
-    return Timeline(fps=fs.fps, pos=np.asarray(pos, float), prev_pos=np.asarray(prev, float),
-                    blend=np.asarray(blend, np.float32), cluster=np.zeros(T, np.int32), label=np.zeros(T, np.int32),
-                    command=np.full(T, -1, np.int32), label_names=fs.label_names, clip_names=fs.clip_names,
-                    clip_starts=fs.clip_starts, clip_stops=fs.clip_stops)
+    return frameset_timeline(fs, pos, prev, blend)
 
 
 def jump(fs):

@@ -131,37 +131,31 @@ class Rig:
         return [lg.ankle for lg in self.legs] + [lg.toe for lg in self.legs if lg.toe >= 0]
 
     # -- channels
+    def _position_columns(self, joints):
+        """(column, OFFSET component) of every present position channel of ``joints``."""
+        sk = self.skeleton
+        return [(int(sk.pos_columns[j, ax]), float(sk.offsets[j, ax])) for j in joints for ax in range(3)
+                if sk.pos_columns[j, ax] < sk.n_channels]
+
     def effective(self, channels: np.ndarray) -> np.ndarray:
         """Channels that the additive forward kinematics reads as this rig means them.
 
         Absolute position channels lose their OFFSET; ignored ones become 0.
         """
         ch = np.array(channels, dtype=np.float64, copy=True)
-        sk = self.skeleton
-        for j in self.absolute:
-            for ax in range(3):
-                c = sk.pos_columns[j, ax]
-                if c < sk.n_channels:
-                    ch[:, c] -= sk.offsets[j, ax]
-        for j in self.ignored:
-            for c in sk.pos_columns[j]:
-                if c < sk.n_channels:
-                    ch[:, c] = 0.0
+        for c, off in self._position_columns(self.absolute):
+            ch[:, c] -= off
+        for c, _ in self._position_columns(self.ignored):
+            ch[:, c] = 0.0
         return ch
 
     def file_values(self, effective: np.ndarray, raw: np.ndarray) -> np.ndarray:
         """Inverse of :meth:`effective`: file channel values, ignored channels taken from ``raw``."""
         ch = np.array(effective, dtype=np.float64, copy=True)
-        sk = self.skeleton
-        for j in self.absolute:
-            for ax in range(3):
-                c = sk.pos_columns[j, ax]
-                if c < sk.n_channels:
-                    ch[:, c] += sk.offsets[j, ax]
-        for j in self.ignored:
-            for c in sk.pos_columns[j]:
-                if c < sk.n_channels:
-                    ch[:, c] = raw[:, c]
+        for c, off in self._position_columns(self.absolute):
+            ch[:, c] += off
+        for c, _ in self._position_columns(self.ignored):
+            ch[:, c] = raw[:, c]
         return ch
 
     def pose_position_joints(self) -> list[int]:
