@@ -29,8 +29,10 @@ transitions and with the crossfade (both with foot locks).  Reported per case an
 * commands reached within 5 s, as a share of the commands whose label the fit reports reachable;
 * net travel over the first 60 s ÷ (the source's mean speed × 60 s).
 
-``--write DIR`` also writes every output BVH (and its timeline) there, for ``tools/blender_check.py``
-and the independent ``bvh`` parser (``--readers`` runs both and reports bone and frame counts).
+``--write DIR`` also writes the inertialized output BVH of every case (and its timeline) there, for
+``tools/blender_check.py`` and the independent ``bvh`` parser (``--readers`` runs both on each and reports
+bone and frame counts, then deletes the file unless ``--keep``).  Fit parameters other than the
+defaults, per set, are in ``SETS`` (reactidle: ``blend_s`` 0.5) and printed with every case.
 """
 from __future__ import annotations
 
@@ -55,11 +57,14 @@ from mimic.formats.bvh import BVHRenderer, read_bvh, write_bvh, frame_time_for
 from mimic.formats.bvh import variants as V
 
 ROOT = Path(__file__).resolve().parents[1]
-SETS = {
+SETS = {   # files, labels CSV, fit parameters other than the defaults
     "cmu142": (["cmu/142_02.bvh", "cmu/142_03.bvh", "cmu/142_08.bvh", "cmu/142_09.bvh", "cmu/142_11.bvh"],
-               ROOT / "src" / "mimic" / "data" / "cmu" / "labels.csv"),
-    "cmu-other": (["cmu/02_01.bvh", "cmu/05_06.bvh"], None),
-    "reactidle": (["reactidle/idle_genuine_003_reactidle_mit.bvh", "reactidle/idle_acted_003_reactidle_mit.bvh"], None),
+               ROOT / "src" / "mimic" / "data" / "cmu" / "labels.csv", {}),
+    "cmu-other": (["cmu/02_01.bvh", "cmu/05_06.bvh"], None, {}),
+    # idle motion is slow: within the smoothness budget a 0.2 s blend hides no transition between the two
+    # styles (at the defaults the fit connects them or not depending on the file order); 0.5 s does
+    "reactidle": (["reactidle/idle_genuine_003_reactidle_mit.bvh", "reactidle/idle_acted_003_reactidle_mit.bvh"],
+                  None, {"blend_s": 0.5}),
 }
 MODES = ("inertialize", "crossfade")
 
@@ -102,10 +107,11 @@ def net_travel(model, ch: np.ndarray, seconds: float = 60.0) -> float:
     return float(np.linalg.norm(P[-1, [0, 2]] - P[0, [0, 2]]) / max(mean_speed * (n - 1) / model.fps_, 1e-12))
 
 
-def run_case(files: list[Path], labels_csv, minutes: float, every: float, seed: int, write: Path | None, tag: str):
+def run_case(files: list[Path], labels_csv, minutes: float, every: float, seed: int, write: Path | None, tag: str,
+             params: dict | None = None, write_all: bool = False):
     t0 = time.perf_counter()
     fs = read_inputs(files, labels_csv=labels_csv)
-    model = MotionModel().fit(fs)
+    model = MotionModel(**(params or {})).fit(fs)
     t_fit = time.perf_counter() - t0
     info = model.info()
     requestable = [n for n in model.label_names_ if np.any(model.symbol_probs_[model.label_names_.index(n)] > 0)]
@@ -113,7 +119,7 @@ def run_case(files: list[Path], labels_csv, minutes: float, every: float, seed: 
     seconds = minutes * 60.0
     cmds = command_script(requestable, seconds, every, seed)
     tl = model.synthesize(seconds, cmds, seed=seed)
-    res = {"fit_s": round(t_fit, 2), "frames": len(tl), "fps": model.fps_, "labels": model.label_names_,
+    res = {"params": params or {}, "fit_s": round(t_fit, 2), "frames": len(tl), "fps": model.fps_, "labels": model.label_names_,
            "requestable": requestable, "reachable": reachable, "theta": info["theta"], "clusters": info["clusters"],
            "cut_points": info["cut_points"], "transitions_per_min": None, "source": info["source"],
            "unreachable": info.get("unreachable_labels", {}), "modes": {}}
@@ -143,7 +149,7 @@ def run_case(files: list[Path], labels_csv, minutes: float, every: float, seed: 
                                                                  "source_min", "source_max", "within", "allowed")},
             "net_travel_60s": net_travel(model, ch),
         }
-        if write is not None:
+        if write is not None and (mode == MODES[0] or write_all):
             write.mkdir(parents=True, exist_ok=True)
             out = write / f"{tag}-{mode}.bvh"
             skel, _ = mocap_rig(model)
@@ -167,8 +173,9 @@ def check_readers(path: Path, n_bones: int, n_frames: int) -> dict:
         line = next((x for x in r.stdout.splitlines() if x.startswith("BLENDER-CHECK bones=")), "")
         bones = int(line.split("bones=")[1].split()[0]) if line else -1
         fr = line.split("frames=")[1].split()[0] if line else ""
-        last = int(fr.split("-")[1]) if fr else -1
-        out["blender"] = {"bones": bones, "frames": fr, "ok": bones == n_bones and last == n_frames}
+        first, last = (int(x) for x in fr.split("-")) if fr else (0, -1)
+        # Blender's importer sets the scene to frames 1 .. n+1 for n frames (it does so for the source files too)
+        out["blender"] = {"bones": bones, "frames": fr, "ok": bones == n_bones and last - first == n_frames}
     return out
 
 
@@ -186,7 +193,9 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--json", default=None)
     ap.add_argument("--write", default=None, help="write every output BVH and timeline into this folder")
-    ap.add_argument("--readers", action="store_true", help="with --write: run Blender and the bvh package on them")
+    ap.add_argument("--readers", action="store_true", help="with --write: run Blender and the bvh package on the "
+                    "inertialized output of every case (then delete it unless --keep)")
+    ap.add_argument("--keep", action="store_true", help="keep the files --readers checked")
     args = ap.parse_args()
     data = Path(args.data)
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, python {platform.python_version()}, "
@@ -197,16 +206,22 @@ def main() -> None:
     write = Path(args.write) if args.write else None
     try:
         for set_name in args.sets.split(","):
-            rel, labels = SETS[set_name]
+            rel, labels, params = SETS[set_name]
             paths = [data / r for r in rel]
             for variant in args.variants.split(","):
                 tag = f"{set_name}-{variant}"
                 files = variant_files(paths, variant, tmp / tag)
-                r = run_case(files, labels, args.minutes, args.every, args.seed, write, tag)
+                r = run_case(files, labels, args.minutes, args.every, args.seed, write, tag, params)
                 if args.readers and write is not None:
                     n_bones = len(read_bvh(files[0])[0].names)
                     for mode in MODES:
-                        r["modes"][mode]["readers"] = check_readers(Path(r["modes"][mode]["file"]), n_bones, r["frames"])
+                        if "file" in r["modes"][mode]:
+                            r["modes"][mode]["readers"] = rd = check_readers(Path(r["modes"][mode]["file"]), n_bones,
+                                                                             r["frames"])
+                            print(f"{tag:<28} {mode:<11} readers: " + ", ".join(f"{k} {v}" for k, v in rd.items()),
+                                  flush=True)
+                            if not args.keep:
+                                Path(r["modes"][mode]["file"]).unlink()
                 results[tag] = r
                 for mode in MODES:
                     m = r["modes"][mode]
@@ -217,7 +232,7 @@ def main() -> None:
                           f"root {fmt(m['root_step_ratio'])} floor {fmt(fl.get('within'))} "
                           f"cmds {fmt(r['commands']['reachable']['success'])} travel60 {fmt(m['net_travel_60s'])} "
                           f"[fit {r['fit_s']} s, render {m['render_s']} s, θ {r['theta']:.3f}, "
-                          f"{r['transitions_per_min']:.0f} tr/min]", flush=True)
+                          f"{r['transitions_per_min']:.0f} tr/min{', ' + str(params) if params else ''}]", flush=True)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     if args.json:

@@ -72,7 +72,8 @@ def test_static_wrapper_walks_on_like_the_plain_rig(tmp_path):
     for a, b in ((qw["foot_skating"]["ratio"], qp["foot_skating"]["ratio"]), (qw["root"]["max_ratio"], qp["root"]["max_ratio"])):
         assert abs(a - b) <= 0.1 * b
     assert qw["root"]["joint"] == "Hips" and qw["root"]["jumps"] == 0
-    # net travel of the travel joint over the 60 s against the source's mean speed
+    # the character walks on: over the 60 s it covers the source's mean speed × 60 s of path (it does not
+    # stand or shuttle in place) ...
     from mimic.evaluation.evaluate import mocap_rig
     skel, rig = mocap_rig(mw)
     P = rig.positions(chw)[:, rig.travel]
@@ -80,5 +81,24 @@ def test_static_wrapper_walks_on_like_the_plain_rig(tmp_path):
     dist = sum(np.linalg.norm(np.diff(S[a:b, [0, 2]], axis=0), axis=1).sum()
                for a, b in zip(mw.clip_starts_, mw.clip_stops_))
     mean_speed = dist / (len(S) / mw.fps_)
-    net = np.linalg.norm(P[-1, [0, 2]] - P[0, [0, 2]])
-    assert net >= 0.5 * mean_speed * 60.0, (net, mean_speed * 60)
+    path = np.linalg.norm(np.diff(P[:, [0, 2]], axis=0), axis=1).sum()
+    assert path >= 0.9 * mean_speed * 60.0, (path, mean_speed * 60)
+    # ... and a jump never pulls it back: a clip played twice, the second pass entered by a blend from the
+    # end of the first, goes on from where the first ended and covers the same ground again
+    from fixture_models import frameset_timeline
+    from mimic.formats.base import Source
+
+    n = int(mw.clip_stops_[0])
+    pos = np.concatenate([np.arange(n), np.arange(n)]).astype(float)
+    prev = np.full(2 * n, np.nan)
+    blend = np.zeros(2 * n)
+    prev[n:n + 6] = n - 1
+    blend[n:n + 6] = 1 - (np.arange(6) + 1) / 7
+    src = mw.source()
+    fsrc = type("FS", (), {"fps": mw.fps_, "label_names": mw.label_names_, "clip_names": mw.clip_names_,
+                           "clip_starts": mw.clip_starts_, "clip_stops": mw.clip_stops_})
+    R = rig.positions(BVHRenderer(src).render(frameset_timeline(fsrc, pos, prev, blend)))[:, rig.travel]
+    one = np.linalg.norm(R[n - 1, [0, 2]] - R[0, [0, 2]])
+    assert np.linalg.norm(R[n, [0, 2]] - R[n - 1, [0, 2]]) < 0.02 * one          # no teleport back
+    again = np.linalg.norm(R[-1, [0, 2]] - R[n - 1, [0, 2]])
+    assert one > 10.0 and abs(again - one) < 0.1 * one                            # the second pass goes on

@@ -128,6 +128,9 @@ def test_lowest_foot_per_second_and_the_floor_range():
     F[:, 1, 1] = 3.0
     assert lowest_per_second(F, fps).tolist() == [1.0, 0.2]
     assert lowest_per_second(F, fps, [0, 10], [10, 25]).tolist() == [1.0, 0.2]
+    # every one-second window, the ends of clips included: here the last window reaches the -5
+    sl = lowest_per_second(F, fps, [0], [25], sliding=True)
+    assert len(sl) == 16 and sl[0] == 1.0 and sl[1] == 0.2 and sl[-1] == -5.0
     r = floor_range(np.array([0.1, 0.5, 1.25]), np.array([0.2, 1.0]), body_height=10.0)
     assert r["allowed"] == [pytest.approx(0.1), pytest.approx(1.1)]
     assert r["within"] == pytest.approx(2 / 3) and r["source_min"] == 0.2 and r["output_max"] == 1.25

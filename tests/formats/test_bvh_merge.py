@@ -51,8 +51,10 @@ def test_other_rest_offsets_are_retargeted_to_one_skeleton_with_one_warning(caps
     lowered by the change of its rest height above the feet, so the feet keep their floor."""
     fs = read_inputs([ACTED, GENUINE])
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and err[0].startswith("mimic: warning: idle_genuine_003_reactidle_mit.bvh has "
+    assert len(err) == 2 and err[0].startswith("mimic: warning: idle_genuine_003_reactidle_mit.bvh has "
                                                "other rest offsets than idle_acted"), err
+    # ... and on the acted file's bones the genuine feet stand 2 cm above the acted floor: one floor
+    assert err[1].startswith("mimic: warning: idle_genuine_003_reactidle_mit.bvh stands on another floor")
     assert "brought to idle_acted_003_reactidle_mit.bvh's rest skeleton" in err[0]
     assert "the travel joint moves -0.06" in err[0]
     sk0 = Skeleton.from_meta(fs.source_meta["skeleton"])
@@ -68,9 +70,12 @@ def test_other_rest_offsets_are_retargeted_to_one_skeleton_with_one_warning(caps
     assert np.allclose(merged[:, pelvis, 1] - own[:, pelvis, 1], merged[0, pelvis, 1] - own[0, pelvis, 1])
     toes = [sk0.n_joints + e for e, p in enumerate(sk0.end_parents) if names[p] in ("foot.L", "foot.R")]
     floor = lambda P: np.median(P[:, toes, 1])   # noqa: E731
-    assert abs(floor(merged) - floor(own)) < 0.01                  # the feet keep their floor
-    # the same rotations: bone directions agree, lengths are the first file's
     acted = rig.positions(fs.source["channels"][: fs.clip_stops[0]], include_end_sites=True)
+    assert abs(floor(merged) - floor(own)) < 0.03                  # retargeted, the feet stay near their floor
+    ankles = [names.index("foot.L"), names.index("foot.R")]       # ... and the contact joints of both files
+    low = lambda P: np.mean(np.percentile(P[:, ankles, 1], 2, axis=0))   # noqa: E731   share one floor
+    assert abs(low(merged) - low(acted)) < 1e-9
+    # the same rotations: bone directions agree, lengths are the first file's
     thigh, shin = names.index("thigh.L"), names.index("shin.L")
     lg = lambda P: np.median(np.linalg.norm(P[:, shin] - P[:, thigh], axis=-1))   # noqa: E731
     assert abs(lg(merged) - lg(acted)) < 1e-3 and lg(own) > lg(acted) + 0.03
@@ -84,7 +89,8 @@ def test_other_rest_offsets_are_retargeted_to_one_skeleton_with_one_warning(caps
 
 def test_rest_offsets_without_position_channels_keep_the_feet_on_the_floor(tmp_path, capsys):
     """Longer shins in a second CMU file (its feet reach 0.7 units lower): its frames take the first file's
-    bones and its travel joint is lowered by the rest-height change, so its feet stay on its own floor."""
+    bones and its travel joint is lowered by the rest-height change, so its feet stay on its own floor;
+    that floor is 0.7 units below the first file's, so the file is then moved up to share one floor."""
     skel, ch, ft = read_bvh(DATA / "142_02.bvh")
     m = skel.to_meta()
     for j, n in enumerate(m["names"]):
@@ -93,15 +99,16 @@ def test_rest_offsets_without_position_channels_keep_the_feet_on_the_floor(tmp_p
     write_bvh(tmp_path / "a.bvh", skel, ch, ft)
     write_bvh(tmp_path / "b.bvh", Skeleton.from_meta(m), ch, ft)
     fs = read_inputs([tmp_path / "a.bvh", tmp_path / "b.bvh"])
-    err = capsys.readouterr().err
-    assert "the travel joint moves -0.6" in err and err.count("\n") == 1, err
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 2 and "the travel joint moves -0.6" in err[0], err
+    assert err[1].startswith("mimic: warning: b.bvh stands on another floor than a.bvh (+0.6")
     rig = Rig.from_meta(skel, fs.source_meta["rig"])
     Pa = rig.positions(fs.source["channels"][: fs.clip_stops[0]])
     Pb = rig.positions(fs.source["channels"][fs.clip_starts[1]:])
     feet = [skel.names.index(n) for n in ("LeftToeBase", "RightToeBase")]
     own_b = Rig.detect(Skeleton.from_meta(m), ch).positions(ch)
     assert np.median(own_b[:, feet, 1]) < np.median(Pa[:, feet, 1]) - 0.5        # b's own floor is lower
-    assert abs(np.median(Pb[:, feet, 1]) - np.median(own_b[:, feet, 1])) < 0.05    # and b's frames keep it
+    assert abs(np.median(Pb[:, feet, 1]) - np.median(Pa[:, feet, 1])) < 0.05      # merged, one floor
     np.testing.assert_allclose(Pb[:, 0, [0, 2]], own_b[:, 0, [0, 2]], atol=1e-9)    # the path is the same
 
 

@@ -256,8 +256,12 @@ def skating(F: np.ndarray, fps: float, contacts: np.ndarray, blend: np.ndarray |
     return out
 
 
-def lowest_per_second(F: np.ndarray, fps: float, clip_starts=None, clip_stops=None) -> np.ndarray:
-    """The lowest height (Y) of any of the points ``F (n, K, 3)`` in each whole second (within clips)."""
+def lowest_per_second(F: np.ndarray, fps: float, clip_starts=None, clip_stops=None, sliding: bool = False) -> np.ndarray:
+    """The lowest height (Y) of any of the points ``F (n, K, 3)`` in each whole second (within clips).
+
+    With ``sliding`` every window of one second (one per frame where it fits in its clip) instead of
+    consecutive seconds: the source's range of per-second lowest heights, ends of clips included.
+    """
     F = np.asarray(F, dtype=np.float64)
     n = F.shape[0]
     starts = [0] if clip_starts is None else list(clip_starts)
@@ -266,8 +270,12 @@ def lowest_per_second(F: np.ndarray, fps: float, clip_starts=None, clip_stops=No
     out = []
     for a, b in zip(starts, stops):
         h = F[int(a):int(b), :, 1].min(axis=1)
-        m = (len(h) // step) * step
-        if m:
+        if len(h) < step:
+            continue
+        if sliding:
+            out.append(np.lib.stride_tricks.sliding_window_view(h, step).min(axis=1))
+        else:
+            m = (len(h) // step) * step
             out.append(h[:m].reshape(-1, step).min(axis=1))
     return np.concatenate(out) if out else np.zeros(0)
 
@@ -604,8 +612,9 @@ def evaluate_mocap(P: np.ndarray, fps: float, joint_names: list[str], source_P: 
                 "source": skating(S[:, feet], fps, source_contacts, speeds=sv)}
             o, s_ = out["foot_skating"]["output"]["mean_speed"], out["foot_skating"]["source"]["mean_speed"]
             out["foot_skating"]["ratio"] = o / s_ if s_ else None
-        out["floor"] = {"joints": names, **floor_range(lowest_per_second(P[:, feet], fps),
-                                                       lowest_per_second(S[:, feet], fps, clip_starts, clip_stops), H)}
+        out["floor"] = {"joints": names, **floor_range(
+            lowest_per_second(P[:, feet], fps),
+            lowest_per_second(S[:, feet], fps, clip_starts, clip_stops, sliding=True), H)}
     rs = root_steps(P[:, travel])
     src_rs = clipwise(root_steps, S[:, travel], clip_starts, clip_stops)
     out["root"] = {"joint": joint_names[travel], **root_jumps(rs, src_rs, jump_factor)}

@@ -13,6 +13,11 @@
   feet, so the feet keep their floor.  Every output frame thus stands where
   its source puts it (its path, its heading, its feet on its floor) with
   one body; the warning states the largest change of a joint position.
+* Files recorded over another floor (their contact joints' 2nd-percentile
+  height differs from the first file's by more than 1 % of body height)
+  are moved up or down, travel joint and all, to the first file's floor,
+  with a one-line warning: a floor that moves with every switch of file is
+  what an animator sees first.
 * Every file is read with the first file's reading of the rig (travel
   joint, up and forward axes, feet) and with position-channel roles found
   over all files together, so features of all files compare.
@@ -138,6 +143,7 @@ def combine(parts: list[FrameSet]) -> list[FrameSet]:
                  f"are brought to {m0['file']}'s rest skeleton" + (f": {note}" if note else ""))
         chans.append(ch)
         changed.append(not same)
+    _one_floor(parts, chans, changed, s0, rig0)
     allch = np.concatenate(chans)
     absolute, ignored = classify_positions(s0, allch, rig0.travel, rest_size(s0))
     rig = Rig(skeleton=s0, travel=rig0.travel, up=rig0.up, forward=list(rig0.forward), local_up=list(rig0.local_up),
@@ -161,6 +167,44 @@ def combine(parts: list[FrameSet]) -> list[FrameSet]:
     floor_of(m)
     out[0] = _with_meta(out[0], m)
     return out
+
+
+def _floor_level(rig: Rig, ch: np.ndarray) -> float | None:
+    """A file's floor: the mean over the contact joints of their 2nd-percentile height (analysis frame)."""
+    cj = rig.contact_joints
+    if not cj:
+        return None
+    P = rig.positions(ch)[:, cj, 1]
+    return float(np.mean(np.percentile(P, 2, axis=0)))
+
+
+def _one_floor(parts, chans, changed, s0: Skeleton, rig0: Rig) -> None:
+    """Files recorded over other floors (another calibration) are moved up or down, travel joint and all, so
+    every file stands on the first file's floor; one warning line per file moved (in place on ``chans``)."""
+    tj = rig0.travel
+    cols = s0.pos_columns[tj]
+    if not np.all(cols < s0.n_channels):
+        return
+    f0 = _floor_level(rig0, chans[0])
+    if f0 is None:
+        return
+    up = rig0.C.T @ np.array([0.0, 1.0, 0.0])
+    p = s0.parents[tj]
+    for k in range(1, len(parts)):
+        fk = _floor_level(rig0, chans[k])
+        d = f0 - fk
+        if abs(d) <= 0.01 * rig0.body_height:
+            continue
+        u = up
+        if p >= 0:
+            _, G = forward_kinematics(s0, rig0.effective(chans[k][:1]), return_rotations=True)
+            u = G[0, p].T @ up
+        chans[k] = np.array(chans[k], dtype=np.float64, copy=True)
+        chans[k][:, cols] += d * u
+        changed[k] = True
+        warn(f"{parts[k].source_meta['file']} stands on another floor than {parts[0].source_meta['file']} "
+             f"({d:+.4g} to it, {abs(d) / rig0.body_height:.1%} of body height): it is moved "
+             f"{'up' if d > 0 else 'down'} by that, so every file shares one floor")
 
 
 def _with_meta(fs: FrameSet, meta: dict) -> FrameSet:

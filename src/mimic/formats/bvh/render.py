@@ -316,10 +316,10 @@ class BVHRenderer:
             v_rot = rot.qlog(rot.qmul(qo[:m], rot.qinv(qo[m:]))) - rot.qlog(rot.qmul(qn, rot.qinv(qp)))
             x_vec = vo[:m] - Vn
             v_vec = (vo[:m] - vo[m:]) - (Vn - vp)
-            so = self._step_at(np.concatenate([po, po - 1.0]), np.concatenate([r_prev[a], np.ones(m)]))
-            sp = self._step_at(pn - r_pos[a], r_pos[a])
-            x_step = so[:m] - sn
-            v_step = (so[:m] - so[m:]) - (sn - sp)
+            # the travel joint's step is a velocity: its offset decays from the old stream's without carrying
+            # a rate of its own (that would make the travel speed overshoot both streams)
+            x_step = self._step_at(po, r_prev[a]) - sn
+            v_step = np.zeros_like(x_step)
             for i, r in enumerate(new):
                 offs[r] = ({"rot": (x_rot[i], v_rot[i]), "vec": (x_vec[i], v_vec[i]), "step": (x_step[i], v_step[i])},
                            int(D[i]), 0)
