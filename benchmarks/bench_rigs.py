@@ -183,6 +183,27 @@ def fmt(v, nd=2):
     return "—" if v is None else f"{v:.{nd}f}"
 
 
+def markdown(results: dict) -> str:
+    """The table of docs/benchmarks.md from the results (``--table FILE`` prints it from a ``--json`` file)."""
+    head = ("| case | transition | acc p99.9 ÷ src (÷ shown) | jerk p99.9 ÷ src (÷ shown) | skating ÷ src | "
+            "in/out blends | largest step ÷ src p99.9 | lowest foot p5–p95: out / src | seconds in range | "
+            "commands ≤ 5 s | net travel 60 s |")
+    rows = [head, "|" + "---|" * 11]
+    for tag, r in results.items():
+        c = r["commands"]["reachable"]
+        for mode, m in r["modes"].items():
+            fl = m["floor"] or {}
+            rng = (f"{fmt(fl.get('output_p5'), 3)}–{fmt(fl.get('output_p95'), 3)} / "
+                   f"{fmt(fl.get('source_p5'), 3)}–{fmt(fl.get('source_p95'), 3)}") if fl else "—"
+            cmd = "—" if c["success"] is None else f"{c['success']:.0%} of {c['commands'] - c['censored']}"
+            rows.append(f"| {tag} | {mode} | {fmt(m['acc_p999_transition'])} ({fmt(m['acc_p999_transition_vs_shown'])}) | "
+                        f"{fmt(m['jerk_p999_transition'])} ({fmt(m['jerk_p999_transition_vs_shown'])}) | "
+                        f"{fmt(m['skating_ratio'])} | {fmt(m['skating_blend_ratio'])} | {fmt(m['root_step_ratio'])} | "
+                        f"{rng} | {'—' if fl.get('within') is None else format(fl['within'], '.1%')} | {cmd} | "
+                        f"{fmt(m['net_travel_60s'])} |")
+    return "\n".join(rows)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--data", default=str(ROOT.parent / "shared" / "data" / "mocap"))
@@ -196,7 +217,11 @@ def main() -> None:
     ap.add_argument("--readers", action="store_true", help="with --write: run Blender and the bvh package on the "
                     "inertialized output of every case (then delete it unless --keep)")
     ap.add_argument("--keep", action="store_true", help="keep the files --readers checked")
+    ap.add_argument("--table", default=None, help="print the markdown table of a --json file and exit")
     args = ap.parse_args()
+    if args.table:
+        print(markdown(json.loads(Path(args.table).read_text())["results"]))
+        return
     data = Path(args.data)
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, python {platform.python_version()}, "
           f"numpy {np.__version__}; load {os.getloadavg()[0]:.1f}")
