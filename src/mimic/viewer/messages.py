@@ -372,7 +372,10 @@ def _check_value(cls, name: str, t: type, nullable: bool, v):
     if not ok:
         raise ProtocolError("bad_field", f"{cls.type}.{name} must be {_JSON_TYPES[t]}", cls.type)
     if t is float:
-        v = float(v)
+        try:
+            v = float(v)
+        except OverflowError:            # an integer too big for a double (JSON allows any number of digits)
+            raise ProtocolError("bad_value", f"{cls.type}.{name} is too large", cls.type) from None
         if not math.isfinite(v):
             raise ProtocolError("bad_field", f"{cls.type}.{name} must be finite", cls.type)
     if t is str and len(v) > lim.get("max_length", MAX_STRING):

@@ -40,7 +40,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import MimicError
+from ..errors import MimicError, terminate_raises
 from ..inputs.live import AudioSymboliser, GestureSymboliser, ModelInputs, PointerSymboliser
 from ..stream import ViewStream
 from . import messages as M
@@ -528,8 +528,11 @@ def serve(model, host: str = "127.0.0.1", port: int = 8765, open_browser: bool =
                     webbrowser.open(url)
 
     threading.Thread(target=announce, daemon=True).start()
+    # uvicorn stops on SIGINT and SIGTERM, then re-raises the signal: with terminate_raises() both
+    # arrive here as exceptions, so the session folder (recordings) is removed either way
     try:
-        server.run(sockets=[sock])
+        with terminate_raises():
+            server.run(sockets=[sock])
     finally:
         sock.close()
         vs.close()
