@@ -15,58 +15,23 @@ a failure is one line naming the key and the rule, e.g.
 from __future__ import annotations
 
 import json
-import re
 import zipfile
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from .errors import MimicError
-from .params import PARAMS, Param, validate
+from .params import PARAMS
+from .schema import (DISTINCT, INCREASING, NAME, ROWS_SUM_TO_1_OR_0, STOCHASTIC, UNIQUE_STRINGS, ArraySpec,
+                     Context, Cross, MetaSpec, Rule, Schema, check, isclose, number)
 
-__all__ = ["FORMAT_VERSION", "ArraySpec", "MetaSpec", "ARRAYS", "META", "SIZES", "save", "load"]
+__all__ = ["FORMAT_VERSION", "ArraySpec", "MetaSpec", "ARRAYS", "META", "SIZES", "CROSS", "SCHEMA", "save", "load",
+           "source_schema"]
 
 #: Version of the file layout; a file of another version is refused with a clear message.
 FORMAT_VERSION = 1
 LIBRARY = "mimic"
 SOURCE_PREFIX = "source/"
-
-
-@dataclass(frozen=True)
-class ArraySpec:
-    """One array of the model file.
-
-    ``kind`` is the numpy dtype kind (``"f"`` float, ``"i"`` integer);
-    ``shape`` names each axis's size (:data:`SIZES`); ``low`` / ``high`` bound
-    every value (a size name means that size minus one, e.g. an index);
-    ``rule`` names an extra check (:data:`RULES`).
-    """
-
-    key: str
-    attr: str
-    kind: str
-    shape: tuple
-    low: object = None
-    high: object = None
-    rule: str = ""
-    optional: bool = False
-
-
-@dataclass(frozen=True)
-class MetaSpec:
-    """One metadata key: its attribute, JSON type and rule; a number's range is a
-    :class:`~mimic.params.Param` (the same check as the fit parameters')."""
-
-    key: str
-    attr: str
-    type: type
-    rule: str = ""
-    number: Param | None = None
-
-
-def _number(kind: type, low: float, high: float | None = None, low_open: bool = False) -> Param:
-    return Param("", None, kind, "", low=low, high=high, low_open=low_open)
 
 
 #: Named sizes and where each is read: (table, key, axis) — an array's length along an axis, or a
@@ -82,44 +47,149 @@ SIZES = {
     "n_clips": ("meta", "clip_names", None),
 }
 
+
+def _tiles(v, ctx):
+    starts, n = ctx.arrays["clip_starts"], ctx.sizes["n_frames"]
+    if starts[0] != 0 or v[-1] != n or np.any(starts[1:] != v[:-1]) or np.any(v <= starts):
+        return f"and clip_starts must tile the {n} frames in order"
+    return None
+
+
+def _untile(v, ctx):
+    w = v.copy()
+    w[-1] -= 1
+    return w
+
+
+TILES_FRAMES = Rule("clips tile the frames", _tiles, _untile)
+
 ARRAYS = (
-    ArraySpec("Z", "Z_", "f", ("n_frames", "dims"), rule="finite"),
-    ArraySpec("pca_mean", "pose_space_.mean_", "f", ("n_features",), rule="finite"),
-    ArraySpec("pca_components", "pose_space_.components_", "f", ("n_components", "n_features"), rule="finite"),
-    ArraySpec("pca_variance", "pose_space_.explained_variance_", "f", ("n_components",), low=0.0, rule="finite"),
-    ArraySpec("medoids", "segmentation_.medoids", "i", ("n_clusters",), low=0, high="n_frames"),
-    ArraySpec("cut_frames", "segmentation_.cut_frames", "i", ("n_cut",), low=0, high="n_frames", rule="increasing"),
+    ArraySpec("Z", "Z_", "f", ("n_frames", "dims")),
+    ArraySpec("pca_mean", "pose_space_.mean_", "f", ("n_features",)),
+    ArraySpec("pca_components", "pose_space_.components_", "f", ("n_components", "n_features")),
+    ArraySpec("pca_variance", "pose_space_.explained_variance_", "f", ("n_components",), low=0.0),
+    ArraySpec("medoids", "segmentation_.medoids", "i", ("n_clusters",), low=0, high="n_frames", rule=DISTINCT),
+    ArraySpec("cut_frames", "segmentation_.cut_frames", "i", ("n_cut",), low=0, high="n_frames", rule=INCREASING),
     ArraySpec("cut_cluster", "segmentation_.cut_cluster", "i", ("n_cut",), low=0, high="n_clusters"),
-    ArraySpec("cut_logp", "cut_logp_", "f", ("n_cut",), rule="finite"),
-    ArraySpec("cut_dist", "segmentation_.cut_dist", "f", ("n_cut",), low=0.0, rule="finite"),
+    ArraySpec("cut_logp", "cut_logp_", "f", ("n_cut",)),
+    ArraySpec("cut_dist", "segmentation_.cut_dist", "f", ("n_cut",), low=0.0),
     ArraySpec("waypoint_cut", "segmentation_.waypoint_cut", "i", ("n_frames",), low=-1, high="n_cut"),
-    ArraySpec("transition", "transition_", "f", ("n_clusters", "n_clusters"), low=0.0, high=1.0, rule="stochastic"),
+    ArraySpec("transition", "transition_", "f", ("n_clusters", "n_clusters"), low=0.0, high=1.0, rule=STOCHASTIC),
     ArraySpec("symbol_probs", "symbol_probs_", "f", ("n_labels", "n_clusters"), low=0.0, high=1.0,
-              rule="rows_sum_to_1_or_0"),
+              rule=ROWS_SUM_TO_1_OR_0),
     ArraySpec("labels", "labels_", "i", ("n_frames",), low=-1, high="n_labels"),
     ArraySpec("clip_starts", "clip_starts_", "i", ("n_clips",), low=0, high="n_frames"),
-    ArraySpec("clip_stops", "clip_stops_", "i", ("n_clips",), low=1, rule="tiles_frames"),
-    ArraySpec("speed", "speed_", "f", ("n_frames",), low=0.0, rule="finite", optional=True),
+    ArraySpec("clip_stops", "clip_stops_", "i", ("n_clips",), low=1, rule=TILES_FRAMES),
+    ArraySpec("speed", "speed_", "f", ("n_frames",), low=0.0, optional=True),
 )
 
+
+def _params_fields() -> tuple:
+    return tuple(MetaSpec(name, number=p) for name, p in PARAMS.items())
+
+
+def _report_fields() -> tuple:
+    count = number(int, 0)
+    return (MetaSpec("k_medoids", type=str), MetaSpec("merged_medoids", number=count),
+            MetaSpec("pruned_clusters", number=count), MetaSpec("labels_covered", number=count),
+            MetaSpec("coverage", number=number(float, 0, 1)), MetaSpec("waypoints", number=count),
+            MetaSpec("auto_medoids", type=bool), MetaSpec("auto_theta", type=bool), MetaSpec("tries", type=list))
+
+
 META = (
-    MetaSpec("format", "format_", str, rule="name"),
-    MetaSpec("fps", "fps_", float, number=_number(float, 0, 1000.0, low_open=True)),
-    MetaSpec("params", "params", dict, rule="params"),
-    MetaSpec("label_names", "label_names_", list, rule="unique_strings"),
-    MetaSpec("clip_names", "clip_names_", list, rule="unique_strings"),
-    MetaSpec("n_components", "pose_space_.n_components_", int, number=_number(int, 1)),
-    MetaSpec("pca_total_variance", "pose_space_.total_variance_", float, number=_number(float, 0, low_open=True)),
-    MetaSpec("velocity_scale", "velocity_scale_", float, number=_number(float, 0)),
-    MetaSpec("n_features", "n_features_", int, number=_number(int, 1)),
-    MetaSpec("theta", "segmentation_.theta", float, number=_number(float, 0, low_open=True)),
-    MetaSpec("theta_abs", "segmentation_.theta_abs", float, number=_number(float, 0, low_open=True)),
-    MetaSpec("scale", "segmentation_.scale", float, number=_number(float, 0, low_open=True)),
-    MetaSpec("n_medoids", "segmentation_.n_medoids", int, number=_number(int, 1)),
-    MetaSpec("segmentation_report", "segmentation_.report", dict),
-    MetaSpec("blend_frames", "blend_frames_", int, rule="blend_s x fps", number=_number(int, 0)),
-    MetaSpec("source_meta", "source_meta_", dict),
+    MetaSpec("format", "format_", str, rule=NAME),
+    MetaSpec("fps", "fps_", number=number(float, 0, 1000.0, low_open=True)),
+    MetaSpec("params", "params", dict, fields=_params_fields(), closed=True),
+    MetaSpec("label_names", "label_names_", list, rule=UNIQUE_STRINGS),
+    MetaSpec("clip_names", "clip_names_", list, rule=UNIQUE_STRINGS),
+    MetaSpec("n_components", "pose_space_.n_components_", number=number(int, 1)),
+    MetaSpec("pca_total_variance", "pose_space_.total_variance_", number=number(float, 0, low_open=True)),
+    MetaSpec("velocity_scale", "velocity_scale_", number=number(float, 0)),
+    MetaSpec("n_features", "n_features_", number=number(int, 1)),
+    MetaSpec("theta", "segmentation_.theta", number=number(float, 0, low_open=True)),
+    MetaSpec("theta_abs", "segmentation_.theta_abs", number=number(float, 0, low_open=True)),
+    MetaSpec("scale", "segmentation_.scale", number=number(float, 0, low_open=True)),
+    MetaSpec("n_medoids", "segmentation_.n_medoids", number=number(int, 1)),
+    MetaSpec("segmentation_report", "segmentation_.report", dict, fields=_report_fields()),
+    MetaSpec("blend_frames", "blend_frames_", number=number(int, 0)),
+    MetaSpec("source_meta", "source_meta_", dict),      # checked by the adapter's source_schema
 )
+
+
+def _c(text, keys, check_fn, violate_fn) -> Cross:
+    return Cross(text, keys, check_fn, violate_fn)
+
+
+def _set(ctx, key, value):
+    ctx.meta[key] = value
+
+
+def _blend_check(ctx):
+    want = int(round(ctx.meta["params"]["blend_s"] * ctx.meta["fps"]))
+    b = ctx.meta["blend_frames"]
+    return None if b == want else f"blend_frames is {b}, expected {want} (blend_s x fps)"
+
+
+def _cut_check(ctx):
+    s = ctx.sizes
+    return None if s["n_cut"] >= 2 else f"the model has {s['n_cut']} cut points (at least 2 are needed)"
+
+
+def _cluster_use(ctx):
+    counts = np.bincount(ctx.arrays["cut_cluster"], minlength=ctx.sizes["n_clusters"])
+    empty = np.flatnonzero(counts == 0)
+    return None if empty.size == 0 else f"cluster {int(empty[0])} has no cut point (cut_cluster, medoids)"
+
+
+def _self_waypoints(ctx):
+    w, cf = ctx.arrays["waypoint_cut"], ctx.arrays["cut_frames"]
+    return None if np.array_equal(w[cf], np.arange(len(cf))) else \
+        "waypoint_cut must map every cut frame to its own cut point"
+
+
+def _velocity_check(ctx):
+    s, vw = ctx.sizes, ctx.meta["params"]["velocity_weight"]
+    if s["dims"] not in (s["n_components"], 2 * s["n_components"]):
+        return (f"Z has {s['dims']} dimensions, expected n_components ({s['n_components']}) or twice that "
+                "(with velocity)")
+    if (s["dims"] == 2 * s["n_components"]) != (vw > 0):
+        return f"Z has {s['dims']} dimensions, which does not fit params velocity_weight {vw:g}"
+    return None
+
+
+CROSS = (
+    _c("n_components <= n_features", ("n_components", "n_features"),
+       lambda ctx: None if ctx.sizes["n_components"] <= ctx.sizes["n_features"] else
+       f"n_components ({ctx.sizes['n_components']}) exceeds n_features ({ctx.sizes['n_features']})",
+       lambda ctx: _set(ctx, "n_components", ctx.meta["n_features"] + 1)),
+    _c("Z has n_components dimensions, twice that with velocity", ("Z", "n_components", "params"),
+       _velocity_check, lambda ctx: _set(ctx, "params", {**ctx.meta["params"],
+                                                          "velocity_weight": 0.0 if ctx.meta["params"]
+                                                          ["velocity_weight"] > 0 else 0.5})),
+    _c("at least 2 cut points", ("cut_frames",), _cut_check, None),
+    _c("every cluster has a cut point", ("cut_cluster", "medoids"), _cluster_use,
+       lambda ctx: ctx.arrays.__setitem__("cut_cluster", np.zeros_like(ctx.arrays["cut_cluster"]))),
+    _c("cut points stand for themselves", ("waypoint_cut", "cut_frames"), _self_waypoints,
+       lambda ctx: ctx.arrays.__setitem__("waypoint_cut", np.full_like(ctx.arrays["waypoint_cut"], -1))),
+    _c("n_clusters <= n_medoids", ("medoids", "n_medoids"),
+       lambda ctx: None if ctx.sizes["n_clusters"] <= ctx.meta["n_medoids"] else
+       f"the model has {ctx.sizes['n_clusters']} clusters but n_medoids is {ctx.meta['n_medoids']}",
+       lambda ctx: _set(ctx, "n_medoids", max(1, len(ctx.arrays["medoids"]) - 1))),
+    _c("theta_abs = theta x scale", ("theta", "theta_abs", "scale"),
+       lambda ctx: None if isclose(ctx.meta["theta_abs"], ctx.meta["theta"] * ctx.meta["scale"], 1e-5) else
+       f"theta_abs ({ctx.meta['theta_abs']:g}) is not theta x scale ({ctx.meta['theta'] * ctx.meta['scale']:g})",
+       lambda ctx: _set(ctx, "theta_abs", ctx.meta["theta_abs"] * 2)),
+    _c("pca_total_variance >= sum of pca_variance", ("pca_total_variance", "pca_variance"),
+       lambda ctx: None if ctx.arrays["pca_variance"].sum() <= ctx.meta["pca_total_variance"] * (1 + 1e-5) else
+       f"pca_variance sums to {ctx.arrays['pca_variance'].sum():g}, more than pca_total_variance "
+       f"({ctx.meta['pca_total_variance']:g})",
+       lambda ctx: _set(ctx, "pca_total_variance", float(ctx.arrays["pca_variance"].sum()) / 2)),
+    _c("blend_frames = blend_s x fps", ("blend_frames", "params", "fps"), _blend_check,
+       lambda ctx: _set(ctx, "blend_frames", ctx.meta["blend_frames"] + 3)),
+)
+
+#: The model file's own record (the adapter's source payload has its own: :func:`source_schema`).
+SCHEMA = Schema(arrays=ARRAYS, meta=META, sizes=SIZES, cross=CROSS)
 
 
 def get_attr(obj, path: str):
@@ -174,140 +244,95 @@ def load(path: str | Path) -> tuple[dict, dict, dict]:
     arrays : dict
         Every :data:`ARRAYS` key present (checked; an optional one may be missing).
     source : dict
-        The adapter's source arrays (``source/…`` keys, prefix removed).
+        The adapter's source arrays (``source/…`` keys, prefix removed), checked against the
+        adapter's ``source_schema`` (with ``meta["source_meta"]``).
     """
     path = Path(path)
     name = path.name
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            data = {k: z[k] for k in z.files}
-    except FileNotFoundError:
-        raise MimicError(f"{path}: no such model file") from None
-    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
-        raise MimicError(f"{path}: not a mimic model file ({type(exc).__name__})") from None
+    data = _read_npz(path)
     if "meta_json" not in data:
         raise MimicError(f"{name}: not a mimic model file (no metadata)")
+    raw = data.pop("meta_json")
+    if raw.dtype != np.uint8 or raw.ndim != 1:
+        raise MimicError(f"{name}: corrupt model metadata")
     try:
-        meta = json.loads(bytes(data.pop("meta_json")).decode("utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError, ValueError, RecursionError):
+        meta = json.loads(raw.tobytes().decode("utf-8"))
+    except (UnicodeDecodeError, ValueError, RecursionError):
         raise MimicError(f"{name}: corrupt model metadata") from None
     if not isinstance(meta, dict) or meta.get("library") != LIBRARY:
         raise MimicError(f"{name}: not a mimic model file")
     version = meta.get("format_version")
-    if version != FORMAT_VERSION:
+    if version != FORMAT_VERSION or isinstance(version, bool):
         newer = isinstance(version, int) and not isinstance(version, bool) and version > FORMAT_VERSION
-        raise MimicError(f"{name}: model format version {version!r} is not supported (this mimic reads version "
-                         f"{FORMAT_VERSION}); " + ("upgrade mimic to read it" if newer else "refit the model"))
-    for m in META:
-        if m.key not in meta:
-            raise MimicError(f"{name}: the model metadata lacks {m.key!r}")
-        meta[m.key] = _check_meta(name, m, meta[m.key])
+        raise MimicError(f"{name}: model format version {str(version)[:20]!r} is not supported (this mimic reads "
+                         f"version {FORMAT_VERSION}); " + ("upgrade mimic to read it" if newer else "refit the model"))
+    extra = sorted(set(meta) - {m.key for m in META} - {"format_version", "library"})
+    if extra:
+        raise MimicError(f"{name}: unknown metadata key {extra[0][:40]!r}")
     source = {k[len(SOURCE_PREFIX):]: v for k, v in data.items() if k.startswith(SOURCE_PREFIX)}
     arrays = {k: v for k, v in data.items() if not k.startswith(SOURCE_PREFIX)}
-    known = {a.key for a in ARRAYS}
-    extra = sorted(set(arrays) - known)
-    if extra:
-        raise MimicError(f"{name}: unknown array {extra[0]!r} in the model file")
-    for a in ARRAYS:
-        if a.key not in arrays and not a.optional:
-            raise MimicError(f"{name}: the model file lacks the array {a.key!r}")
-    sizes = _sizes(name, meta, arrays)
-    for a in ARRAYS:
-        if a.key in arrays:
-            _check_array(name, a, arrays[a.key], sizes, arrays)
-    _check_cross(name, meta, arrays, sizes)
+    ctx = Context(name, meta, arrays)
+    check(SCHEMA, ctx)
+    schema = source_schema(meta["format"])
+    if schema is not None:
+        sctx = Context(name, meta["source_meta"], source, sizes={"n_frames": ctx.sizes["n_frames"]},
+                       origins={"n_frames": "labels"}, base=meta)
+        check(schema, sctx)
     return meta, arrays, source
 
 
-def _sizes(name: str, meta: dict, arrays: dict) -> dict[str, int]:
-    sizes = {}
-    for size, (table, key, axis) in SIZES.items():
-        if table == "array":
-            v = arrays[key]
-            if v.ndim <= axis:
-                raise MimicError(f"{name}: {key} has shape {v.shape}, which has no axis {axis} ({size})")
-            sizes[size] = int(v.shape[axis])
-        else:
-            v = meta[key]
-            sizes[size] = int(v) if axis == "value" else len(v)
-    return sizes
+def source_schema(fmt: str) -> Schema | None:
+    """The ``source_schema`` of the adapter named ``fmt`` (None: no such adapter; its source is never read)."""
+    from .formats.registry import known_formats
+
+    cls = known_formats().get(fmt)
+    return None if cls is None else cls.source_schema
 
 
-def _bound(b, sizes: dict) -> float | None:
-    if b is None:
-        return None
-    return sizes[b] - 1 if isinstance(b, str) else b
+def _read_npz(path: Path) -> dict:
+    """Every array of an ``.npz``, each header checked against its member's size before anything is allocated."""
+    from numpy.lib import format as npformat
 
-
-def _check_array(name: str, a: ArraySpec, v: np.ndarray, sizes: dict, arrays: dict) -> None:
-    want = tuple(sizes[s] if isinstance(s, str) else s for s in a.shape)
-    if v.dtype.kind not in (a.kind + ("u" if a.kind == "i" else "")) or v.dtype.kind == "b":
-        kind = {"f": "floating-point", "i": "integer"}[a.kind]
-        raise MimicError(f"{name}: {a.key} must hold {kind} numbers, found dtype {v.dtype}")
-    if v.shape != want:
-        names = " x ".join(str(s) for s in a.shape)
-        where = ", ".join(f"{s} from {SIZES[s][1]}" for s in dict.fromkeys(a.shape)
-                          if isinstance(s, str) and SIZES[s][1] != a.key)
-        raise MimicError(f"{name}: {a.key} has shape {v.shape}, expected {want} ({names}"
-                         + (f"; {where}" if where else "") + ")")
-    if v.size == 0:
-        return
-    if a.kind == "f" and not np.all(np.isfinite(v)):
-        raise MimicError(f"{name}: {a.key} holds NaN or infinite values")
-    lo, hi = _bound(a.low, sizes), _bound(a.high, sizes)
-    if lo is not None and v.min() < lo:
-        raise MimicError(f"{name}: {a.key} holds {v.min()!r}, below its minimum {lo!r}")
-    if hi is not None and v.max() > hi:
-        what = f" ({a.high} is {sizes[a.high]})" if isinstance(a.high, str) else ""
-        raise MimicError(f"{name}: {a.key} holds {v.max()!r}, above its maximum {hi!r}{what}")
-    if a.rule == "increasing" and np.any(np.diff(v) <= 0):
-        raise MimicError(f"{name}: {a.key} must be strictly increasing")
-    if a.rule == "stochastic" and not np.allclose(v.sum(axis=1), 1.0, atol=1e-6):
-        raise MimicError(f"{name}: {a.key} must have rows that sum to 1")
-    if a.rule == "rows_sum_to_1_or_0":
-        s = v.sum(axis=1)
-        if not np.all(np.isclose(s, 1.0, atol=1e-6) | (s == 0)):
-            raise MimicError(f"{name}: {a.key} must have rows that sum to 1 (or 0 for a symbol without examples)")
-    if a.rule == "tiles_frames":
-        starts = arrays["clip_starts"]
-        if (starts[0] != 0 or v[-1] != sizes["n_frames"] or np.any(starts[1:] != v[:-1]) or np.any(v <= starts)):
-            raise MimicError(f"{name}: clip_starts and clip_stops must tile the {sizes['n_frames']} frames in order")
-
-
-def _check_meta(name: str, m: MetaSpec, v):
-    """The value of a metadata key, checked (numbers normalised to their kind)."""
-    if m.number is not None:
-        if isinstance(v, str):                      # a model file stores numbers, never their text
-            raise MimicError(f"{name}: metadata {m.key!r} must be {m.number.rule()}, got {v[:40]!r}")
-        return m.number.check(v, f"{name}: metadata {m.key!r}")
-    what = {str: "a string", list: "a list", dict: "an object"}[m.type]
-    if not isinstance(v, m.type):
-        raise MimicError(f"{name}: metadata {m.key!r} must be {what}, found {v!r}"[:300])
-    if m.rule == "unique_strings":
-        if not all(isinstance(s, str) for s in v) or len(set(v)) != len(v):
-            raise MimicError(f"{name}: metadata {m.key!r} must be a list of distinct strings")
-    if m.rule == "name" and not re.fullmatch(r"[a-z][a-z0-9_]{0,31}", v):
-        raise MimicError(f"{name}: metadata {m.key!r} must be a format name, found {v[:40]!r}")
-    if m.rule == "params":
-        missing = [k for k in PARAMS if k not in v]
-        if missing:
-            raise MimicError(f"{name}: the model's params lack {missing[0]!r}")
+    try:
+        zf = zipfile.ZipFile(path)
+    except FileNotFoundError:
+        raise MimicError(f"{path}: no such model file") from None
+    except IsADirectoryError:
+        raise MimicError(f"{path}: is a folder, not a model file") from None
+    except (OSError, zipfile.BadZipFile, ValueError, EOFError) as exc:
+        raise MimicError(f"{path}: not a mimic model file ({type(exc).__name__})") from None
+    data = {}
+    with zf:
         try:
-            return validate(v)
-        except MimicError as exc:
-            raise MimicError(f"{name}: params: {exc}") from None
-    return v
+            infos = zf.infolist()
+            if len(infos) > 4096:
+                raise MimicError(f"{path}: not a mimic model file ({len(infos)} members)")
+            total = sum(i.file_size for i in infos)
+            from .resources import require_memory
 
-
-def _check_cross(name: str, meta: dict, arrays: dict, sizes: dict) -> None:
-    """Rules that tie keys together."""
-    if sizes["n_components"] > sizes["n_features"]:
-        raise MimicError(f"{name}: n_components ({sizes['n_components']}) exceeds n_features ({sizes['n_features']})")
-    if sizes["dims"] not in (sizes["n_components"], 2 * sizes["n_components"]):
-        raise MimicError(f"{name}: Z has {sizes['dims']} dimensions, expected n_components ({sizes['n_components']}) "
-                         "or twice that (with velocity)")
-    if sizes["n_cut"] < 2 or sizes["n_clusters"] < 1:
-        raise MimicError(f"{name}: the model has {sizes['n_cut']} cut points and {sizes['n_clusters']} clusters")
-    want = int(round(meta["params"]["blend_s"] * meta["fps"]))
-    if meta["blend_frames"] != want:
-        raise MimicError(f"{name}: blend_frames is {meta['blend_frames']}, expected {want} (blend_s x fps)")
+            require_memory(total, f"reading {path.name}")
+            for info in infos:
+                if not info.filename.endswith(".npy"):
+                    raise MimicError(f"{path}: not a mimic model file (member {info.filename[:40]!r})")
+                key = info.filename[:-4]
+                with zf.open(info) as fh:
+                    version = npformat.read_magic(fh)
+                    if version not in ((1, 0), (2, 0)):
+                        raise MimicError(f"{path}: not a mimic model file (array format {version})")
+                    read_header = npformat.read_array_header_1_0 if version == (1, 0) else \
+                        npformat.read_array_header_2_0
+                    shape, _, dtype = read_header(fh)
+                    if dtype.hasobject:
+                        raise MimicError(f"{path}: {key} holds Python objects; model files hold numbers only")
+                    n = int(np.prod(shape, dtype=np.float64)) if shape else 1
+                    if n * dtype.itemsize > info.file_size:
+                        raise MimicError(f"{path}: {key} declares shape {shape} of {dtype}, more than its "
+                                         f"{info.file_size} bytes")
+                    fh.seek(0)
+                    data[key] = npformat.read_array(fh, allow_pickle=False)
+        except MimicError:
+            raise
+        except (OSError, ValueError, zipfile.BadZipFile, EOFError, KeyError, TypeError, SyntaxError,
+                NotImplementedError, OverflowError, MemoryError) as exc:
+            raise MimicError(f"{path}: not a mimic model file ({type(exc).__name__})") from None
+    return data

@@ -19,6 +19,7 @@ import numpy as np
 
 from ..errors import MimicError
 from ..frames import FrameSet
+from ..schema import Schema
 from ..timeline import Timeline
 
 
@@ -48,13 +49,16 @@ class FormatAdapter:
     """Base class of the format adapters.
 
     Subclasses set ``name``, ``suffixes`` (input suffixes, lower case, with
-    dot) and ``output_suffixes`` and implement :meth:`read` and
-    :meth:`render`.
+    dot), ``output_suffixes`` and ``source_schema`` and implement :meth:`read`
+    and :meth:`render`.
     """
 
     name: str = ""
     suffixes: tuple[str, ...] = ()
     output_suffixes: tuple[str, ...] = ()
+    #: The :class:`~mimic.schema.Schema` of the ``source/…`` arrays and ``source_meta`` this adapter
+    #: writes into a model file; :func:`mimic.modelfile.load` checks it before anything uses the data.
+    source_schema: Schema | None = None
 
     def read(self, path: Path, fps: float | None = None, **options) -> FrameSet:
         """Read one file into a single-clip FrameSet (labels: the file stem)."""

@@ -38,6 +38,7 @@ from ..errors import MimicError
 from ..frames import FrameSet
 from ..timeline import Timeline
 from ..ops.skeleton import up_matrix
+from ..schema import INCREASING, ArraySpec, Cross, MetaSpec, Schema, number, one_of
 from .base import VELOCITY_TAU_S as TAU
 from .base import FormatAdapter, Source, atomic_output, resample_indices, stream_rates, timeline_streams
 
@@ -125,12 +126,47 @@ def _fill_gaps(X: np.ndarray, missing: np.ndarray, keep: np.ndarray) -> np.ndarr
     return X
 
 
+def _kept_in_range(ctx) -> str | None:
+    kept, labels = ctx.meta["kept"], ctx.meta["labels"]
+    if not kept:
+        return "source_meta 'kept' lists no marker"
+    if kept[-1] >= len(labels):
+        return f"source_meta 'kept' names marker {kept[-1]}, but 'labels' has {len(labels)}"
+    return None
+
+
+#: The C3D adapter's source payload and ``source_meta``, checked when a model loads.
+SOURCE_SCHEMA = Schema(
+    arrays=(
+        ArraySpec("rel", "", "f", ("n_frames", "n_kept", 3)),
+        ArraySpec("centroid", "", "f", ("n_frames", 3)),
+        ArraySpec("step", "", "f", ("n_frames", 2)),
+    ),
+    meta=(
+        MetaSpec("labels", type=list, items=MetaSpec("label", type=str)),
+        MetaSpec("kept", type=list, items=MetaSpec("marker", number=number(int, 0)), rule=INCREASING),
+        MetaSpec("units", type=str),
+        MetaSpec("up", type=str, rule=one_of("y", "z")),
+        MetaSpec("file", type=str),
+        MetaSpec("file_rate", number=number(float, 0, low_open=True)),
+        MetaSpec("features", type=dict, fields=(MetaSpec("positions", type=list),
+                                                MetaSpec("centroid_velocity", type=list),
+                                                MetaSpec("tau_s", number=number(float, 0)))),
+    ),
+    sizes={"n_kept": ("meta", "kept", None)},
+    cross=(Cross("kept markers are labels", ("kept", "labels"), _kept_in_range,
+                 lambda ctx: ctx.meta.__setitem__("kept", list(ctx.meta["kept"][:-1]) + [len(ctx.meta["labels"])])),),
+    prefix="source/", meta_name="source_meta",
+)
+
+
 class C3DAdapter(FormatAdapter):
     """C3D motion capture marker files (``.c3d``)."""
 
     name = "c3d"
     suffixes = (".c3d",)
     output_suffixes = (".c3d",)
+    source_schema = SOURCE_SCHEMA
 
     def read(self, path: Path, fps: float | None = None, up: str = "z", **options) -> FrameSet:
         """Read one C3D file; ``fps`` resamples by picking frames (see :func:`mimic.formats.base.resample_indices`)."""

@@ -69,6 +69,7 @@ from ..errors import MimicError
 from ..frames import FrameSet
 from ..timeline import Timeline
 from ..errors import warn
+from ..schema import UNIQUE_STRINGS, ArraySpec, Cross, MetaSpec, Schema, number, one_of
 from .base import FormatAdapter, Source, atomic_output
 from .mp4 import AUDIO_RATE, write_mp4
 
@@ -340,12 +341,86 @@ def _point_positions(X: np.ndarray, points: list[list[int]]) -> np.ndarray:
     return np.stack([X[:, v].mean(axis=1) for v in points], axis=1)
 
 
+#: Largest canvas side of a landmark track, pixels (the drawn face video is this size at most).
+MAX_CANVAS = 8192
+
+
+def _edges_in_range(ctx) -> str | None:
+    n = ctx.sizes["n_points"]
+    for i, e in enumerate(ctx.meta["edges"]):
+        if not (isinstance(e, list) and len(e) == 2 and all(isinstance(k, int) and not isinstance(k, bool)
+                                                            and 0 <= k < n for k in e)):
+            return f"source_meta 'edges[{i}]' must be a pair of point indices below {n}"
+    return None
+
+
+def _audio_consistent(ctx) -> str | None:
+    has = [k in ctx.arrays for k in ("audio_centres", "audio_mean", "audio_scale")]
+    audio = ctx.meta.get("audio")
+    if any(has) and not all(has):
+        return "the model's audio codebook is incomplete (source/audio_centres, audio_mean, audio_scale)"
+    if all(has) != (audio is not None):
+        return "source_meta 'audio' and the audio codebook arrays must come together"
+    if audio is not None:
+        k = ctx.sizes["n_classes"]
+        if audio["n_classes"] != k or len(audio["label_names"]) != k:
+            return (f"source_meta 'audio' describes {audio['n_classes']} classes and {len(audio['label_names'])} "
+                    f"names, but source/audio_centres has {k}")
+    return None
+
+
+_CLIP = MetaSpec("clip", type=dict, fields=(
+    MetaSpec("file", type=str), MetaSpec("file_frames", number=number(int, 1)),
+    MetaSpec("first_frame", number=number(int, 0)), MetaSpec("scale_px", number=number(float, 0, low_open=True)),
+    MetaSpec("scale_kind", type=str, rule=one_of("inter_ocular", "rms_radius")),
+    MetaSpec("centre_px", type=list, items=MetaSpec("coordinate", number=number(float))),
+    MetaSpec("notes", type=list, items=MetaSpec("note", type=str))))
+
+_AUDIO = MetaSpec("audio", type=dict, optional=True, fields=(
+    MetaSpec("mfcc", type=dict), MetaSpec("n_classes", number=number(int, 2)), MetaSpec("seed", number=number(int, 0)),
+    MetaSpec("label_names", type=list, rule=UNIQUE_STRINGS),
+    MetaSpec("training_files", type=list, items=MetaSpec("file", type=str)),
+    MetaSpec("training_frames", number=number(int, 1)), MetaSpec("features", type=str)))
+
+#: The landmark adapter's source payload and ``source_meta`` (plus the optional audio codebook of
+#: :mod:`mimic.inputs.audio`), checked when a model loads.
+SOURCE_SCHEMA = Schema(
+    arrays=(
+        ArraySpec("landmarks_px", "", "f", ("n_frames", "n_points", "dims"), low=-MAX_CANVAS, high=MAX_CANVAS),
+        ArraySpec("frame_time", "", "f", ("n_frames",), low=0.0),
+        ArraySpec("frame_size", "", "i", ("n_frames", 2), low=1, high=MAX_CANVAS),
+        ArraySpec("audio_centres", "", "f", ("n_classes", 13), optional=True),
+        ArraySpec("audio_mean", "", "f", (13,), optional=True),
+        ArraySpec("audio_scale", "", "f", (13,), low=1e-12, optional=True),
+    ),
+    meta=(
+        MetaSpec("point_set", type=str, rule=one_of("contour44", "all", "indices")),
+        MetaSpec("points", type=list, items=MetaSpec("point", type=list,
+                                                      items=MetaSpec("vertex", number=number(int, 0)))),
+        MetaSpec("edges", type=list),
+        MetaSpec("dims", number=number(int, 2, 3)),
+        MetaSpec("feature_layout", type=str),
+        MetaSpec("clips", type=list, items=_CLIP),
+        _AUDIO,
+    ),
+    sizes={"n_points": ("meta", "points", None), "dims": ("meta", "dims", "value"),
+           "n_classes": ("array", "audio_centres", 0)},
+    cross=(Cross("edges join points", ("edges", "points"), _edges_in_range,
+                 lambda ctx: ctx.meta.__setitem__("edges", [[0, len(ctx.meta["points"])]])),
+           Cross("the audio codebook is whole", ("audio", "audio_centres"), _audio_consistent,
+                 lambda ctx: ctx.arrays.pop("audio_mean", None) if "audio_mean" in ctx.arrays
+                 else ctx.arrays.__setitem__("audio_mean", np.zeros(13)))),
+    prefix="source/", meta_name="source_meta",
+)
+
+
 class LandmarkAdapter(FormatAdapter):
     """Face (or any) landmark tracks in pixel units: read, analyse, render."""
 
     name = "landmarks"
     suffixes = (".npz", ".npy", ".csv")
     output_suffixes = (".npz", ".csv", ".mp4")
+    source_schema = SOURCE_SCHEMA
 
     def read(self, path: Path, fps: float | None = None, points: str | None = None,
              max_gap: float = 0.25, **options) -> FrameSet:

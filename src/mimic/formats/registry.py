@@ -12,7 +12,7 @@ from pathlib import Path
 from ..errors import MimicError
 from .base import FormatAdapter
 
-__all__ = ["register", "adapter_for_name", "adapter_for_path", "read_inputs"]
+__all__ = ["register", "adapter_for_name", "adapter_for_path", "read_inputs", "known_formats"]
 
 _REGISTRY: dict[str, type[FormatAdapter]] = {}
 
@@ -36,6 +36,11 @@ def _builtin() -> dict[str, type[FormatAdapter]]:
         for cls in (BVHAdapter, C3DAdapter, LandmarkAdapter, VideoAdapter):
             _REGISTRY[cls.name] = cls
     return _REGISTRY
+
+
+def known_formats() -> dict[str, type[FormatAdapter]]:
+    """Every registered adapter class by name."""
+    return dict(_builtin())
 
 
 def adapter_for_name(name: str) -> FormatAdapter:

@@ -73,6 +73,7 @@ import numpy as np
 from ..errors import MimicError
 from ..frames import FrameSet
 from ..timeline import Timeline
+from ..schema import ArraySpec, MetaSpec, Schema, number, one_of
 from .base import FormatAdapter, Source, atomic_output
 from .mp4 import reason, write_mp4
 
@@ -416,12 +417,37 @@ def _frames_folder(target: Path | None):
 
 
 # -- adapter ---------------------------------------------------------------------------------
+_SIDE = number(int, 2, MAX_SIDE)
+_COUNT = number(int, 0)
+
+#: The video adapter's source payload (the uint8 frames) and ``source_meta``, checked when a model loads.
+SOURCE_SCHEMA = Schema(
+    arrays=(ArraySpec("frames", "", "u", ("n_frames", "height", "width", 3)),),
+    meta=(
+        MetaSpec("kind", type=str, rule=one_of("video", "images")),
+        MetaSpec("file", type=str),
+        MetaSpec("width", number=_SIDE), MetaSpec("height", number=_SIDE),
+        MetaSpec("fps", number=number(float, 0, 1000.0, low_open=True)),
+        MetaSpec("auto_labels", type=str, nullable=True),
+        MetaSpec("features", type=str),
+        MetaSpec("source_width", number=number(int, 1)), MetaSpec("source_height", number=number(int, 1)),
+        MetaSpec("codec", type=str, optional=True),
+        MetaSpec("file_fps", number=number(float, 0, low_open=True), optional=True, nullable=True),
+        MetaSpec("decoded", number=_COUNT, optional=True),
+        MetaSpec("files", number=_COUNT, optional=True),
+    ),
+    sizes={"height": ("meta", "height", "value"), "width": ("meta", "width", "value")},
+    prefix="source/", meta_name="source_meta",
+)
+
+
 class VideoAdapter(FormatAdapter):
     """Video files and image folders in, H.264 MP4 out (see the module docstring)."""
 
     name = "video"
     suffixes = VIDEO_SUFFIXES
     output_suffixes = (".mp4",)
+    source_schema = SOURCE_SCHEMA
     #: Image folders are inputs of this adapter.
     reads_folders = True
 

@@ -69,6 +69,9 @@ class Skeleton:
             raise MimicError("inconsistent skeleton description")
         if len(self.end_parents) != self.end_offsets.shape[0]:
             raise MimicError("inconsistent skeleton description (end sites)")
+        why = self._problem()
+        if why:
+            raise MimicError(f"inconsistent skeleton description: {why}")
         starts, c = [], 0
         epad = np.empty((J, 3), dtype=np.int64)
         ppad = np.empty((J, 3), dtype=np.int64)
@@ -97,6 +100,31 @@ class Skeleton:
         self.pos_columns = np.where(ppad < 0, c, ppad)
         self.n_rot = [int(np.sum(epad[j] >= 0)) for j in range(J)]
         self.full_orders = orders
+
+    def _problem(self) -> str | None:
+        """What makes the hierarchy unusable (None: nothing): parents, names, channels, offsets."""
+        par = np.asarray(self.parents, dtype=np.int64)
+        if par[0] != -1:
+            return "the first joint must be the root (parent -1)"
+        bad = np.flatnonzero((par[1:] < 0) | (par[1:] >= np.arange(1, len(par)))) + 1
+        if bad.size:
+            return f"joint {int(bad[0])} has parent {int(par[bad[0]])}, which is not an earlier joint"
+        if len(set(self.names)) != len(self.names):
+            seen = set()
+            dup = next(n for n in self.names if n in seen or seen.add(n))
+            return f"the joint name {str(dup)[:40]!r} is used twice"
+        if not all(isinstance(n, str) and n for n in self.names):
+            return "joint names must be non-empty strings"
+        for j, ch in enumerate(self.channels):
+            low = [str(c).lower() for c in ch]
+            if len(low) > 6 or len(set(low)) != len(low) or any(c not in CHANNEL_KINDS for c in low):
+                return f"joint {j} has invalid channels {' '.join(map(str, ch))[:60]!r}"
+        ep = np.asarray(self.end_parents, dtype=np.int64)
+        if ep.size and (ep.min() < 0 or ep.max() >= len(par)):
+            return "an End Site belongs to no joint"
+        if not (np.all(np.isfinite(self.offsets)) and np.all(np.isfinite(self.end_offsets))):
+            return "offsets must be finite numbers"
+        return None
 
     # -- layout helpers
     @property

@@ -12,8 +12,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from ...errors import MimicError
 from ...frames import FrameSet
 from ...ops.skeleton import Skeleton, forward_kinematics, up_matrix
+from ...schema import UNIT_NORM, ArraySpec, MetaSpec, Rule, Schema, number, one_of
 from ...timeline import Timeline
 from ..base import FormatAdapter, Source, resample_indices
 from .features import analyse
@@ -26,12 +28,54 @@ __all__ = [
 ]
 
 
+def _skeleton_problem(v, ctx) -> str | None:
+    try:
+        Skeleton.from_meta(v)
+    except MimicError as exc:
+        return f"is not a usable skeleton ({str(exc).split(': ', 1)[-1]})"
+    return None
+
+
+def _break_skeleton(v, ctx) -> dict:
+    return {**v, "parents": [0] + list(v["parents"][1:])}
+
+
+SKELETON = Rule("a usable hierarchy", _skeleton_problem, _break_skeleton)
+_length = number(float)
+
+#: The BVH adapter's source payload (see :mod:`.features`) and ``source_meta``, checked when a model loads.
+SOURCE_SCHEMA = Schema(
+    arrays=(
+        ArraySpec("channels", "", "f", ("n_frames", "n_channels")),
+        ArraySpec("quats", "", "f", ("n_frames", "n_joints", 4), rule=UNIT_NORM),
+        ArraySpec("heading", "", "f", ("n_frames",)),
+        ArraySpec("root_pos", "", "f", ("n_frames", 3)),
+        ArraySpec("root_step", "", "f", ("n_frames", 3)),
+    ),
+    meta=(
+        MetaSpec("skeleton", type=dict, rule=SKELETON),
+        MetaSpec("frame_time", number=number(float, 0.001, 1.0)),
+        MetaSpec("file_frame_time", number=number(float, 0.001, 1.0)),
+        MetaSpec("up", type=str, rule=one_of("y", "z")),
+        MetaSpec("file", type=str),
+        MetaSpec("features", type=dict, fields=tuple(
+            [MetaSpec(k, type=list) for k in ("positions", "root_velocity", "yaw_rate")]
+            + [MetaSpec(k, number=number(float, 0)) for k in ("tau_s", "velocity_scale", "yaw_rate_scale",
+                                                               "rest_radius")])),
+    ),
+    sizes={"n_channels": ("meta", "skeleton", lambda v: Skeleton.from_meta(v).n_channels),
+           "n_joints": ("meta", "skeleton", lambda v: len(v["names"]))},
+    prefix="source/", meta_name="source_meta",
+)
+
+
 class BVHAdapter(FormatAdapter):
     """Biovision hierarchy files (``.bvh``)."""
 
     name = "bvh"
     suffixes = (".bvh",)
     output_suffixes = (".bvh",)
+    source_schema = SOURCE_SCHEMA
 
     def read(self, path: Path, fps: float | None = None, up: str = "y", **options) -> FrameSet:
         """Read one BVH file into a single-clip FrameSet.
