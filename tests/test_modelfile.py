@@ -75,3 +75,66 @@ def test_round_trip_keeps_every_schema_value(saved, tmp_path):
                 obj = getattr(obj, part)
             np.testing.assert_array_equal(obj, saved[a.key])
     assert m.get_params()["seed"] == 1 and isinstance(m.fps_, float)
+
+
+# --------------------------------------------------------------------------- cases from the tables
+
+from badinputs import modelcases  # noqa: E402
+
+CASES = modelcases.model_cases()
+# the fast subset: each key's first case and every cross rule; the rest run with the slow tests
+_FIRST = {}
+for _c in CASES:
+    _FIRST.setdefault((_c.fmt, _c.key.split(".")[0].split("[")[0]), _c)
+FAST = set(_FIRST.values()) | {c for c in CASES if c.kind in ("cross", "extra")}
+
+
+def test_the_generated_cases_cover_every_key_and_rule():
+    from mimic.formats.registry import known_formats
+
+    keys = {(c.fmt, c.key) for c in CASES}
+    assert all(("none", a.key) in keys for a in ARRAYS) and all(("none", m.key) in keys for m in META)
+    for name, cls in known_formats().items():
+        s = cls.source_schema
+        assert s is not None, f"the {name} adapter declares no source_schema"
+        assert all((name, "source/" + a.key) in keys for a in s.arrays)
+        assert all((name, m.key) in keys for m in s.meta)
+        assert sum(c.kind == "cross" for c in CASES if c.fmt == name) == sum(x.violate is not None for x in s.cross)
+    # every integer array has a range or a rule; every rule and cross rule has a counter-example
+    for _, _, schema in modelcases._schemas():
+        for a in schema.arrays:
+            assert a.kind == "f" or a.low is not None or a.high is not None or a.rule is not None, a.key
+    assert len(CASES) >= 300
+
+
+@pytest.mark.parametrize("case", [c if c in FAST else pytest.param(c, marks=pytest.mark.slow) for c in CASES],
+                         ids=lambda c: c.id)
+def test_every_broken_key_is_one_line_naming_it(case, tmp_path):
+    path = modelcases.write(case, tmp_path)
+    try:
+        MotionModel.load(path)
+    except MimicError as exc:
+        msg = str(exc)
+    else:
+        assert case.valid, f"{case.id} was accepted"
+        return
+    assert msg.startswith("bad.npz: ") and "\n" not in msg and len(msg) < 400, msg
+    assert any(n in msg for n in case.names()), f"{case.id}: {msg}"
+
+
+def test_every_key_an_adapter_writes_is_declared():
+    from mimic.formats.registry import known_formats
+
+    from badinputs import models
+
+    for name, cls in known_formats().items():
+        data = models.model_data(name)
+        meta = meta_of(data)["source_meta"]
+        declared = {m.key: m for m in cls.source_schema.meta}
+        assert set(meta) <= set(declared), f"{name}: undeclared source_meta keys {set(meta) - set(declared)}"
+        arrays = {k[len("source/"):] for k in data if k.startswith("source/")}
+        assert arrays <= {a.key for a in cls.source_schema.arrays}, name
+        for k, v in meta.items():
+            spec = declared[k]
+            if spec.fields and isinstance(v, dict):
+                assert set(v) <= {f.key for f in spec.fields}, f"{name}: {k} has undeclared fields"

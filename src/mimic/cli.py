@@ -1,6 +1,10 @@
 """The ``mimic`` command line (typer).  Thin: parse, call the library, report.
 
-Every user error is one line on stderr and exit code 2.
+Every user error is one line on stderr and exit code 2; Ctrl-C (or SIGTERM) is ``mimic:
+interrupted`` and exit 130 (143).  Each command that writes files does so in one output
+transaction (:func:`mimic.formats.base.output_transaction`): all of its outputs appear together,
+or none does.  :func:`main` runs the typer app through click's own context API, so what an error
+or an interrupt does is decided here, not by typer's or click's standalone handling.
 """
 from __future__ import annotations
 
@@ -12,8 +16,8 @@ from typing import List, Optional
 
 import typer
 
-from .errors import MimicError
-from .params import PARAMS
+from .errors import Interrupted, MimicError, terminate_raises, warn
+from .params import OPTIONS, PARAMS, check_option
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   help="MIMiC: interactive example-based motion synthesis.")
@@ -29,12 +33,26 @@ def _parse_commands(commands: list[str]) -> list[tuple[float, str]]:
     for c in commands:
         label, sep, t = c.rpartition("@")
         if not sep or not label:
-            raise MimicError(f"--command must look like LABEL@SECONDS, got {c!r}")
+            raise MimicError(f"--command must look like LABEL@SECONDS, got {c[:60]!r}")
         try:
-            out.append((float(t), label))
+            seconds = float(t)
         except ValueError:
-            raise MimicError(f"--command {c!r}: {t!r} is not a number of seconds") from None
+            raise MimicError(f"--command {c[:60]!r}: {t[:20]!r} is not a number of seconds") from None
+        out.append((check_option("command_time", seconds, cli=True), label))
     return out
+
+
+def _option(name: str, default=None, **kw):
+    """A command option whose help (and default, unless given) comes from :data:`mimic.params.OPTIONS`."""
+    p = OPTIONS[name]
+    return typer.Option(p.default if default is None else default, p.option, help=kw.pop("help", p.help), **kw)
+
+
+def _transaction(*inputs):
+    """The output transaction of a command that reads ``inputs``."""
+    from .formats.base import output_transaction
+
+    return output_transaction(inputs=[p for p in inputs if p is not None])
 
 
 def _video_options(inputs, size, auto_labels, labels) -> dict:
@@ -111,7 +129,8 @@ def fit(inputs: List[Path] = typer.Argument(..., help="Input files (BVH, C3D ...
         audio: List[Path] = typer.Option([], "--audio", help="Sound file paired with each landmark input, in order: "
                                          "the listener model's audio classes (paper §IX-C)."),
         points: Optional[str] = typer.Option(None, help="Landmark points: contour44, all or a comma list of indices."),
-        audio_classes: int = typer.Option(25, help="Audio classes Ns (k-means over the MFCC frames) with --audio."),
+        audio_classes: Optional[int] = typer.Option(None, help="Audio classes Ns (k-means over the MFCC frames) with "
+                                                    f"--audio (default {OPTIONS['audio_classes'].default})."),
         size: Optional[str] = typer.Option(None, "--size", help="Video only: resize frames to WIDTHxHEIGHT (e.g. 185x140)."),
         auto_labels: Optional[str] = typer.Option(None, "--auto-labels", help="Video only: label frames by lean, "
                                                   "sector:N or brightness:N (mimic.inputs.quantise)."),
@@ -123,18 +142,23 @@ def fit(inputs: List[Path] = typer.Argument(..., help="Input files (BVH, C3D ...
 
     if output.suffix.lower() != ".npz":
         raise MimicError(f"{output}: model files end in .npz")
-    if fps is not None and not (fps > 0):
-        raise MimicError(f"--fps must be positive, got {fps}")
+    if fps is not None:
+        fps = check_option("fps", fps, cli=True)
     params = validate(dict(energy=energy, alpha=alpha, neighbours=neighbours, medoids=medoids, theta=theta,
                            lookahead=lookahead, seed=seed, velocity_weight=velocity_weight, blend_s=blend), cli=True)
-    with _Progress(quiet) as prog:
+    if audio_classes is not None:
+        if not audio:
+            raise MimicError("--audio-classes applies with --audio only (the audio classes of a face model)")
+        audio_classes = check_option("audio_classes", audio_classes, cli=True)
+    with _transaction(*inputs, labels, *audio) as tx, _Progress(quiet) as prog:
         prog("reading inputs")
         vopts = _video_options(inputs, size, auto_labels, labels)
         if audio:
             from .inputs.audio import read_with_audio
             if labels is not None:
                 raise MimicError("--labels and --audio both set the labels; give one of them")
-            fs = read_with_audio(inputs, audio, fps=fps, points=points, n_classes=audio_classes, seed=seed)
+            fs = read_with_audio(inputs, audio, fps=fps, points=points,
+                                 n_classes=audio_classes or OPTIONS["audio_classes"].default, seed=seed)
         else:
             if points is not None:
                 from .formats.registry import adapter_for_path
@@ -152,9 +176,11 @@ def fit(inputs: List[Path] = typer.Argument(..., help="Input files (BVH, C3D ...
 def synth(model_path: Path = typer.Argument(..., metavar="MODEL", help="Model file from 'mimic fit'."),
           output: Path = typer.Option(..., "-o", "--output", help="Output file (its suffix picks the format)."),
           seconds: Optional[float] = typer.Option(None, help="Length of the output in seconds (default with --audio: the audio's)."),
+          max_seconds: Optional[float] = _option("max_seconds", None, help=OPTIONS["max_seconds"].help
+                                                 + f" Default {OPTIONS['max_seconds'].default:g}."),
           audio: Optional[Path] = typer.Option(None, "--audio", help="Driving sound file for a face model fitted with --audio."),
           command: List[str] = typer.Option([], "--command", help="LABEL@SECONDS: request LABEL from that time on."),
-          seed: int = typer.Option(0, help="Random seed."),
+          seed: int = _option("seed"),
           lookahead: Optional[int] = typer.Option(None, help="Trellis lookahead m (default: the model's)."),
           timeline: Optional[Path] = typer.Option(None, help="Also write the timeline as CSV."),
           frames: Optional[Path] = typer.Option(None, "--frames", help="Video only: also write every frame as PNG into this new folder."),
@@ -162,29 +188,43 @@ def synth(model_path: Path = typer.Argument(..., metavar="MODEL", help="Model fi
     """Synthesize new motion from a model, optionally steered by commands."""
     from .formats.base import atomic_output
     from .model import MotionModel
+    from .params import output_frames
 
     cmds = _parse_commands(command)
+    seed = check_option("seed", seed, cli=True)
     if lookahead is not None:
-        PARAMS["lookahead"].check(lookahead, "--lookahead")
-    model = MotionModel.load(model_path)
-    if frames is not None and model.format_ != "video":
-        raise MimicError("--frames writes the PNG frames of a video model only")
-    if audio is not None:
-        from .inputs.audio import audio_commands
-        if cmds:
-            raise MimicError("--command and --audio both steer the model; give one of them")
-        audio_s, cmds = audio_commands(model, audio)
-        tl = model.synthesize(audio_s if seconds is None else seconds, cmds, seed=seed, lookahead=lookahead,
-                              strict=False)
-        model.render(tl, output, audio=audio)
-    else:
-        if seconds is None:
-            raise MimicError("give --seconds (or --audio to follow a driving sound file)")
-        tl = model.synthesize(seconds, cmds, seed=seed, lookahead=lookahead)
-        model.render(tl, output, **({"frames_dir": frames} if frames is not None else {}))
-    if timeline is not None:
-        with atomic_output(timeline) as tmp:
-            tmp.write_text(tl.to_csv())
+        lookahead = check_option("lookahead", lookahead, cli=True)
+    if max_seconds is not None:
+        max_seconds = check_option("max_seconds", max_seconds, cli=True)
+    if seconds is not None:
+        seconds = check_option("seconds", seconds, cli=True)
+    with _transaction(model_path, audio) as tx:
+        model = MotionModel.load(model_path)
+        model.output_adapter(output)
+        if frames is not None and model.format_ != "video":
+            raise MimicError("--frames writes the PNG frames of a video model only")
+        if audio is not None:
+            from .inputs.audio import audio_commands
+            if cmds:
+                raise MimicError("--command and --audio both steer the model; give one of them")
+            audio_s, cmds = audio_commands(model, audio)
+            length = audio_s if seconds is None else seconds
+            output_frames(length, model.fps_, max_seconds, cli=True)
+            tl = model.synthesize(length, cmds, seed=seed, lookahead=lookahead, strict=False, max_seconds=max_seconds)
+            model.render(tl, output, audio=audio)
+        else:
+            if seconds is None:
+                raise MimicError("give --seconds (or --audio to follow a driving sound file)")
+            n = output_frames(seconds, model.fps_, max_seconds, cli=True)
+            for t, label in cmds:
+                if int(round(t * model.fps_)) >= n:
+                    raise MimicError(f"--command {label}@{t:g} comes after the end of the output "
+                                     f"(--seconds {seconds:g})")
+            tl = model.synthesize(seconds, cmds, seed=seed, lookahead=lookahead, max_seconds=max_seconds)
+            model.render(tl, output, **({"frames_dir": frames} if frames is not None else {}))
+        if timeline is not None:
+            with atomic_output(timeline) as tmp:
+                tmp.write_text(tl.to_csv())
     if not quiet:
         print(f"{len(tl)} frames ({len(tl) / tl.fps:.2f} s) with {len(tl.transitions())} blended transitions "
               f"written to {output}" + (f"; timeline in {timeline}" if timeline else ""))
@@ -227,48 +267,62 @@ def evaluate(model_path: Path = typer.Argument(..., metavar="MODEL", help="Model
 
 @app.command()
 def plot(model_path: Path = typer.Argument(..., metavar="MODEL", help="Model file from 'mimic fit'."),
-         out: Path = typer.Option(..., "--out", help="Directory for the PNG files."),
+         out: Path = typer.Option(..., "--out", help="Folder for the PNG files (created if new; its parent must exist)."),
          timeline: Optional[Path] = typer.Option(None, help="A timeline CSV: adds the responsiveness histogram.")):
     """Diagnostic plots: pose space, distance to medoids, transition matrix."""
     from .evaluation.plot import plot_model
     from .model import MotionModel
     from .timeline import Timeline
 
-    m = MotionModel.load(model_path)
-    tl = None
-    if timeline is not None:
-        tl = Timeline.from_csv(timeline, fps=m.fps_, label_names=m.label_names_, clip_names=m.clip_names_,
-                               clip_starts=m.clip_starts_, clip_stops=m.clip_stops_)
-    for p in plot_model(m, out, tl):
+    with _transaction(model_path, timeline):
+        m = MotionModel.load(model_path)
+        tl = None
+        if timeline is not None:
+            tl = Timeline.from_csv(timeline, fps=m.fps_, label_names=m.label_names_, clip_names=m.clip_names_,
+                                   clip_starts=m.clip_starts_, clip_stops=m.clip_stops_)
+        written = plot_model(m, out, tl)
+    for p in written:
         print(f"wrote {p}")
 
 
 @app.command()
 def serve(model_path: Path = typer.Argument(..., metavar="MODEL", help="Model file from 'mimic fit'."),
           host: str = typer.Option("127.0.0.1", help="Address to listen on (loopback unless --allow-remote)."),
-          port: int = typer.Option(8765, help="Port to listen on (0: any free port)."),
+          port: int = _option("port"),
           no_browser: bool = typer.Option(False, "--no-browser", help="Do not open the default browser."),
           allow_remote: bool = typer.Option(False, "--allow-remote", help="Permit a non-loopback --host."),
+          max_sessions: int = _option("max_sessions"),
           seed: int = typer.Option(0, help="Seed of the first viewer session (later sessions count up).")):
     """Interactive viewer in the browser: steer the model live with keys, pointer, webcam or microphone."""
     from .model import MotionModel
     from .viewer.server import bind_socket, serve as run_viewer
 
+    port = check_option("port", port, cli=True)
+    max_sessions = check_option("max_sessions", max_sessions, cli=True)
+    seed = check_option("seed", seed, cli=True)
     bind_socket(host, port, allow_remote).close()    # refuse a remote host before loading anything
     model = MotionModel.load(model_path)
-    run_viewer(model, host=host, port=port, open_browser=not no_browser, allow_remote=allow_remote, seed=seed)
+    run_viewer(model, host=host, port=port, open_browser=not no_browser, allow_remote=allow_remote, seed=seed,
+               max_sessions=max_sessions)
 
 
 @app.command()
-def demo(out: Optional[Path] = typer.Option(None, "--out", help="Write the synthesized BVH and timeline here and exit."),
+def demo(out: Optional[Path] = typer.Option(None, "--out", help="Write the synthesized BVH and timeline into this "
+                                            "folder (created if new; its parent must exist) and exit."),
          seconds: float = typer.Option(40.0, help="Length of the demo motion."),
-         seed: int = typer.Option(0, help="Random seed."),
-         port: int = typer.Option(8765, help="Viewer port (without --out)."),
+         seed: int = _option("seed"),
+         port: int = _option("port", help="Viewer port (without --out)."),
          no_browser: bool = typer.Option(False, "--no-browser", help="Serve the viewer without opening a browser.")):
     """Style-switching walks from the bundled CMU motion capture: the browser viewer, or files with --out."""
     from .demo import demo_model
-    from .formats.base import atomic_output
+    from .formats.base import atomic_output, output_dir
+    from .params import output_frames
 
+    seed = check_option("seed", seed, cli=True)
+    port = check_option("port", port, cli=True)
+    output_frames(seconds, 30.0, cli=True)
+    if out is not None and not out.parent.is_dir():
+        raise MimicError(f"{out}: the folder {out.parent} does not exist")
     with _Progress() as prog:
         model, cached, hit = demo_model(prog)
     print(("loaded cached model " if hit else "fitted the bundled CMU walks; cached at ") + str(cached))
@@ -281,11 +335,13 @@ def demo(out: Optional[Path] = typer.Option(None, "--out", help="Write the synth
     styles = [n for n in model.label_names_]
     step = seconds / (len(styles) + 1)
     cmds = [(round(step * (i + 1), 2), s) for i, s in enumerate(styles[1:] + styles[:1])]
-    tl = model.synthesize(seconds, cmds, seed=seed)
     bvh, csv = out / "demo.bvh", out / "demo_timeline.csv"
-    model.render(tl, bvh)
-    with atomic_output(csv) as tmp:
-        tmp.write_text(tl.to_csv())
+    with _transaction():
+        tl = model.synthesize(seconds, cmds, seed=seed)
+        output_dir(out)
+        model.render(tl, bvh)
+        with atomic_output(csv) as tmp:
+            tmp.write_text(tl.to_csv())
     fr = tl.frame_index()
     print("commands: " + ", ".join(f"{s}@{t:g}s" for t, s in cmds))
     for t, s in cmds:
@@ -296,28 +352,84 @@ def demo(out: Optional[Path] = typer.Option(None, "--out", help="Write the synth
           f"{len(set(fr.tolist()))} distinct source frames) and {csv}")
 
 
+# --------------------------------------------------------------------------- running a command
+
+def _click_error(exc: BaseException) -> tuple[int, str | None] | None:
+    """(exit code, message) for the command-line parser's own exceptions, None for anything else.
+
+    typer vendors click, so they are recognised by shape (``exit_code``), not by class.
+    """
+    code = getattr(exc, "exit_code", None)
+    if not isinstance(code, int):
+        return None
+    if hasattr(exc, "format_message"):                      # a usage error: one line
+        ctx = getattr(exc, "ctx", None)
+        msg = " ".join(str(exc.format_message()).split())
+        if type(exc).__name__ == "NoArgsIsHelpError":       # bare `mimic`: the help (rich has printed it already)
+            text = str(exc.format_message()).strip()
+            if text:
+                print(text)
+            return 2, None
+        where = f" (see '{ctx.command_path} --help')" if ctx is not None else ""
+        return 2, f"{msg[:300]}{where}"
+    if type(exc).__name__ == "Abort":
+        return 1, "aborted"
+    return code, None                                       # Exit: --help printed, or a command's own exit
+
+
+def _showwarning(message, category, filename, lineno, file=None, line=None) -> None:
+    warn(f"{message}" if issubclass(category, UserWarning) and category is UserWarning
+         else f"{category.__name__}: {message}")
+
+
+def run(args: list[str] | None = None) -> int:
+    """Run one ``mimic`` command line and return its exit status (0 ok, 2 bad input, 130 / 143 interrupted).
+
+    Errors are one line on stderr; library warnings go through :func:`mimic.errors.warn`.
+    """
+    import warnings
+
+    import typer.main
+
+    args = sys.argv[1:] if args is None else [str(a) for a in args]
+    with warnings.catch_warnings(), terminate_raises():
+        warnings.simplefilter("default")
+        warnings.showwarning = _showwarning
+        try:
+            cmd = typer.main.get_command(app)
+            with cmd.make_context("mimic", list(args)) as ctx:
+                cmd.invoke(ctx)
+            return 0
+        except MimicError as exc:
+            _error(str(exc))
+            return 2
+        except KeyboardInterrupt as exc:
+            signum = exc.signum if isinstance(exc, Interrupted) else 2
+            print("mimic: interrupted", file=sys.stderr)
+            return 128 + signum
+        except OSError as exc:
+            where = f"{exc.filename}: " if exc.filename else ""
+            _error(f"{where}{exc.strerror or exc}")
+            return 2
+        except Exception as exc:
+            parsed = _click_error(exc)
+            if parsed is None:
+                raise
+            code, msg = parsed
+            if msg is not None:
+                _error(msg)
+            return code
+
+
+def _error(msg: str) -> None:
+    print(f"mimic: error: {' '.join(msg.split())}", file=sys.stderr)
+
+
 def main() -> None:
-    try:
-        app(standalone_mode=False)
-    except MimicError as exc:
-        print(f"mimic: error: {exc}", file=sys.stderr)
-        sys.exit(2)
-    except KeyboardInterrupt:
-        print("mimic: interrupted", file=sys.stderr)
-        sys.exit(130)
-    except OSError as exc:
-        print(f"mimic: error: {exc.filename or ''}{': ' if exc.filename else ''}{exc.strerror or exc}", file=sys.stderr)
-        sys.exit(2)
-    except Exception as exc:
-        # the command-line parser's own errors (typer may vendor click, so match by shape, not class)
-        if hasattr(exc, "exit_code") and hasattr(exc, "format_message"):
-            if type(exc).__name__ == "Abort":
-                sys.exit(1)
-            ctx = getattr(exc, "ctx", None)
-            where = f" (see '{ctx.command_path} --help')" if ctx is not None else ""
-            print(f"mimic: error: {exc.format_message()}{where}", file=sys.stderr)
-            sys.exit(2 if exc.exit_code not in (0, 1) else exc.exit_code)
-        raise
+    """The ``mimic`` console script: :func:`run` on ``sys.argv``, exiting with its status unless that is 0."""
+    code = run()
+    if code:
+        sys.exit(code)
 
 
 if __name__ == "__main__":

@@ -54,7 +54,8 @@ def demo_model(progress=None):
             pass
     model = fit_demo(progress=progress)
     try:
+        cache.mkdir(parents=True, exist_ok=True)
         model.save(cached)
-    except OSError:
+    except (OSError, MimicError):      # no writable cache: fit again next time
         pass
     return model, cached, False

@@ -9,7 +9,6 @@ original frames.  ``save`` / ``load``: :mod:`mimic.modelfile`.
 from __future__ import annotations
 
 import inspect
-import math
 from pathlib import Path
 
 import numpy as np
@@ -22,14 +21,18 @@ from .dynamics import augment_with_velocity
 from .errors import MimicError
 from .formats.base import Source
 from .frames import FrameSet
-from .params import PARAMS, defaults, validate
+from .params import PARAMS, check_option, defaults, output_frames, validate
 from .planner import Planner
 from .posespace import PoseSpace
+from .resources import require_memory
 from .segmentation import Segmentation, segment
 from .timeline import Timeline
 from .transitions import transition_matrix
 
 __all__ = ["MotionModel"]
+
+#: Bytes a timeline and the planner's buffers take per output frame (an upper bound; for the memory guard).
+TIMELINE_BYTES_PER_FRAME = 160
 
 
 class MotionModel:
@@ -179,23 +182,30 @@ class MotionModel:
         return i
 
     def synthesize(self, seconds: float, commands: list[tuple[float, str]] | None = None, seed: int = 0,
-                   lookahead: int | None = None, planner: Planner | None = None, strict: bool = True) -> Timeline:
+                   lookahead: int | None = None, planner: Planner | None = None, strict: bool = True,
+                   max_seconds: float | None = None) -> Timeline:
         """Synthesize ``seconds`` of motion; ``commands`` are ``(time_s, label)`` pairs.
 
-        With ``strict=False`` a command whose label is unknown or has no cut
-        point becomes "no command" (-1) instead of an error (audio classes
-        that never fell on a cut point during training).
+        ``seconds`` may not exceed ``max_seconds`` (default 3600, :data:`mimic.params.OPTIONS`), and
+        the output must fit in memory.  A command must fall inside the output.  With ``strict=False``
+        a command whose label is unknown or has no cut point becomes "no command" (-1) instead of an
+        error (audio classes that never fell on a cut point during training), and commands after the
+        end are dropped.
         """
         self._check()
-        if not (seconds > 0 and math.isfinite(seconds)):
-            raise MimicError(f"seconds must be positive, got {seconds}")
+        n = output_frames(seconds, self.fps_, max_seconds)
+        require_memory(n * TIMELINE_BYTES_PER_FRAME, f"{n} output frames",
+                       "ask for fewer seconds")
+        seed = check_option("seed", seed)
         if lookahead is not None:
-            lookahead = PARAMS["lookahead"].check(lookahead)
-        n = max(1, int(round(seconds * self.fps_)))
+            lookahead = check_option("lookahead", lookahead)
         cmds = []
         for t, name in commands or []:
-            if not (t >= 0 and math.isfinite(t)):
-                raise MimicError(f"command time must be >= 0, got {t}")
+            t = check_option("command_time", t)
+            if int(round(t * self.fps_)) >= n:
+                if not strict:
+                    continue
+                raise MimicError(f"the command {name}@{t:g} comes after the end of the output ({n / self.fps_:g} s)")
             if strict:
                 lid = self.label_id(name)
             else:
@@ -215,13 +225,23 @@ class MotionModel:
 
     def render(self, timeline: Timeline, out: str | Path, **options) -> None:
         """Write ``timeline`` with this model's format adapter (the suffix must be one it writes)."""
+        ad = self.output_adapter(out)
+        src = self.source()
+        require_memory(len(timeline) * ad.render_bytes_per_frame(src), f"rendering {len(timeline)} frames",
+                       "ask for fewer seconds")
+        ad.render(src, timeline, Path(out), **options)
+
+    def output_adapter(self, out: str | Path):
+        """The adapter that renders this model to ``out`` (MimicError if it cannot write that suffix)."""
         from .formats.registry import adapter_for_name
 
         # the model's own adapter decides: two formats may share an output suffix (.mp4: video, landmarks)
+        self._check()
         ad = adapter_for_name(self.format_)
         if Path(out).suffix.lower() not in ad.output_suffixes:
-            raise MimicError(f"{out}: a {self.format_} model renders to {', '.join(ad.output_suffixes)}, not {Path(out).suffix}")
-        ad.render(self.source(), timeline, Path(out), **options)
+            raise MimicError(f"{out}: a {self.format_} model renders to {', '.join(ad.output_suffixes)}, "
+                             f"not {Path(out).suffix or 'a file without a suffix'}")
+        return ad
 
     # -- inspection --------------------------------------------------------------
     def info(self) -> dict:

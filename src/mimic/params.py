@@ -1,10 +1,14 @@
-"""The fit parameters: one table of every parameter's default, rule and meaning.
+"""The numeric parameters and options: one table of every one's default, rule and meaning.
 
 :class:`~mimic.model.MotionModel`'s keyword parameters, ``mimic fit``'s
 options (their defaults, help and checks) and the ``params`` record of a
 model file all come from :data:`PARAMS`; :func:`validate` is the one place
 that checks them, with the same wording for the CLI (which names the
 option) and the Python API (which names the keyword).
+
+:data:`OPTIONS` does the same for every other number a command or a library
+call takes (``seconds``, ``fps``, ``size``, ``max_seconds``, ``port`` …):
+:func:`check_option` is their one check.
 """
 from __future__ import annotations
 
@@ -14,7 +18,7 @@ from dataclasses import dataclass
 from .errors import MimicError
 from .planner import MAX_LOOKAHEAD
 
-__all__ = ["Param", "PARAMS", "defaults", "validate"]
+__all__ = ["Param", "PARAMS", "OPTIONS", "defaults", "validate", "check_option", "output_frames"]
 
 
 @dataclass(frozen=True)
@@ -137,3 +141,39 @@ def validate(values: dict, cli: bool = False) -> dict:
     if unknown:
         raise MimicError(f"unknown parameter {unknown[0]!r} (known: {', '.join(PARAMS)})")
     return {k: PARAMS[k].check(v, PARAMS[k].option if cli else k) for k, v in values.items()}
+
+
+#: The numbers commands and library calls take besides the fit parameters (the CLI option is ``flag``
+#: or ``--name-with-dashes``).  Checked by :func:`check_option`, in the library and in the CLI alike.
+OPTIONS: dict[str, Param] = {p.name: p for p in (
+    Param("seconds", None, float, "Length of the output in seconds.", low=0, low_open=True),
+    Param("max_seconds", 3600.0, float, "Longest output a command writes, in seconds (raise it for longer runs).",
+          low=0, low_open=True),
+    Param("fps", None, float, "Frame rate in frames per second.", low=0, high=1000, low_open=True, optional=True),
+    Param("size", None, int, "Side of a video frame in pixels (--size WIDTHxHEIGHT).", low=2, high=8192),
+    Param("command_time", None, float, "Time of a --command LABEL@SECONDS, seconds from the start.", low=0,
+          flag="--command"),
+    Param("audio_classes", 25, int, "Audio classes Ns (k-means over the MFCC frames) with --audio.", low=2,
+          high=1000),
+    Param("lookahead", None, int, PARAMS["lookahead"].help, low=1, high=MAX_LOOKAHEAD, optional=True),
+    Param("seed", 0, int, "Random seed.", low=0, high=2 ** 32 - 1),
+    Param("port", 8765, int, "Port to listen on (0: any free port).", low=0, high=65535),
+    Param("max_sessions", 16, int, "Most viewer sessions served at once.", low=1, high=1024),
+)}
+
+
+def check_option(name: str, value, cli: bool = False):
+    """Check one option of :data:`OPTIONS` (messages name ``--the-option`` with ``cli=True``)."""
+    p = OPTIONS[name]
+    return p.check(value, p.option if cli else name)
+
+
+def output_frames(seconds: float, fps: float, max_seconds: float | None = None, cli: bool = False) -> int:
+    """Output frames of ``seconds`` at ``fps``, refusing more than ``max_seconds`` (default 3600)."""
+    seconds = check_option("seconds", seconds, cli)
+    limit = check_option("max_seconds", OPTIONS["max_seconds"].default if max_seconds is None else max_seconds, cli)
+    if seconds > limit:
+        opt = "--max-seconds" if cli else "max_seconds"
+        raise MimicError(f"{'--seconds' if cli else 'seconds'} {seconds:g} is longer than the longest output "
+                         f"allowed ({limit:g} s); raise it with {opt}")
+    return max(1, int(round(seconds * fps)))

@@ -219,8 +219,13 @@ def describe(spec: MetaSpec) -> str:
     return {str: "a string", list: "a list", dict: "an object", bool: "true or false"}.get(spec.type, "a value")
 
 
-def check_meta_value(spec: MetaSpec, v, label: str, ctx: Context):
-    """A metadata value checked against its spec (numbers normalised to their kind); MimicError if not."""
+def check_meta_value(spec: MetaSpec, v, path: str, ctx: Context, where: str = "metadata"):
+    """A metadata value checked against its spec (numbers normalised to their kind); MimicError if not.
+
+    ``path`` is the key's place (``"params.alpha"``, ``"clips[0].file"``), ``where`` the record's name
+    in messages (``"metadata"``, ``"source_meta"``).
+    """
+    label = f"{ctx.name}: {where} {path!r}"
     if v is None and spec.nullable:
         return None
     if spec.number is not None:
@@ -234,7 +239,7 @@ def check_meta_value(spec: MetaSpec, v, label: str, ctx: Context):
     if not ok:
         raise MimicError(f"{label} must be {describe(spec)}, found {_short(v)}")
     if spec.items is not None:
-        v = [check_meta_value(spec.items, x, f"{label}[{i}]", ctx) for i, x in enumerate(v)]
+        v = [check_meta_value(spec.items, x, f"{path}[{i}]", ctx, where) for i, x in enumerate(v)]
     if spec.fields:
         out = dict(v)
         known = {f.key for f in spec.fields}
@@ -246,15 +251,18 @@ def check_meta_value(spec: MetaSpec, v, label: str, ctx: Context):
             if f.key not in v:
                 if f.optional:
                     continue
-                raise MimicError(f"{label} lacks {f.key!r}")
-            out[f.key] = check_meta_value(f, v[f.key], f"{label[:-1]}.{f.key}'" if label.endswith("'")
-                                          else f"{label}.{f.key}", ctx)
+                raise MimicError(f"{ctx.name}: {_lacks(where)} lacks {path + '.' + f.key!r}")
+            out[f.key] = check_meta_value(f, v[f.key], f"{path}.{f.key}", ctx, where)
         v = out
     if spec.rule is not None:
         why = spec.rule.check(v, ctx)
         if why:
             raise MimicError(f"{label} {why}")
     return v
+
+
+def _lacks(where: str) -> str:
+    return "the model metadata" if where == "metadata" else f"the model's {where}"
 
 
 def _short(v) -> str:
@@ -327,13 +335,12 @@ def check(schema: Schema, ctx: Context) -> dict:
     rules), then the sizes, then every array (dtype, shape, finite, range, rule), then the cross rules.
     """
     name, pre = ctx.name, schema.prefix
-    lacks = "the model metadata" if schema.meta_name == "metadata" else f"the model's {schema.meta_name}"
     for m in schema.meta:
         if m.key not in ctx.meta:
             if m.optional:
                 continue
-            raise MimicError(f"{name}: {lacks} lacks {m.key!r}")
-        ctx.meta[m.key] = check_meta_value(m, ctx.meta[m.key], f"{name}: {schema.meta_name} {m.key!r}", ctx)
+            raise MimicError(f"{name}: {_lacks(schema.meta_name)} lacks {m.key!r}")
+        ctx.meta[m.key] = check_meta_value(m, ctx.meta[m.key], m.key, ctx, schema.meta_name)
     known = {a.key for a in schema.arrays}
     if not schema.extra_arrays:
         extra = sorted(set(ctx.arrays) - known)

@@ -174,9 +174,12 @@ def plot_model(model, out_dir: str | Path, timeline=None) -> list[Path]:
         Adds ``responsiveness.png``.
     """
     _mpl()
+    from ..formats.base import output_dir
+
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise MimicError(f"{out}: not a directory")
+    output_dir(out)                  # the folder itself may be new; its parent must exist
     paths = [_save(pose_space_figure(model), out / "pose_space.png"),
              _save(medoid_distance_figure(model), out / "distance_to_medoid.png"),
              _save(transition_figure(model), out / "transition_matrix.png")]

@@ -8,8 +8,10 @@ registry (:mod:`mimic.formats.registry`) picks one by file suffix.
 from __future__ import annotations
 
 import contextlib
+import contextvars
 import math
 import os
+import shutil
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -79,28 +81,230 @@ class FormatAdapter:
         """Write the timeline to ``out`` (atomically: no partial file on error)."""
         raise NotImplementedError
 
+    def render_bytes_per_frame(self, source: Source) -> float:
+        """Memory rendering needs per output frame (an upper bound, for the memory guard).
+
+        Default: eight copies of one source frame's payload (every array whose first axis is the
+        frames), which covers the working arrays and the written text of the mocap adapters.
+        """
+        n = int(source.clip_stops[-1]) if len(source.clip_stops) else 0
+        per = sum(a.nbytes / max(n, 1) for a in source.arrays.values() if a.ndim and a.shape[0] == n)
+        return 8.0 * per + 256.0
+
+
+_ACTIVE: contextvars.ContextVar["OutputTransaction | None"] = contextvars.ContextVar("mimic_outputs", default=None)
+
+
+class OutputTransaction:
+    """Every output of one command: written to temporaries beside their targets, renamed together at the end.
+
+    :func:`output_transaction` opens one; :func:`atomic_output` (used by every writer) joins the
+    active one.  Targets must lie in existing folders (nothing is created above them), must differ
+    from each other and from the command's inputs, and messages name the target, never the temporary.
+    """
+
+    def __init__(self, inputs=()):
+        self.inputs: list[Path] = []
+        self.files: list[tuple[Path, Path]] = []       # (temporary, target)
+        self.dirs: list[tuple[Path, Path]] = []        # (temporary folder, target folder)
+        self.made: list[Path] = []                     # folders created for the outputs
+        self.add_inputs(*inputs)
+
+    def add_inputs(self, *paths) -> None:
+        """Paths the command reads: no output may overwrite one of them."""
+        self.inputs += [Path(p) for p in paths if p is not None]
+
+    def _check_target(self, out: Path, directory: bool) -> None:
+        parent = out.parent
+        if not parent.is_dir():
+            raise MimicError(f"{out}: the folder {parent} does not exist")
+        if out.is_dir() and not directory:
+            raise MimicError(f"{out}: is a folder")
+        for p in self.inputs:
+            if _same_file(p, out):
+                raise MimicError(f"{out}: is also an input; choose another output name")
+        for _, q in self.files + self.dirs:
+            if _same_file(q, out):
+                raise MimicError(f"{out}: is given as two outputs of this command")
+
+    def claim(self, out: str | Path) -> Path:
+        """A new temporary file beside ``out`` that :meth:`commit` renames onto it."""
+        out = Path(out)
+        self._check_target(out, directory=False)
+        try:
+            fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=out.suffix or ".tmp", dir=out.parent)
+        except OSError as exc:
+            raise MimicError(f"{out}: cannot write there ({exc.strerror or exc})") from None
+        os.close(fd)
+        self.files.append((Path(tmp), out))
+        return Path(tmp)
+
+    def claim_dir(self, out: str | Path) -> Path:
+        """A new temporary folder beside ``out`` (which must be new or empty), renamed onto it by :meth:`commit`."""
+        out = Path(out)
+        self._check_target(out, directory=True)
+        if out.exists() and (not out.is_dir() or any(out.iterdir())):
+            raise MimicError(f"{out}: the folder must be new or empty")
+        try:
+            tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+        except OSError as exc:
+            raise MimicError(f"{out}: cannot write there ({exc.strerror or exc})") from None
+        self.dirs.append((tmp, out))
+        return tmp
+
+    def make_dir(self, out: str | Path) -> Path:
+        """Create the folder ``out`` (its parent must exist) for outputs; removed again if the command fails."""
+        out = Path(out)
+        if out.is_dir():
+            return out
+        if not out.parent.is_dir():
+            raise MimicError(f"{out}: the folder {out.parent} does not exist")
+        try:
+            out.mkdir()
+        except OSError as exc:
+            raise MimicError(f"{out}: cannot create the folder ({exc.strerror or exc})") from None
+        self.made.append(out)
+        return out
+
+    def discard(self, tmp: Path) -> None:
+        """Forget one temporary (a writer failed) and remove it."""
+        self.files = [(t, o) for t, o in self.files if t != tmp]
+        _remove(tmp)
+
+    def name_of(self, tmp: Path) -> Path | None:
+        return next((o for t, o in self.files + self.dirs if t == tmp), None)
+
+    def commit(self) -> None:
+        """Rename every temporary onto its target (folders last, so a failed file leaves no folder)."""
+        umask = os.umask(0)
+        os.umask(umask)
+        try:
+            for tmp, out in self.files:
+                os.chmod(tmp, 0o666 & ~umask)      # mkstemp makes 0600; give the file the usual mode
+                os.replace(tmp, out)
+            for tmp, out in self.dirs:
+                if out.is_dir():
+                    out.rmdir()
+                os.replace(tmp, out)
+        except OSError as exc:
+            self.abort()
+            raise MimicError(f"{getattr(exc, 'filename', '') or 'output'}: cannot write ({exc.strerror or exc})") from None
+        self.files, self.dirs, self.made = [], [], []
+
+    def abort(self) -> None:
+        """Remove every temporary and every folder made for the outputs (nothing is left behind)."""
+        for tmp, _ in self.files:
+            _remove(tmp)
+        for tmp, _ in self.dirs:
+            shutil.rmtree(tmp, ignore_errors=True)
+        for d in reversed(self.made):
+            with contextlib.suppress(OSError):
+                d.rmdir()
+        self.files, self.dirs, self.made = [], [], []
+
+
+def _same_file(a: Path, b: Path) -> bool:
+    try:
+        if a.exists() and b.exists():
+            return os.path.samefile(a, b)
+        return a.resolve() == b.resolve()
+    except OSError:
+        return False
+
+
+def _remove(p: Path) -> None:
+    with contextlib.suppress(OSError):
+        os.unlink(p)
+
+
+def active_transaction() -> OutputTransaction | None:
+    """The transaction of the running command, if any."""
+    return _ACTIVE.get()
+
+
+@contextlib.contextmanager
+def output_transaction(inputs=()) -> Iterator[OutputTransaction]:
+    """Collect every output written inside (via :func:`atomic_output`) and rename them together on success.
+
+    On any exception (a bad input, Ctrl-C) every temporary is removed, so a command leaves all of
+    its outputs or none.
+    """
+    tx = OutputTransaction(inputs)
+    token = _ACTIVE.set(tx)
+    try:
+        yield tx
+    except BaseException:
+        tx.abort()
+        raise
+    else:
+        tx.commit()
+    finally:
+        _ACTIVE.reset(token)
+
 
 @contextlib.contextmanager
 def atomic_output(out: Path) -> Iterator[Path]:
-    """Yield a temporary path beside ``out``; rename it onto ``out`` on success.
+    """Yield a temporary path beside ``out``; it becomes ``out`` when the command's transaction commits.
 
-    On any exception the temporary file is removed, so a failed render never
-    leaves a half-written output behind.
+    Outside a transaction the temporary is renamed onto ``out`` as soon as the block ends.  On any
+    exception the temporary is removed, and errors name ``out``, not the temporary.
     """
     out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=out.suffix or ".tmp", dir=out.parent)
-    os.close(fd)
+    tx = _ACTIVE.get()
+    own = tx is None
+    if own:
+        tx = OutputTransaction()
+    tmp = tx.claim(out)
     try:
-        yield Path(tmp)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)      # mkstemp makes 0600; give the file the usual mode
-        os.replace(tmp, out)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
+        yield tmp
+    except BaseException as exc:
+        if own:
+            tx.abort()
+        else:
+            tx.discard(tmp)
+        if isinstance(exc, MimicError):
+            raise MimicError(_rename(str(exc), tmp, out)) from None
+        if isinstance(exc, OSError) and not isinstance(exc, (BlockingIOError, InterruptedError)):
+            raise MimicError(f"{out}: cannot write ({exc.strerror or _rename(str(exc), tmp, out)})") from None
         raise
+    if own:
+        tx.commit()
+
+
+def _rename(msg: str, tmp: Path, out: Path) -> str:
+    return msg.replace(str(tmp), str(out)).replace(tmp.name, out.name)
+
+
+def output_dir(out: str | Path) -> Path:
+    """Create the output folder ``out`` if needed (never its parents); the command's transaction removes it
+    again if the command fails."""
+    tx = _ACTIVE.get()
+    if tx is not None:
+        return tx.make_dir(out)
+    out = Path(out)
+    if not out.is_dir():
+        if not out.parent.is_dir():
+            raise MimicError(f"{out}: the folder {out.parent} does not exist")
+        out.mkdir()
+    return out
+
+
+@contextlib.contextmanager
+def output_folder(out: str | Path) -> Iterator[Path]:
+    """A temporary folder that becomes ``out`` (new or empty) with the command's other outputs."""
+    tx = _ACTIVE.get()
+    own = tx is None
+    if own:
+        tx = OutputTransaction()
+    tmp = tx.claim_dir(out)
+    try:
+        yield tmp
+    except BaseException:
+        if own:
+            tx.abort()
+        raise
+    if own:
+        tx.commit()
 
 
 def stream_rates(timeline: Timeline, which: str = "pos") -> np.ndarray:

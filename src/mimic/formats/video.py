@@ -62,10 +62,7 @@ from __future__ import annotations
 
 import contextlib
 import math
-import os
 import re
-import shutil
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -74,7 +71,7 @@ from ..errors import MimicError
 from ..frames import FrameSet
 from ..timeline import Timeline
 from ..schema import ArraySpec, MetaSpec, Schema, number, one_of
-from .base import FormatAdapter, Source, atomic_output
+from .base import FormatAdapter, Source, atomic_output, output_folder
 from .mp4 import reason, write_mp4
 
 __all__ = [
@@ -392,37 +389,13 @@ def probe_video(path) -> dict:
         raise MimicError(f"{path}: not a readable video ({reason(exc)})") from None
 
 
-@contextlib.contextmanager
-def _frames_folder(target: Path | None):
-    """A temporary folder beside ``target``, renamed onto it by ``commit()``; removed on error."""
-    if target is None:
-        yield None, (lambda: None)
-        return
-    target = Path(target)
-    if target.exists() and (not target.is_dir() or any(target.iterdir())):
-        raise MimicError(f"{target}: the frames folder must be new or empty")
-    target.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.", dir=target.parent))
-
-    def commit():
-        if target.exists():
-            target.rmdir()
-        os.replace(tmp, target)
-
-    try:
-        yield tmp, commit
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-
-
 # -- adapter ---------------------------------------------------------------------------------
 _SIDE = number(int, 2, MAX_SIDE)
 _COUNT = number(int, 0)
 
 #: The video adapter's source payload (the uint8 frames) and ``source_meta``, checked when a model loads.
 SOURCE_SCHEMA = Schema(
-    arrays=(ArraySpec("frames", "", "u", ("n_frames", "height", "width", 3)),),
+    arrays=(ArraySpec("frames", "", "u", ("n_frames", "height", "width", 3), high=255),),
     meta=(
         MetaSpec("kind", type=str, rule=one_of("video", "images")),
         MetaSpec("file", type=str),
@@ -488,6 +461,10 @@ class VideoAdapter(FormatAdapter):
         return FrameSet.single_clip(frames_to_features(frames), float(out_fps), path.stem, self.name,
                                     {"frames": frames}, meta, labels=labels, label_names=names)
 
+    def render_bytes_per_frame(self, source: Source) -> float:
+        """Frames are composed and encoded one at a time: only the timeline grows with the output."""
+        return 256.0
+
     def incompatibility(self, first: dict, other: dict) -> str | None:
         if (other["width"], other["height"]) != (first["width"], first["height"]):
             return (f"{first['file']} is {first['width']}x{first['height']} but {other['file']} is "
@@ -526,15 +503,16 @@ class VideoAdapter(FormatAdapter):
             raise MimicError("the timeline refers to frames the model does not have")
         We, He = W - W % 2, H - H % 2
         out = Path(out)
-        with _frames_folder(frames_dir) as (png_dir, commit):
+        with contextlib.ExitStack() as stack:
             on_frame = None
-            if png_dir is not None:
+            if frames_dir is not None:          # a new folder, renamed into place with the mp4
                 from PIL import Image
+
+                png_dir = stack.enter_context(output_folder(frames_dir))
 
                 def on_frame(i, img):
                     Image.fromarray(img).save(png_dir / f"frame_{i:06d}.png", compress_level=1)
 
-            with atomic_output(out) as tmp:
-                write_mp4(tmp, compose_frames(frames, timeline), timeline.fps, We, He, crf=crf, preset=preset,
-                           threads=threads, on_frame=on_frame)
-                commit()
+            tmp = stack.enter_context(atomic_output(out))
+            write_mp4(tmp, compose_frames(frames, timeline), timeline.fps, We, He, crf=crf, preset=preset,
+                      threads=threads, on_frame=on_frame)
