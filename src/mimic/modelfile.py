@@ -290,49 +290,8 @@ def source_schema(fmt: str) -> Schema | None:
 
 
 def _read_npz(path: Path) -> dict:
-    """Every array of an ``.npz``, each header checked against its member's size before anything is allocated."""
-    from numpy.lib import format as npformat
+    from .resources import load_npz
 
-    try:
-        zf = zipfile.ZipFile(path)
-    except FileNotFoundError:
-        raise MimicError(f"{path}: no such model file") from None
-    except IsADirectoryError:
-        raise MimicError(f"{path}: is a folder, not a model file") from None
-    except (OSError, zipfile.BadZipFile, ValueError, EOFError) as exc:
-        raise MimicError(f"{path}: not a mimic model file ({type(exc).__name__})") from None
-    data = {}
-    with zf:
-        try:
-            infos = zf.infolist()
-            if len(infos) > 4096:
-                raise MimicError(f"{path}: not a mimic model file ({len(infos)} members)")
-            total = sum(i.file_size for i in infos)
-            from .resources import require_memory
-
-            require_memory(total, f"reading {path.name}")
-            for info in infos:
-                if not info.filename.endswith(".npy"):
-                    raise MimicError(f"{path}: not a mimic model file (member {info.filename[:40]!r})")
-                key = info.filename[:-4]
-                with zf.open(info) as fh:
-                    version = npformat.read_magic(fh)
-                    if version not in ((1, 0), (2, 0)):
-                        raise MimicError(f"{path}: not a mimic model file (array format {version})")
-                    read_header = npformat.read_array_header_1_0 if version == (1, 0) else \
-                        npformat.read_array_header_2_0
-                    shape, _, dtype = read_header(fh)
-                    if dtype.hasobject:
-                        raise MimicError(f"{path}: {key} holds Python objects; model files hold numbers only")
-                    n = int(np.prod(shape, dtype=np.float64)) if shape else 1
-                    if n * dtype.itemsize > info.file_size:
-                        raise MimicError(f"{path}: {key} declares shape {shape} of {dtype}, more than its "
-                                         f"{info.file_size} bytes")
-                    fh.seek(0)
-                    data[key] = npformat.read_array(fh, allow_pickle=False)
-        except MimicError:
-            raise
-        except (OSError, ValueError, zipfile.BadZipFile, EOFError, KeyError, TypeError, SyntaxError,
-                NotImplementedError, OverflowError, MemoryError) as exc:
-            raise MimicError(f"{path}: not a mimic model file ({type(exc).__name__})") from None
-    return data
+    if not path.exists():
+        raise MimicError(f"{path}: no such model file")
+    return load_npz(path, kind="mimic model file")

@@ -174,7 +174,7 @@ MALFORMED = {
     "extra_brace": (lambda t: t.replace("MOTION", "}\nMOTION"), r"bad\.bvh:30: unbalanced braces"),
     "zero_frames": (lambda t: t.replace("Frames: 5", "Frames: 0"), r"bad\.bvh:31: the file has no frames"),
     "no_frames_line": (lambda t: t.replace("Frames: 5\n", ""), r"bad\.bvh:31: expected 'Frames: <count>'"),
-    "bad_frame_time": (lambda t: t.replace("Frame Time: 0.1", "Frame Time: -1"), r"Frame Time must be positive"),
+    "bad_frame_time": (lambda t: t.replace("Frame Time: 0.1", "Frame Time: -1"), r"Frame Time must be between"),
     "unknown_channel": (lambda t: t.replace("Xrotation Yrotation Zrotation", "Xrotation Wrotation Zrotation"),
                         r"bad\.bvh:9: unknown channel 'Wrotation'"),
     "short_offset": (lambda t: t.replace("OFFSET 0.0 5.0 0.0", "OFFSET 0.0 5.0"), r"bad\.bvh:8: OFFSET needs 3 numbers"),

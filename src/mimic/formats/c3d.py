@@ -64,6 +64,89 @@ def _header_frames(path: Path, head: bytes) -> int | None:
     return last - first + 1
 
 
+def _int8(b: int) -> int:
+    return b - 256 if b > 127 else b
+
+
+def check_structure(path: Path, head: bytes, size: int) -> None:
+    """Check what a C3D file declares against the file, before ezc3d allocates for it.
+
+    Walks the parameter section (every group and parameter must lie inside it, with a known data type
+    and at most 7 dimensions) and bounds the point and analog data the header and the POINT / ANALOG
+    parameters announce by the bytes the file holds.  Raises MimicError naming the first problem.
+    """
+    name = path.name
+    start = (head[0] - 1) * 512
+    with open(path, "rb") as fh:
+        fh.seek(start)
+        ph = fh.read(4)
+        if len(ph) < 4:
+            raise MimicError(f"{name}: not a C3D file (the parameter section is missing)")
+        nblocks, proc = ph[2], ph[3]
+        if proc not in (84, 85, 86):
+            raise MimicError(f"{name}: not a C3D file (unknown processor type {proc})")
+        if nblocks == 0 or start + nblocks * 512 > size:
+            raise MimicError(f"{name}: truncated C3D file: the parameter section ({nblocks} blocks) runs past the "
+                             "end of the file")
+        sec = fh.read(nblocks * 512 - 4)
+    e = ">" if proc == 86 else "<"
+    params: dict[tuple[int, str], tuple[int, tuple, bytes]] = {}
+    groups: dict[int, str] = {}
+    i = 0
+    while i + 2 <= len(sec):
+        nchar, gid = _int8(sec[i]), _int8(sec[i + 1])
+        if nchar == 0:
+            break
+        j = i + 2 + abs(nchar)
+        if j + 2 > len(sec) or gid == 0:
+            raise MimicError(f"{name}: corrupt C3D parameter section (entry at byte {i})")
+        key = "".join(c if 32 <= ord(c) < 127 else "?" for c in sec[i + 2:j].decode("latin-1")).strip().upper()
+        (off,) = struct.unpack(e + "h", sec[j:j + 2])
+        k = j + 2
+        if gid < 0:
+            groups[-gid] = key
+        else:
+            if k + 2 > len(sec):
+                raise MimicError(f"{name}: corrupt C3D parameter {key[:20]!r}")
+            typ, nd = _int8(sec[k]), sec[k + 1]
+            if typ not in (-1, 1, 2, 4) or nd > 7:
+                raise MimicError(f"{name}: corrupt C3D parameter {key[:20]!r} (type {typ}, {nd} dimensions)")
+            if k + 2 + nd > len(sec):
+                raise MimicError(f"{name}: corrupt C3D parameter {key[:20]!r}")
+            dims = tuple(sec[k + 2:k + 2 + nd])
+            count = int(np.prod(dims, dtype=np.int64)) * abs(typ)
+            d0 = k + 2 + nd
+            if d0 + count > len(sec):
+                raise MimicError(f"{name}: corrupt C3D parameter {key[:20]!r}: it declares {count} bytes of data, "
+                                 "more than the parameter section holds")
+            params[(gid, key)] = (typ, dims, sec[d0:d0 + count])
+        if off == 0:
+            break
+        nxt = j + off
+        if nxt <= i or nxt > len(sec):
+            raise MimicError(f"{name}: corrupt C3D parameter section (a link at byte {j} points outside it)")
+        i = nxt
+
+    def value(group: str, key: str) -> int | None:
+        gid = next((g for g, n in groups.items() if n == group), None)
+        p = params.get((gid, key)) if gid is not None else None
+        if p is None or p[0] != 2 or len(p[2]) < 2:
+            return None
+        return struct.unpack(e + "H", p[2][:2])[0]
+
+    points, analog, first, last = struct.unpack(e + "HHHH", head[2:10])
+    scale = struct.unpack(e + "f", head[12:16])[0] if proc != 85 else -1.0
+    data_block = struct.unpack(e + "H", head[16:18])[0]
+    points = max(points, value("POINT", "USED") or 0)
+    frames = max(last - first + 1 if last >= first else 0, value("POINT", "FRAMES") or 0)
+    word = 4 if not scale > 0 else 2
+    need = float(frames) * (4 * points + analog) * word
+    have = size - max(data_block - 1, 0) * 512
+    if data_block < 1 or need > max(have, 0) + 512:
+        raise MimicError(f"{name}: truncated C3D file: the header announces {frames} frames of {points} markers "
+                         f"and {analog} analog samples ({int(need)} bytes), the file holds {max(have, 0)} bytes of data")
+
+
 def read_c3d_points(path: str | Path) -> tuple[np.ndarray, np.ndarray, float, list[str], str]:
     """Read markers: ``(points (N, M, 3) float64, missing (N, M) bool, rate, labels, units)``."""
     path = Path(path)
@@ -76,6 +159,7 @@ def read_c3d_points(path: str | Path) -> tuple[np.ndarray, np.ndarray, float, li
     # C3D header: byte 1 is 0x50 (the header's "key"), byte 0 the parameter block.
     if len(head) < 512 or head[1] != 0x50 or head[0] < 2:
         raise MimicError(f"{name}: not a C3D file (bad header)")
+    check_structure(path, head, path.stat().st_size)
     claimed = _header_frames(path, head)
     import ezc3d
 

@@ -6,14 +6,18 @@ without its folder, times are seconds from the file's first frame.
 from __future__ import annotations
 
 import csv
+import math
 from pathlib import Path
 
 import numpy as np
 
-from ..errors import MimicError
+from ..errors import MimicError, warn
 from ..frames import FrameSet
 
 __all__ = ["read_label_ranges", "apply_label_ranges"]
+
+#: Largest labels CSV read (bytes).
+MAX_BYTES = 16 * 2 ** 20
 
 
 def read_label_ranges(path: str | Path) -> list[tuple[str, float, float, str]]:
@@ -24,10 +28,18 @@ def read_label_ranges(path: str | Path) -> list[tuple[str, float, float, str]]:
     """
     path = Path(path)
     try:
+        if path.stat().st_size > MAX_BYTES:
+            raise MimicError(f"{path}: a labels CSV of {path.stat().st_size} bytes is too large "
+                             f"(at most {MAX_BYTES // 2 ** 20} MiB)")
         text = path.read_text(encoding="utf-8-sig")
     except OSError as exc:
         raise MimicError(f"cannot read labels file {path}: {exc.strerror or exc}") from None
-    rows = list(csv.reader(text.splitlines()))
+    except UnicodeDecodeError as exc:
+        raise MimicError(f"{path}: a labels CSV must be UTF-8 text (undecodable byte at offset {exc.start})") from None
+    try:
+        rows = list(csv.reader(text.splitlines()))
+    except csv.Error as exc:
+        raise MimicError(f"{path}: not a readable CSV ({exc})") from None
     if not rows or [c.strip() for c in rows[0]] != ["file", "start_s", "end_s", "label"]:
         raise MimicError(f"{path}: labels CSV must start with the header file,start_s,end_s,label")
     out = []
@@ -41,10 +53,12 @@ def read_label_ranges(path: str | Path) -> list[tuple[str, float, float, str]]:
             s_f, e_f = float(s), float(e)
         except ValueError:
             raise MimicError(f"{path}:{lineno}: start_s and end_s must be numbers") from None
-        if not (e_f > s_f >= 0):
-            raise MimicError(f"{path}:{lineno}: need 0 <= start_s < end_s")
+        if not (math.isfinite(s_f) and math.isfinite(e_f) and e_f > s_f >= 0):
+            raise MimicError(f"{path}:{lineno}: need 0 <= start_s < end_s (finite seconds)")
         if not lab:
             raise MimicError(f"{path}:{lineno}: empty label")
+        if len(lab) > 128:
+            raise MimicError(f"{path}:{lineno}: a label is at most 128 characters long")
         out.append((fname, s_f, e_f, lab))
     return out
 
@@ -74,6 +88,9 @@ def apply_label_ranges(fs: FrameSet, ranges: list[tuple[str, float, float, str]]
             a, b = int(fs.clip_starts[c]), int(fs.clip_stops[c])
             t = np.arange(b - a) / fs.fps
             sel = (t >= s) & (t < e)
+            if not sel.any():
+                warn(f"the labels range {fname},{s:g},{e:g},{lab} lies outside its clip ({(b - a) / fs.fps:g} s "
+                     "long) and labels nothing")
             labels[a:b][sel] = names.index(lab)
     # drop label names no frame carries any more (e.g. file stems fully overridden)
     used = np.unique(labels[labels >= 0])

@@ -60,7 +60,6 @@ import csv
 import io
 import json
 import math
-import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -77,6 +76,10 @@ __all__ = ["LandmarkAdapter", "CONTOUR44", "CONTOUR44_GROUPS", "resolve_points",
            "clean_nan_frames", "landmarks_from_timeline"]
 
 MEDIAPIPE_POINTS = 468
+#: Largest canvas side of a landmark track and largest coordinate magnitude, pixels.
+MAX_CANVAS = 8192
+#: A long-layout CSV may miss this many frames entirely (or as many as it has), no more.
+MAX_ABSENT_FRAMES = 250
 
 # MediaPipe FaceMesh vertex indices.  "Right"/"left" are the subject's.
 _RIGHT_EYE_RING = [33, 7, 163, 144, 145, 153, 154, 155, 133, 173, 157, 158, 159, 160, 161, 246]
@@ -161,11 +164,17 @@ def resolve_points(spec: str | None, n_points: int) -> tuple[str, list[list[int]
 # --------------------------------------------------------------------------- reading
 
 def _read_csv(path: Path) -> np.ndarray:
+    from ..resources import require_memory
+
     try:
+        require_memory(40 * path.stat().st_size, f"reading {path.name}")      # text, rows and cells
         text = path.read_text(encoding="utf-8-sig")
     except (OSError, UnicodeDecodeError) as exc:
         raise MimicError(f"{path}: cannot read ({getattr(exc, 'strerror', None) or exc})") from None
-    rows = [r for r in csv.reader(text.splitlines()) if r and any(c.strip() for c in r)]
+    try:
+        rows = [r for r in csv.reader(text.splitlines()) if r and any(c.strip() for c in r)]
+    except csv.Error as exc:
+        raise MimicError(f"{path}: not a readable CSV ({exc})") from None
     if len(rows) < 2:
         raise MimicError(f"{path}: a landmark CSV needs a header and at least one data row")
     head = [c.strip().lower() for c in rows[0]]
@@ -189,8 +198,17 @@ def _read_csv(path: Path) -> np.ndarray:
             if not (f >= 0 and p >= 0 and f == int(f) and p == int(p)):
                 raise MimicError(f"{path}:{lineno}: frame and point must be whole numbers >= 0")
             recs.append((int(f), int(p), [num(c, lineno) for c in r[2:]]))
-        n = max(r[0] for r in recs) + 1
-        P = max(r[1] for r in recs) + 1
+        # the index columns declare the array's size: bound it by the rows that are there
+        frames = {r[0] for r in recs}
+        points = {r[1] for r in recs}
+        n = max(frames) + 1
+        P = max(points) + 1
+        if n - len(frames) > max(len(frames), MAX_ABSENT_FRAMES):
+            raise MimicError(f"{path}: frame numbers run up to {n - 1} but only {len(frames)} frame(s) have rows: "
+                             f"at most half of the frames may be missing entirely")
+        if len(points) != P:
+            missing = min(set(range(P)) - points)
+            raise MimicError(f"{path}: point numbers run up to {P - 1} but point {missing} never appears")
         if n * P > 50_000_000:
             raise MimicError(f"{path}: frame or point numbers are implausibly large ({n} x {P})")
         arr = np.full((n, P, C), np.nan, dtype=np.float64)
@@ -226,44 +244,49 @@ def read_landmark_file(path: str | Path) -> tuple[np.ndarray, float | None, tupl
     suffix = path.suffix.lower()
     file_fps, size = None, None
     if suffix == ".npz":
-        try:
-            with np.load(path, allow_pickle=False) as z:
-                files = set(z.files)
-                if "meta_json" in files and "cut_frames" in files:
-                    raise MimicError(f"{path}: this is a mimic model file, not a landmark track")
-                key = "landmarks_px" if "landmarks_px" in files else "landmarks" if "landmarks" in files else None
-                if key is None:
-                    raise MimicError(f"{path}: no 'landmarks_px' or 'landmarks' array (has: {', '.join(sorted(files))})")
-                arr = np.asarray(z[key])
-                if "fps" in files:
-                    v = np.asarray(z["fps"])
-                    if v.size != 1 or not np.issubdtype(v.dtype, np.number):
-                        raise MimicError(f"{path}: 'fps' must be a single number")
-                    file_fps = float(v.reshape(()))
-                if "frame_size" in files:
-                    v = np.asarray(z["frame_size"]).ravel()
-                    if v.size >= 2 and np.issubdtype(v.dtype, np.number):
-                        size = (int(v[0]), int(v[1]))
-        except MimicError:
-            raise
-        except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
-            raise MimicError(f"{path}: not a readable .npz file ({type(exc).__name__})") from None
+        from ..resources import load_npz
+
+        z = load_npz(path, kind=".npz file")
+        files = set(z)
+        if "meta_json" in files and "cut_frames" in files:
+            raise MimicError(f"{path}: this is a mimic model file, not a landmark track")
+        key = "landmarks_px" if "landmarks_px" in files else "landmarks" if "landmarks" in files else None
+        if key is None:
+            raise MimicError(f"{path}: no 'landmarks_px' or 'landmarks' array (has: {', '.join(sorted(files))[:200]})")
+        arr = np.asarray(z[key])
+        if "fps" in files:
+            v = np.asarray(z["fps"])
+            if v.size != 1 or not np.issubdtype(v.dtype, np.number) or v.dtype.kind == "c":
+                raise MimicError(f"{path}: 'fps' must be a single number")
+            file_fps = float(v.reshape(()))
+        if "frame_size" in files:
+            v = np.asarray(z["frame_size"]).ravel()
+            if v.size >= 2 and np.issubdtype(v.dtype, np.number) and v.dtype.kind != "c":
+                if not (np.all(np.isfinite(v[:2])) and 1 <= v[0] <= MAX_CANVAS and 1 <= v[1] <= MAX_CANVAS):
+                    raise MimicError(f"{path}: 'frame_size' must be two whole numbers in 1..{MAX_CANVAS}")
+                size = (int(v[0]), int(v[1]))
     elif suffix == ".npy":
-        try:
-            arr = np.load(path, allow_pickle=False)
-        except (OSError, ValueError, EOFError) as exc:
-            raise MimicError(f"{path}: not a readable .npy file ({type(exc).__name__})") from None
+        from ..resources import load_npy
+
+        arr = load_npy(path, kind=".npy file")
     elif suffix == ".csv":
         arr = _read_csv(path)
     else:
         raise MimicError(f"{path}: landmark tracks are .npz, .npy or .csv files")
-    if not np.issubdtype(arr.dtype, np.number) or arr.ndim != 3 or arr.shape[2] not in (2, 3) or arr.shape[1] < 1:
-        raise MimicError(f"{path}: landmarks must be numbers of shape (n_frames, n_points, 2 or 3), got {arr.shape}")
+    if (not np.issubdtype(arr.dtype, np.number) or arr.dtype.kind == "c" or arr.ndim != 3
+            or arr.shape[2] not in (2, 3) or arr.shape[1] < 1):
+        raise MimicError(f"{path}: landmarks must be numbers of shape (n_frames, n_points, 2 or 3), got "
+                         f"{arr.shape} of {arr.dtype}")
     if arr.shape[0] == 0:
         raise MimicError(f"{path}: the landmark track has no frames")
-    if file_fps is not None and not (file_fps > 0 and math.isfinite(file_fps)):
-        raise MimicError(f"{path}: fps must be positive, got {file_fps}")
-    return arr.astype(np.float64), file_fps, size
+    if file_fps is not None and not (0 < file_fps <= 1000):
+        raise MimicError(f"{path}: fps must be a number in (0, 1000], got {file_fps}")
+    arr = arr.astype(np.float64)
+    finite = arr[~np.isnan(arr)]
+    if finite.size and (not np.all(np.isfinite(finite)) or np.abs(finite).max() > MAX_CANVAS):
+        raise MimicError(f"{path}: landmark coordinates must be finite pixels within +-{MAX_CANVAS} "
+                         "(NaN marks a missing value)")
+    return arr, file_fps, size
 
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
@@ -339,10 +362,6 @@ def _point_positions(X: np.ndarray, points: list[list[int]]) -> np.ndarray:
     if all(len(v) == 1 for v in points):
         return X[:, [v[0] for v in points]]
     return np.stack([X[:, v].mean(axis=1) for v in points], axis=1)
-
-
-#: Largest canvas side of a landmark track, pixels (the drawn face video is this size at most).
-MAX_CANVAS = 8192
 
 
 def _edges_in_range(ctx) -> str | None:
@@ -445,6 +464,10 @@ class LandmarkAdapter(FormatAdapter):
             raise MimicError(f"{path}: the file does not say its frame rate; give --fps")
         rate = float(fps if fps is not None else file_fps)
         if file_fps is not None and abs(file_fps - rate) > 1e-6 * rate:
+            from ..resources import require_memory
+
+            require_memory(raw.nbytes * rate / file_fps * 3, f"resampling {path.name} to {rate:g} fps",
+                           "a lower --fps")
             raw = _resample_time(raw, file_fps, rate)
         n_file = raw.shape[0]
         name, pts, edges = resolve_points(points, raw.shape[1])
@@ -464,8 +487,8 @@ class LandmarkAdapter(FormatAdapter):
             raise MimicError(f"{path}: the landmarks do not spread out (all points coincide?)")
         feats = ((X[..., :2] - centre) / scale).reshape(len(X), -1)
         n = len(X)
-        if size is None:
-            size = (int(math.ceil(np.nanmax(raw[..., 0]))) + 1, int(math.ceil(np.nanmax(raw[..., 1]))) + 1)
+        if size is None:     # the canvas the points fit on (coordinates are within +-MAX_CANVAS)
+            size = tuple(min(MAX_CANVAS, max(1, int(math.ceil(np.nanmax(raw[..., k]))) + 1)) for k in (0, 1))
         meta = {"point_set": name, "points": pts, "edges": edges, "dims": int(X.shape[2]),
                 "feature_layout": "x0,y0,x1,y1,... minus the clip's median centroid, over a fixed per-clip scale",
                 "clips": [{"file": path.name, "file_frames": int(n_file), "first_frame": int(kept[0]),

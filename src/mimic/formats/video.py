@@ -70,6 +70,8 @@ import numpy as np
 from ..errors import MimicError
 from ..frames import FrameSet
 from ..timeline import Timeline
+from ..params import OPTIONS, check_option
+from ..resources import require_memory
 from ..schema import ArraySpec, MetaSpec, Schema, number, one_of
 from .base import FormatAdapter, Source, atomic_output, output_folder
 from .mp4 import reason, write_mp4
@@ -83,8 +85,10 @@ VIDEO_SUFFIXES = (".mp4", ".avi", ".mpg", ".mpeg", ".mov", ".mkv", ".webm", ".gi
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
 #: Frame rate of an image folder when no ``fps`` is given.
 FOLDER_FPS = 25.0
-#: Largest accepted frame side, pixels.
-MAX_SIDE = 8192
+#: Largest accepted frame side, pixels (the rule of ``--size`` in :data:`mimic.params.OPTIONS`).
+MAX_SIDE = int(OPTIONS["size"].high)
+#: Bytes held per frame pixel channel while reading: the uint8 frames plus their float32 features.
+READ_BYTES_PER_VALUE = 5
 _FEATURE_BLOCK = 256
 
 
@@ -103,31 +107,36 @@ def parse_size(size) -> tuple[int, int] | None:
             w, h = (int(v) for v in size)
         except (TypeError, ValueError):
             raise MimicError(f"size must be (width, height), got {size!r}") from None
-    if not (2 <= w <= MAX_SIDE and 2 <= h <= MAX_SIDE):
-        raise MimicError(f"frame size must be between 2 and {MAX_SIDE} pixels a side, got {w}x{h}")
+    lo = int(OPTIONS["size"].low)
+    if not (lo <= w <= MAX_SIDE and lo <= h <= MAX_SIDE):
+        raise MimicError(f"frame size must be between {lo} and {MAX_SIDE} pixels a side, got {w}x{h}")
     return w, h
 
 
 def _check_fps(fps) -> float | None:
-    if fps is None:
-        return None
-    fps = float(fps)
-    if not (fps > 0 and math.isfinite(fps)):
-        raise MimicError(f"fps must be positive, got {fps}")
-    return fps
+    return None if fps is None else check_option("fps", fps)
+
+
+def _require(n_frames: float, W: int, H: int, path: Path) -> None:
+    """Refuse a read whose frames would not fit in memory (before decoding anything)."""
+    require_memory(float(n_frames) * W * H * 3 * READ_BYTES_PER_VALUE,
+                   f"reading {path.name} as {int(n_frames)} frames of {W}x{H}", "give a smaller --size or a lower --fps")
 
 
 # -- reading ---------------------------------------------------------------------------
 class _Buffer:
     """Frames written in place into one preallocated uint8 array (grown only if needed)."""
 
-    def __init__(self, capacity: int, H: int, W: int):
+    def __init__(self, capacity: int, H: int, W: int, path: Path):
         self.a = np.empty((max(int(capacity), 1), H, W, 3), dtype=np.uint8)
         self.n = 0
+        self.path = path
 
     def slot(self) -> np.ndarray:
         if self.n == len(self.a):  # the container under-reported its length
-            grown = np.empty((len(self.a) * 3 // 2 + 16,) + self.a.shape[1:], dtype=np.uint8)
+            n = len(self.a) * 3 // 2 + 16
+            _require(n + len(self.a) / READ_BYTES_PER_VALUE, self.a.shape[2], self.a.shape[1], self.path)
+            grown = np.empty((n,) + self.a.shape[1:], dtype=np.uint8)
             grown[:self.n] = self.a[:self.n]
             self.a = grown
         self.n += 1
@@ -206,8 +215,9 @@ def read_video_frames(path, size=None, fps: float | None = None) -> tuple[np.nda
             est = n_declared + 2 if n_declared > 0 else 256
         else:
             src_dur = (n_declared / file_fps) if (n_declared and file_fps) else (duration or 0.0)
-            est = int(math.floor(src_dur * fps)) + 2 if src_dur else 256
-        buf = _Buffer(est, H, W)
+            est = int(math.floor(min(src_dur, 1e7) * fps)) + 2 if src_dur else 256
+        _require(est, W, H, path)
+        buf = _Buffer(est, H, W, path)
 
         def convert(frame) -> np.ndarray:
             return frame.reformat(width=W, height=H, format="rgb24", interpolation="AREA").to_ndarray()
@@ -294,12 +304,15 @@ def read_image_folder(path, size=None, fps: float | None = None) -> tuple[np.nda
     for i, f in enumerate(files):
         try:
             with Image.open(f) as im:
+                if max(im.size) > MAX_SIDE:          # before decoding: the header's size is all we trust
+                    raise MimicError(f"{f}: unsupported frame size {im.size[0]}x{im.size[1]}")
                 im = im.convert("RGB")
                 if buf is None:
                     W0, H0 = im.size
                     W, H = size if size is not None else (W0, H0)
                     if not (2 <= W <= MAX_SIDE and 2 <= H <= MAX_SIDE):
                         raise MimicError(f"{f}: unsupported frame size {W}x{H}")
+                    _require(len(files), W, H, path)
                     buf = np.empty((len(files), H, W, 3), dtype=np.uint8)
                 if im.size != (W, H):
                     if size is None:

@@ -40,6 +40,10 @@ __all__ = [
 ]
 
 TARGET_RATE = 16000
+#: What read_wav accepts: channels, sample rate (Hz) and sample magnitude (float files may exceed full scale a little).
+MAX_CHANNELS = 64
+MAX_RATE = 384000
+MAX_SAMPLE = 16.0
 INT16_SCALE = 32768.0
 #: A frame whose raw log energy is below this counts as silent: the energy of
 #: a 20 ms frame of a sine at -60 dBFS (int16 scale), log(320 · (32768·10⁻³)² / 2).
@@ -140,19 +144,32 @@ def read_wav(path: str | Path) -> tuple[np.ndarray, int]:
     """
     import soundfile as sf
 
+    from ..resources import require_memory
+
     path = Path(path)
     if not path.is_file():
         raise MimicError(f"{path}: no such audio file")
     try:
+        info = sf.info(str(path))
+        if not (1 <= info.channels <= MAX_CHANNELS and 1000 <= info.samplerate <= MAX_RATE):
+            raise MimicError(f"{path}: {info.channels} channel(s) at {info.samplerate} Hz is not audio mimic reads "
+                             f"(1..{MAX_CHANNELS} channels, 1000..{MAX_RATE} Hz)")
+        # the samples as float64, their mono mix and the 16 kHz copy
+        require_memory(8.0 * info.frames * (info.channels + 2), f"reading {path.name} ({info.frames} samples)")
         x, sr = sf.read(str(path), dtype="float64", always_2d=True)
+    except MimicError:
+        raise
     except Exception as exc:  # soundfile raises LibsndfileError / RuntimeError / TypeError
         msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        raise MimicError(f"{path}: cannot read audio ({msg})") from None
+        raise MimicError(f"{path}: cannot read audio ({msg[:120]})") from None
     if x.shape[0] == 0:
         raise MimicError(f"{path}: the audio file has no samples")
-    x = x.mean(axis=1)
     if not np.all(np.isfinite(x)):
         raise MimicError(f"{path}: the audio contains NaN or infinite samples")
+    if np.abs(x).max() > MAX_SAMPLE:
+        raise MimicError(f"{path}: samples reach {np.abs(x).max():.3g}; audio must lie within +-{MAX_SAMPLE:g} "
+                         "(full scale is +-1)")
+    x = x.mean(axis=1)
     return x, int(sr)
 
 

@@ -18,13 +18,21 @@ from ..base import atomic_output
 __all__ = ["parse_bvh", "read_bvh", "write_bvh", "bvh_text", "hierarchy_text", "format_fixed6", "frame_time_for"]
 
 
+#: Largest magnitude of any number in a BVH file (offsets, channel values): beyond it the file is not motion.
+MAX_VALUE = 1e9
+#: Frame Time bounds in seconds (1 to 1000 frames per second).
+FRAME_TIME_RANGE = (1e-3, 1.0)
+
+
 def _num(tok: str, where: str, what: str) -> float:
     try:
         v = float(tok)
     except ValueError:
-        raise MimicError(f"{where}: bad number {tok!r} in {what}") from None
+        raise MimicError(f"{where}: bad number {tok[:40]!r} in {what}") from None
     if not math.isfinite(v):
-        raise MimicError(f"{where}: non-finite number {tok!r} in {what}")
+        raise MimicError(f"{where}: non-finite number {tok[:40]!r} in {what}")
+    if abs(v) > MAX_VALUE:
+        raise MimicError(f"{where}: {tok[:40]} in {what} is out of range (at most {MAX_VALUE:g} in magnitude)")
     return v
 
 
@@ -43,6 +51,7 @@ def _parse_hierarchy(tokens: list[tuple[str, int]], name: str) -> Skeleton:
     stack: list[tuple[str, int, int]] = []  # (kind, index, line of '{')
     pending: tuple[str, int, int] | None = None  # declared joint / end site waiting for '{'
     root_closed = False
+    seen_names: dict[str, int] = {}
     i, n = 1, len(tokens)
 
     def desc(kind: str, idx: int) -> str:
@@ -96,7 +105,11 @@ def _parse_hierarchy(tokens: list[tuple[str, int]], name: str) -> Skeleton:
                 j += 1
             if not parts:
                 raise MimicError(f"{where}: {up} without a name")
-            names.append(" ".join(parts))
+            jname = " ".join(parts)
+            if jname in seen_names:
+                raise MimicError(f"{where}: the joint name {jname[:40]!r} is used twice (line {seen_names[jname]})")
+            seen_names[jname] = ln
+            names.append(jname)
             parents.append(parent)
             offsets.append(None)
             channels.append(None)
@@ -232,30 +245,32 @@ def parse_bvh(text: str, name: str = "<bvh>") -> tuple[Skeleton, np.ndarray, flo
         raise MimicError(f"{name}:{ln}: the file has no frames (Frames: {n_frames})")
     s, ln = header(_FTIME_RE, "Frame Time: <seconds>")
     frame_time = _num(s, f"{name}:{ln}", "Frame Time")
-    if frame_time <= 0:
-        raise MimicError(f"{name}:{ln}: Frame Time must be positive, got {s}")
+    lo, hi = FRAME_TIME_RANGE
+    if not lo <= frame_time <= hi:
+        raise MimicError(f"{name}:{ln}: Frame Time must be between {lo:g} and {hi:g} s "
+                         f"(1 to 1000 frames per second), got {s[:40]}")
     C = skel.n_channels
     if C == 0:
         raise MimicError(f"{name}: the HIERARCHY has no channels")
     data = text[pos:] if pos < L else ""
     first = lineno + 1
-    toks = data.split()
-    if len(toks) != n_frames * C:
-        _locate_count_error(data, first, n_frames, C, len(toks), name)
+    rows = [r for r in (line.split() for line in data.split("\n")) if r]
+    if len(rows) != n_frames or any(len(r) != C for r in rows):
+        _locate_count_error(data, first, n_frames, C, len(rows), name)
     try:
-        vals = np.array(toks, dtype=np.float64)
+        vals = np.array(rows, dtype=np.float64)
     except ValueError:
         _locate_bad_number(data, first, name)
         raise  # pragma: no cover - _locate_bad_number always raises
-    if not np.all(np.isfinite(vals)):
+    if not np.all(np.isfinite(vals)) or np.abs(vals).max() > MAX_VALUE:
         _locate_bad_number(data, first, name, finite=True)
-    return skel, vals.reshape(n_frames, C), frame_time
+    return skel, vals, frame_time
 
 
-def _locate_count_error(data: str, first: int, n_frames: int, C: int, n_vals: int, name: str) -> None:
-    lines = data.split("\n")
+def _locate_count_error(data: str, first: int, n_frames: int, C: int, n_rows: int, name: str) -> None:
+    """Every frame line holds exactly the channel count: name the first line that does not."""
     n_data = 0
-    for k, line in enumerate(lines):
+    for k, line in enumerate(data.split("\n")):
         nt = len(line.split())
         if nt == 0:
             continue
@@ -263,8 +278,8 @@ def _locate_count_error(data: str, first: int, n_frames: int, C: int, n_vals: in
         if nt != C:
             hint = " (truncated?)" if nt < C else ""
             raise MimicError(f"{name}:{first + k}: expected {C} values per frame, found {nt}{hint}")
-    raise MimicError(f"{name}: 'Frames: {n_frames}' but the motion data has {n_data} frames "
-                     f"({n_vals} values for {C} channels){' - truncated?' if n_data < n_frames else ''}")
+    raise MimicError(f"{name}: 'Frames: {n_frames}' but the motion data has {n_data} frames"
+                     f"{' - truncated?' if n_data < n_frames else ''}")
 
 
 def _locate_bad_number(data: str, first: int, name: str, finite: bool = False) -> None:
@@ -276,13 +291,20 @@ def _locate_bad_number(data: str, first: int, name: str, finite: bool = False) -
                 raise MimicError(f"{name}:{first + k}: bad number {t[:40]!r} in the motion data") from None
             if finite and not math.isfinite(v):
                 raise MimicError(f"{name}:{first + k}: non-finite value {t[:40]!r} in the motion data")
+            if finite and abs(v) > MAX_VALUE:
+                raise MimicError(f"{name}:{first + k}: value {t[:40]} is out of range "
+                                 f"(at most {MAX_VALUE:g} in magnitude)")
     raise MimicError(f"{name}: bad number in the motion data")  # pragma: no cover
 
 
 def read_bvh(path: str | Path) -> tuple[Skeleton, np.ndarray, float]:
     """Read a BVH file: ``(skeleton, channels (n, C) float64, frame_time)``."""
+    from ...resources import require_memory
+
     path = Path(path)
     try:
+        size = path.stat().st_size
+        require_memory(16 * size, f"reading {path.name} ({size} bytes)")   # the text, its tokens, the values
         raw = path.read_bytes()
     except OSError as exc:
         raise MimicError(f"cannot read {path}: {exc.strerror or exc}") from None
@@ -318,25 +340,32 @@ def hierarchy_text(skel: Skeleton) -> str:
     for e, p in enumerate(skel.end_parents):
         ends[p].append(e)
     out = ["HIERARCHY"]
-
-    def emit(j: int, depth: int) -> None:
-        ind = "\t" * depth
+    # iterative (a 10,000-level rig is valid input); indentation stops growing at MAX_INDENT tabs so a
+    # deep chain does not make the text quadratic in its depth
+    stack = [("joint", 0, 0)]
+    while stack:
+        kind, j, depth = stack.pop()
+        ind = "\t" * min(depth, MAX_INDENT)
+        if kind == "close":
+            for e in ends[j]:
+                out.append(f"{ind}\tEnd Site")
+                out.append(f"{ind}\t{{")
+                out.append(f"{ind}\t\tOFFSET {' '.join(_fmt(v) for v in skel.end_offsets[e])}")
+                out.append(f"{ind}\t}}")
+            out.append(ind + "}")
+            continue
         out.append(f"{ind}{'ROOT' if skel.parents[j] < 0 else 'JOINT'} {skel.names[j]}")
         out.append(ind + "{")
         out.append(f"{ind}\tOFFSET {' '.join(_fmt(v) for v in skel.offsets[j])}")
         ch = skel.channels[j]
         out.append(f"{ind}\tCHANNELS {len(ch)}" + "".join(" " + c for c in ch))
-        for c in children[j]:
-            emit(c, depth + 1)
-        for e in ends[j]:
-            out.append(f"{ind}\tEnd Site")
-            out.append(f"{ind}\t{{")
-            out.append(f"{ind}\t\tOFFSET {' '.join(_fmt(v) for v in skel.end_offsets[e])}")
-            out.append(f"{ind}\t}}")
-        out.append(ind + "}")
-
-    emit(0, 0)
+        stack.append(("close", j, depth))
+        stack.extend(("joint", c, depth + 1) for c in reversed(children[j]))
     return "\n".join(out) + "\n"
+
+
+#: Deepest indentation written (tabs).
+MAX_INDENT = 32
 
 
 def format_fixed6(a: np.ndarray) -> str:
