@@ -6,6 +6,9 @@ into one line on stderr and exit code 2; anything else is a bug.  A problem
 the library recovers from is reported by :func:`warn`, one line on stderr —
 the one printer of warnings (the CLI routes Python's ``warnings`` through it).
 
+numpy floating-point problems while reading input (:func:`numeric_input`) are errors: they mean
+values out of range.
+
 Ctrl-C raises :class:`KeyboardInterrupt` as usual; :func:`terminate_raises`
 makes SIGTERM raise :class:`Interrupted` (a KeyboardInterrupt) too, so the
 same cleanup runs for both (temporary outputs removed, the viewer's folder
@@ -34,6 +37,19 @@ class Interrupted(KeyboardInterrupt):
 def warn(msg: str) -> None:
     """Report a recoverable problem on stderr (one line)."""
     print(f"mimic: warning: {' '.join(str(msg).split())}", file=sys.stderr)
+
+
+@contextlib.contextmanager
+def numeric_input(what: str):
+    """Reading bad input: a floating-point overflow, invalid operation or division by zero inside means
+    the input holds values out of range, reported as a MimicError naming ``what`` (not a warning)."""
+    import numpy as np
+
+    try:
+        with np.errstate(over="raise", invalid="raise", divide="raise"):
+            yield
+    except FloatingPointError as exc:
+        raise MimicError(f"{what}: values out of range ({exc})") from None
 
 
 def _raise_interrupted(signum, frame):

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import MimicError
+from .errors import MimicError, numeric_input
 from .params import PARAMS
 from .schema import (DISTINCT, INCREASING, NAME, ROWS_SUM_TO_1_OR_0, STOCHASTIC, UNIQUE_STRINGS, ArraySpec,
                      Context, Cross, MetaSpec, Rule, Schema, check, isclose, number)
@@ -271,13 +271,14 @@ def load(path: str | Path) -> tuple[dict, dict, dict]:
         raise MimicError(f"{name}: unknown metadata key {extra[0][:40]!r}")
     source = {k[len(SOURCE_PREFIX):]: v for k, v in data.items() if k.startswith(SOURCE_PREFIX)}
     arrays = {k: v for k, v in data.items() if not k.startswith(SOURCE_PREFIX)}
-    ctx = Context(name, meta, arrays)
-    check(SCHEMA, ctx)
-    schema = source_schema(meta["format"])
-    if schema is not None:
-        sctx = Context(name, meta["source_meta"], source, sizes={"n_frames": ctx.sizes["n_frames"]},
-                       origins={"n_frames": "labels"}, base=meta)
-        check(schema, sctx)
+    with numeric_input(name):
+        ctx = Context(name, meta, arrays)
+        check(SCHEMA, ctx)
+        schema = source_schema(meta["format"])
+        if schema is not None:
+            sctx = Context(name, meta["source_meta"], source, sizes={"n_frames": ctx.sizes["n_frames"]},
+                           origins={"n_frames": "labels"}, base=meta)
+            check(schema, sctx)
     return meta, arrays, source
 
 

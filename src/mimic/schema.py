@@ -27,6 +27,10 @@ __all__ = ["Rule", "Cross", "ArraySpec", "MetaSpec", "Schema", "Context", "numbe
            "NAME", "UNIT_NORM", "non_empty"]
 
 
+#: Largest magnitude of a stored float: squares and sums of such values stay finite in float32 and float64.
+MAX_FLOAT = 1e15
+
+
 @dataclass
 class Context:
     """What a rule may look at: the file's display name, its metadata, arrays and sizes so far."""
@@ -68,7 +72,7 @@ class Cross:
 class ArraySpec:
     """One array.
 
-    ``kind`` is ``"f"`` (floating point, always finite), ``"i"`` (integer) or ``"u"`` (unsigned
+    ``kind`` is ``"f"`` (floating point, always finite and within :data:`MAX_FLOAT`), ``"i"`` (integer) or ``"u"`` (unsigned
     integer); ``shape`` names each axis's size (a key of the schema's sizes, or a fixed int);
     ``low`` / ``high`` bound every value (a size name means that size minus one, e.g. an index);
     ``rule`` is a :class:`Rule`.
@@ -316,6 +320,8 @@ def check_array(schema: Schema, a: ArraySpec, v: np.ndarray, ctx: Context) -> No
         return
     if a.kind == "f" and not np.all(np.isfinite(v)):
         raise MimicError(f"{name}: {key} holds NaN or infinite values")
+    if a.kind == "f" and np.abs(v).max() > MAX_FLOAT:
+        raise MimicError(f"{name}: {key} holds {np.abs(v).max().item():.3g}, beyond +-{MAX_FLOAT:g}")
     lo, hi = _bound(a.low, sizes), _bound(a.high, sizes)
     if lo is not None and v.min() < lo:
         raise MimicError(f"{name}: {key} holds {v.min().item()!r}, below its minimum {lo!r}")

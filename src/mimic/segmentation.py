@@ -327,8 +327,11 @@ def segment(Z: np.ndarray, clip_starts: np.ndarray, clip_stops: np.ndarray, labe
     # and seeded, so the result does not depend on the scheduling
     from concurrent.futures import ThreadPoolExecutor
 
-    with ThreadPoolExecutor(max_workers=min(len(ks), os.cpu_count() or 1)) as pool:
+    pool = ThreadPoolExecutor(max_workers=min(len(ks), os.cpu_count() or 1))
+    try:
         all_medoids = list(pool.map(lambda k: km.find(int(k)), ks))
+    finally:          # on Ctrl-C: drop the Nc values not started yet instead of waiting for them
+        pool.shutdown(wait=False, cancel_futures=True)
     for k, med in zip(ks, all_medoids):
         if progress:
             progress(f"cut points for Nc={k}")

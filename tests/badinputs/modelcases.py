@@ -24,7 +24,7 @@ class ModelCase:
     fmt: str            # which fixture model is corrupted
     table: str          # "core" (mimic.modelfile) or "source" (the adapter's source_schema)
     key: str            # array key (with its prefix) or metadata path ("params.alpha", "clips[0].file")
-    kind: str           # remove, retype, reshape, nan, inf, below, above, fraction, rule, cross, extra
+    kind: str           # remove, retype, reshape, nan, inf, huge, below, above, fraction, rule, cross, extra
     valid: bool = False     # the change is allowed (an optional key removed): the file must still load
 
     @property
@@ -93,7 +93,7 @@ def model_cases() -> list[ModelCase]:
             out.append(ModelCase(fmt, table, key, "remove", valid=a.optional))
             out += [ModelCase(fmt, table, key, k) for k in ("retype", "reshape")]
             if a.kind == "f":
-                out += [ModelCase(fmt, table, key, "nan"), ModelCase(fmt, table, key, "inf")]
+                out += [ModelCase(fmt, table, key, k) for k in ("nan", "inf", "huge")]
             if a.low is not None:
                 out.append(ModelCase(fmt, table, key, "below"))
             if a.high is not None:
@@ -190,9 +190,9 @@ def apply(case: ModelCase) -> dict[str, np.ndarray]:
                                                                    else v.astype(np.int16))
         elif case.kind == "reshape":
             data[k] = np.concatenate([v.ravel(), v.ravel()[:1]])
-        elif case.kind in ("nan", "inf"):
+        elif case.kind in ("nan", "inf", "huge"):
             w = v.astype(np.float64).copy()
-            w.flat[len(w.flat) // 2] = math.nan if case.kind == "nan" else math.inf
+            w.flat[len(w.flat) // 2] = {"nan": math.nan, "inf": math.inf, "huge": 1e300}[case.kind]
             data[k] = w.astype(v.dtype)
         elif case.kind in ("below", "above"):
             sizes = _sizes(case, meta, data)

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..errors import MimicError
+from ..errors import MimicError, numeric_input
 from .base import FormatAdapter
 
 __all__ = ["register", "adapter_for_name", "adapter_for_path", "read_inputs", "known_formats"]
@@ -86,7 +86,10 @@ def read_inputs(paths, fps: float | None = None, labels_csv=None, **options):
     if len({a.name for a in adapters}) > 1:
         raise MimicError("all inputs must be of one format: " + ", ".join(sorted({a.name for a in adapters})))
     ad = adapters[0]
-    parts = [ad.read(p, fps=fps, **options) for p in paths]
+    parts = []
+    for p in paths:
+        with numeric_input(p.name):
+            parts.append(ad.read(p, fps=fps, **options))
     ad.check_compatible(parts)
     fs = concat_clips(parts)
     names = [p.name for p in paths]

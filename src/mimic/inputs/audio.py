@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import MimicError, warn
+from ..errors import MimicError, numeric_input, warn
 from .codebook import AudioCodebook, align_to_video, audio_label_names
 from .mfcc import MfccOptions, is_silent, mfcc_file
 
@@ -63,11 +63,15 @@ def read_with_audio(landmark_paths, wav_paths, fps: float | None = None, points:
         raise MimicError(f"{bad}: --audio drives face models; the inputs must be landmark tracks (.npz/.npy/.csv)")
     ad = ads[0]
     opts = options or MfccOptions()
-    parts = [ad.read(p, fps=fps, points=points) for p in lm]
+    parts = []
+    for p in lm:
+        with numeric_input(p.name):
+            parts.append(ad.read(p, fps=fps, points=points))
     ad.check_compatible(parts)
     feats = []
     for p, w, fs in zip(lm, wv, parts):
-        F, dur = mfcc_file(w, opts)
+        with numeric_input(w.name):
+            F, dur = mfcc_file(w, opts)
         clip = fs.source_meta["clips"][0]
         lm_dur = clip["file_frames"] / fs.fps
         if abs(lm_dur - dur) > duration_tolerance(fs.fps):
@@ -115,7 +119,8 @@ def audio_commands(model, wav_path) -> tuple[float, list[tuple[float, str]]]:
         raise MimicError("this model was not fitted with --audio, so audio cannot drive it")
     cb = AudioCodebook.from_arrays(model.source_)
     opts = MfccOptions.from_dict(meta.get("mfcc", {}))
-    F, dur = mfcc_file(wav_path, opts)
+    with numeric_input(Path(wav_path).name):
+        F, dur = mfcc_file(wav_path, opts)
     if is_silent(F):
         warn(f"{Path(wav_path).name} is silent (below -60 dBFS throughout): the listener hears only silence")
     n_video = max(1, int(round(dur * model.fps_)))

@@ -1,0 +1,70 @@
+"""Ctrl-C and SIGTERM on real processes: exit 130 / 143, one line, no partial output, no temporary folder."""
+import os
+import select
+import signal
+import subprocess
+import sys
+import time
+from importlib import resources
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+DATA = Path(str(resources.files("mimic") / "data" / "cmu"))
+WALKS = [DATA / f for f in ("142_02.bvh", "142_03.bvh", "142_08.bvh", "142_09.bvh", "142_11.bvh")]
+
+
+def start(*args, tmp: Path) -> subprocess.Popen:
+    env = dict(os.environ, PYTHONPATH=str(ROOT / "src"), TMPDIR=str(tmp), MIMIC_CACHE=str(tmp / "cache"))
+    return subprocess.Popen([sys.executable, "-m", "mimic", *map(str, args)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=env, cwd=tmp)
+
+
+def wait_for_line(proc: subprocess.Popen, needle: str, timeout: float = 60.0) -> str:
+    """Read stdout until a line containing ``needle`` (bounded in time); the line."""
+    t_end = time.monotonic() + timeout
+    while time.monotonic() < t_end:
+        ready, _, _ = select.select([proc.stdout], [], [], 0.5)
+        if ready:
+            line = proc.stdout.readline()
+            if needle in line:
+                return line
+            if not line and proc.poll() is not None:
+                break
+    proc.kill()
+    raise AssertionError(f"the process never printed {needle!r}: {proc.stderr.read()}")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)], ids=["SIGINT", "SIGTERM"])
+def test_an_interrupted_fit_leaves_no_model(tmp_path, sig, code):
+    out = tmp_path / "out"
+    out.mkdir()
+    proc = start("fit", *WALKS, "--labels", DATA / "labels.csv", "-o", out / "m.npz", tmp=tmp_path)
+    time.sleep(2.0)                       # inside the fit: reading the walks and k-medoids take longer
+    assert proc.poll() is None, "the fit ended before it could be interrupted"
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == code, err
+    assert err == "mimic: interrupted\n"
+    assert list(out.iterdir()) == []      # no model, no temporary
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)], ids=["SIGINT", "SIGTERM"])
+def test_a_stopped_server_removes_its_folder(tmp_path, sig, code):
+    from fixture_models import bvh_walk_model
+
+    model = tmp_path / "walk.npz"
+    bvh_walk_model(tmp_path).save(model)
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    proc = start("serve", model, "--port", 0, "--no-browser", tmp=tmp)
+    wait_for_line(proc, "mimic viewer on")
+    assert [p.name.startswith("mimic-viewer-") for p in tmp.iterdir()] == [True]
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == code, err
+    assert err == "mimic: interrupted\n"
+    assert [p for p in tmp.iterdir() if p.name != "cache"] == []
