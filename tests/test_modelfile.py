@@ -82,11 +82,13 @@ def test_round_trip_keeps_every_schema_value(saved, tmp_path):
 from badinputs import modelcases  # noqa: E402
 
 CASES = modelcases.model_cases()
-# the fast subset: each key's first case and every cross rule; the rest run with the slow tests
+# the fast subset: one case of every kind for the format-free and the BVH model, and their cross rules;
+# the rest (every key of every format) run with the slow tests
 _FIRST = {}
 for _c in CASES:
-    _FIRST.setdefault((_c.fmt, _c.key.split(".")[0].split("[")[0]), _c)
-FAST = set(_FIRST.values()) | {c for c in CASES if c.kind in ("cross", "extra")}
+    if _c.fmt in ("none", "bvh"):
+        _FIRST.setdefault((_c.fmt, _c.kind), _c)
+FAST = set(_FIRST.values()) | {c for c in CASES if c.kind == "cross" and c.fmt in ("none", "bvh")}
 
 
 def test_the_generated_cases_cover_every_key_and_rule():
@@ -122,6 +124,7 @@ def test_every_broken_key_is_one_line_naming_it(case, tmp_path):
     assert any(n in msg for n in case.names()), f"{case.id}: {msg}"
 
 
+@pytest.mark.slow
 def test_every_key_an_adapter_writes_is_declared():
     from mimic.formats.registry import known_formats
 

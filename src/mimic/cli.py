@@ -151,6 +151,7 @@ def fit(inputs: List[Path] = typer.Argument(..., help="Input files (BVH, C3D ...
             raise MimicError("--audio-classes applies with --audio only (the audio classes of a face model)")
         audio_classes = check_option("audio_classes", audio_classes, cli=True)
     with _transaction(*inputs, labels, *audio) as tx, _Progress(quiet) as prog:
+        tx.reserve(output)
         prog("reading inputs")
         vopts = _video_options(inputs, size, auto_labels, labels)
         if audio:
@@ -199,6 +200,7 @@ def synth(model_path: Path = typer.Argument(..., metavar="MODEL", help="Model fi
     if seconds is not None:
         seconds = check_option("seconds", seconds, cli=True)
     with _transaction(model_path, audio) as tx:
+        tx.reserve(output, timeline, dirs=[frames])
         model = MotionModel.load(model_path)
         model.output_adapter(output)
         if frames is not None and model.format_ != "video":

@@ -34,6 +34,8 @@ class ModelCase:
     def names(self) -> list[str]:
         """Strings of which the error message must contain at least one."""
         if self.kind == "cross":
+            if not CROSS_KEYS:
+                model_cases()
             return list(CROSS_KEYS[(self.fmt, self.table, self.key)])
         if self.key.endswith("[0]") and self.kind == "retype":      # an item of the wrong type was appended
             return [self.key[:-2]]
@@ -51,10 +53,10 @@ def _schemas():
         yield name, "source", cls.source_schema
 
 
-def _meta_cases(fmt: str, table: str, spec: MetaSpec, path: str, sample):
-    """Cases for one metadata spec at ``path`` (``sample``: its value in the fixture, for nested items)."""
+def _meta_cases(fmt: str, table: str, spec: MetaSpec, path: str):
+    """Cases for one metadata spec at ``path`` (nested fields and the first item of a list included)."""
     out = []
-    if "[" not in path.rsplit(".", 1)[-1] and not (spec.optional and sample is None):
+    if not path.endswith("]"):
         out.append(ModelCase(fmt, table, path, "remove", valid=spec.optional))
     if spec.type is not object or spec.number is not None:
         out.append(ModelCase(fmt, table, path, "retype"))
@@ -71,23 +73,20 @@ def _meta_cases(fmt: str, table: str, spec: MetaSpec, path: str, sample):
         out.append(ModelCase(fmt, table, path, "rule"))
     if spec.closed:
         out.append(ModelCase(fmt, table, path, "extra"))
-    if isinstance(sample, dict):
-        for f in spec.fields:
-            out += _meta_cases(fmt, table, f, f"{path}.{f.key}", sample.get(f.key))
-    if spec.items is not None and isinstance(sample, list):
-        out.append(ModelCase(fmt, table, f"{path}[0]", "retype"))
-        if sample and (spec.items.fields or spec.items.number is not None):
-            sub = _meta_cases(fmt, table, spec.items, f"{path}[0]", sample[0])
-            out += [c for c in sub if c.kind != "retype"]
+    for f in spec.fields:
+        out += _meta_cases(fmt, table, f, f"{path}.{f.key}")
+    if spec.items is not None:
+        out.append(ModelCase(fmt, table, f"{path}[0]", "retype"))      # a wrong item appended
+        if spec.items.fields or spec.items.number is not None:
+            out += [c for c in _meta_cases(fmt, table, spec.items, f"{path}[0]") if c.kind != "retype"]
     return out
 
 
 def model_cases() -> list[ModelCase]:
-    """Every case of every schema (needs the fixture models, to know which nested items exist)."""
+    """Every case of every schema, from the tables alone (the fixture models are built when a case runs)."""
     out = []
     for fmt, table, schema in _schemas():
         pre = schema.prefix
-        meta = _fixture_meta(fmt, table)
         for a in schema.arrays:
             key = pre + a.key
             out.append(ModelCase(fmt, table, key, "remove", valid=a.optional))
@@ -101,7 +100,7 @@ def model_cases() -> list[ModelCase]:
             if a.rule is not None:
                 out.append(ModelCase(fmt, table, key, "rule"))
         for m in schema.meta:
-            out += _meta_cases(fmt, table, m, m.key, meta.get(m.key))
+            out += _meta_cases(fmt, table, m, m.key)
         for c in schema.cross:
             if c.violate is not None:
                 CROSS_KEYS[(fmt, table, c.text)] = c.keys
@@ -111,11 +110,6 @@ def model_cases() -> list[ModelCase]:
         if table == "core":
             out.append(ModelCase(fmt, table, "surplus_key", "extra"))
     return out
-
-
-def _fixture_meta(fmt: str, table: str) -> dict:
-    meta = json.loads(models.model_data(fmt)["meta_json"].tobytes().decode())
-    return meta if table == "core" else meta["source_meta"]
 
 
 def spec_of(case: ModelCase):
@@ -192,7 +186,8 @@ def apply(case: ModelCase) -> dict[str, np.ndarray]:
             data[k] = np.concatenate([v.ravel(), v.ravel()[:1]])
         elif case.kind in ("nan", "inf", "huge"):
             w = v.astype(np.float64).copy()
-            w.flat[len(w.flat) // 2] = {"nan": math.nan, "inf": math.inf, "huge": 1e300}[case.kind]
+            huge = 1e300 if v.dtype == np.float64 else 1e30          # finite in the array's own dtype
+            w.flat[len(w.flat) // 2] = {"nan": math.nan, "inf": math.inf, "huge": huge}[case.kind]
             data[k] = w.astype(v.dtype)
         elif case.kind in ("below", "above"):
             sizes = _sizes(case, meta, data)
@@ -209,7 +204,7 @@ def apply(case: ModelCase) -> dict[str, np.ndarray]:
         parent = _get(root, parts[:-1])
         last = parts[-1]
         if case.kind == "remove":
-            del parent[last]
+            parent.pop(last, None)            # an optional key the fixture lacks: nothing to remove
         elif case.kind == "retype" and last == 0:
             parent.append(_bad_type(spec))
         elif case.kind == "retype":

@@ -127,6 +127,21 @@ class OutputTransaction:
             if _same_file(q, out):
                 raise MimicError(f"{out}: is given as two outputs of this command")
 
+    def reserve(self, *files, dirs=()) -> None:
+        """Check targets before the work starts: files and folders (``dirs``, new or empty) in existing
+        folders, none of them an input, no two the same."""
+        seen: list[Path] = []
+        for out, directory in [(f, False) for f in files] + [(d, True) for d in dirs]:
+            if out is None:
+                continue
+            out = Path(out)
+            self._check_target(out, directory=directory)
+            if directory and out.exists() and (not out.is_dir() or any(out.iterdir())):
+                raise MimicError(f"{out}: the folder must be new or empty")
+            if any(_same_file(q, out) for q in seen):
+                raise MimicError(f"{out}: is given as two outputs of this command")
+            seen.append(out)
+
     def claim(self, out: str | Path) -> Path:
         """A new temporary file beside ``out`` that :meth:`commit` renames onto it."""
         out = Path(out)

@@ -57,8 +57,8 @@ def read_label_ranges(path: str | Path) -> list[tuple[str, float, float, str]]:
             raise MimicError(f"{path}:{lineno}: need 0 <= start_s < end_s (finite seconds)")
         if not lab:
             raise MimicError(f"{path}:{lineno}: empty label")
-        if len(lab) > 128:
-            raise MimicError(f"{path}:{lineno}: a label is at most 128 characters long")
+        if len(lab) > 128 or not lab.isprintable():
+            raise MimicError(f"{path}:{lineno}: a label is printable text of at most 128 characters")
         out.append((fname, s_f, e_f, lab))
     return out
 

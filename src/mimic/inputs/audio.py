@@ -77,11 +77,12 @@ def read_with_audio(landmark_paths, wav_paths, fps: float | None = None, points:
         if abs(lm_dur - dur) > duration_tolerance(fs.fps):
             raise MimicError(f"{p.name} lasts {lm_dur:.3f} s but {w.name} lasts {dur:.3f} s: paired landmark "
                              f"and audio files must match within {duration_tolerance(fs.fps):.2f} s")
-        if is_silent(F):
-            warn(f"{w.name} is silent (below -60 dBFS throughout)")
         feats.append(F)
     if all(is_silent(F) for F in feats):
         raise MimicError("the training audio is silent: no audio classes can be learnt from it")
+    for w, F in zip(wv, feats):
+        if is_silent(F):
+            warn(f"{w.name} is silent (below -60 dBFS throughout)")
     cb = AudioCodebook(n_classes, seed).fit(np.concatenate(feats))
     names = audio_label_names(cb.n_classes)
     for F, fs in zip(feats, parts):

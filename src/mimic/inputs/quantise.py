@@ -476,6 +476,10 @@ class WaveGestureDetector:
 
 
 # -- auto labels (mimic fit --auto-labels) ----------------------------------------------
+#: Most classes ``sector:N`` / ``brightness:N`` may ask for.
+MAX_CLASSES = 256
+
+
 def parse_auto_labels(spec: str) -> tuple[str, int]:
     """Parse ``lean``, ``sector:N`` or ``brightness:N`` into ``(kind, N)``.
 
@@ -491,10 +495,10 @@ def parse_auto_labels(spec: str) -> tuple[str, int]:
             n = int(arg)
         except ValueError:
             n = -1
-        if n >= 2:
+        if 2 <= n <= MAX_CLASSES:
             return kind, n
-        raise MimicError(f"--auto-labels {spec!r}: {kind}:N needs a whole number N >= 2")
-    raise MimicError(f"--auto-labels must be lean, sector:N or brightness:N, got {spec!r}")
+        raise MimicError(f"--auto-labels {str(spec)[:40]!r}: {kind}:N needs a whole number N in 2..{MAX_CLASSES}")
+    raise MimicError(f"--auto-labels must be lean, sector:N or brightness:N, got {str(spec)[:40]!r}")
 
 
 def auto_labels(frames, spec: str) -> tuple[np.ndarray, list[str]]:

@@ -513,7 +513,11 @@ def serve(model, host: str = "127.0.0.1", port: int = 8765, open_browser: bool =
     real_port = sock.getsockname()[1]
     shown = host if ":" not in host.strip("[]") else f"[{host.strip('[]')}]"
     url = f"http://{shown}:{real_port}/"
-    vs = ViewerServer(model, ServerOptions(allow_remote=allow_remote, **options))
+    try:
+        vs = ViewerServer(model, ServerOptions(allow_remote=allow_remote, **options))
+    except BaseException:
+        sock.close()
+        raise
     config = uvicorn.Config(vs.app, log_level="warning", ws_max_size=1 << 20, ws_ping_interval=20.0,
                             lifespan="off")
     server = uvicorn.Server(config)
