@@ -146,3 +146,33 @@ def test_bad_input_exits_2_with_one_line_and_no_output(case, model, tmp_path):
     assert len(err) == 1 and err[0].startswith("mimic: error:"), r.stderr
     leftovers = [p.name for p in tmp_path.iterdir() if p.name.startswith(("out", ".out"))]
     assert leftovers == []
+
+
+def test_an_interrupt_anywhere_is_one_line_and_exit_130(monkeypatch, tmp_path):
+    """Not typer's handling: KeyboardInterrupt reaches mimic.cli.run, whatever typer does with it."""
+    from mimic import MotionModel
+
+    def interrupted(*a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(MotionModel, "load", classmethod(lambda cls, p: interrupted()))
+    r = run_cli("synth", tmp_path / "m.npz", "-o", tmp_path / "o.bvh", "--seconds", 2)
+    assert (r.returncode, r.stderr) == (130, "mimic: interrupted\n")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_library_warnings_are_one_line_through_warn(monkeypatch, model, tmp_path):
+    import warnings
+
+    from mimic import MotionModel
+
+    real = MotionModel.load.__func__
+
+    def noisy(cls, p):
+        warnings.warn("something odd\nover two lines", RuntimeWarning)
+        return real(cls, p)
+
+    monkeypatch.setattr(MotionModel, "load", classmethod(noisy))
+    r = run_cli("info", model)
+    assert r.returncode == 0
+    assert r.stderr == "mimic: warning: RuntimeWarning: something odd over two lines\n"

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import os
 import re
+import tokenize
 import zipfile
 
 from .errors import MimicError
@@ -73,6 +74,11 @@ def require_memory(nbytes: float, what: str, remedy: str = "") -> None:
                          + (f"; {remedy}" if remedy else ""))
 
 
+#: What numpy's .npy reader raises on a damaged file (its header is parsed as a Python literal).
+_NPY_ERRORS = (OSError, ValueError, zipfile.BadZipFile, EOFError, KeyError, TypeError, SyntaxError, tokenize.TokenError,
+               RecursionError, NotImplementedError, OverflowError, MemoryError, UnicodeDecodeError, IndexError)
+
+
 def load_npz(path, kind: str = "npz file", max_members: int = 4096) -> dict:
     """Every array of an ``.npz`` (never unpickling), each header checked against its member's size and
     the total against the available memory before anything is allocated.
@@ -119,8 +125,7 @@ def load_npz(path, kind: str = "npz file", max_members: int = 4096) -> dict:
                     data[key] = npformat.read_array(fh, allow_pickle=False)
         except MimicError:
             raise
-        except (OSError, ValueError, zipfile.BadZipFile, EOFError, KeyError, TypeError, SyntaxError,
-                NotImplementedError, OverflowError, MemoryError, UnicodeDecodeError) as exc:
+        except _NPY_ERRORS as exc:
             raise MimicError(f"{bad} ({type(exc).__name__})") from None
     return data
 
@@ -137,5 +142,5 @@ def load_npy(path, kind: str = "npy file"):
         raise
     except FileNotFoundError:
         raise MimicError(f"{path}: no such file") from None
-    except (OSError, ValueError, EOFError, TypeError, OverflowError, MemoryError) as exc:
+    except _NPY_ERRORS as exc:
         raise MimicError(f"{path}: not a readable {kind} ({type(exc).__name__})") from None

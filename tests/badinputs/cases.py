@@ -324,7 +324,7 @@ def _lying_npy() -> bytes:
 
 
 def _landmark_cases():
-    case("landmarks", "csv-45-bytes-huge-index", fit_lm("t.csv", "frame,point,x,y\n49999999,0,1,2\n0,0,1,2\n"))
+    case("landmarks", "csv-45-bytes-huge-index", fit_lm("t.csv", "frame,point,x,y\n0,0,10,20\n49999999,0,110,210\n"))
     case("landmarks", "csv-inf", fit_lm("t.csv", _long_csv([(f, p, "inf" if f == 3 else 10 + p, 5 + f)
                                                              for f in range(20) for p in range(3)])))
     case("landmarks", "csv-1e308", fit_lm("t.csv", _long_csv([(f, p, 1e308, 5) for f in range(20) for p in range(3)])))
