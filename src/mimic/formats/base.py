@@ -258,6 +258,22 @@ def output_transaction(inputs=()) -> Iterator[OutputTransaction]:
 
 
 @contextlib.contextmanager
+def _in_transaction() -> Iterator[OutputTransaction]:
+    """The active transaction, or a private one that commits when the block ends (aborts on error)."""
+    tx = _ACTIVE.get()
+    if tx is not None:
+        yield tx
+        return
+    tx = OutputTransaction()
+    try:
+        yield tx
+    except BaseException:
+        tx.abort()
+        raise
+    tx.commit()
+
+
+@contextlib.contextmanager
 def atomic_output(out: Path) -> Iterator[Path]:
     """Yield a temporary path beside ``out``; it becomes ``out`` when the command's transaction commits.
 
@@ -265,25 +281,17 @@ def atomic_output(out: Path) -> Iterator[Path]:
     exception the temporary is removed, and errors name ``out``, not the temporary.
     """
     out = Path(out)
-    tx = _ACTIVE.get()
-    own = tx is None
-    if own:
-        tx = OutputTransaction()
-    tmp = tx.claim(out)
-    try:
-        yield tmp
-    except BaseException as exc:
-        if own:
-            tx.abort()
-        else:
+    with _in_transaction() as tx:
+        tmp = tx.claim(out)
+        try:
+            yield tmp
+        except BaseException as exc:
             tx.discard(tmp)
-        if isinstance(exc, MimicError):
-            raise MimicError(_rename(str(exc), tmp, out)) from None
-        if isinstance(exc, OSError) and not isinstance(exc, (BlockingIOError, InterruptedError)):
-            raise MimicError(f"{out}: cannot write ({exc.strerror or _rename(str(exc), tmp, out)})") from None
-        raise
-    if own:
-        tx.commit()
+            if isinstance(exc, MimicError):
+                raise MimicError(_rename(str(exc), tmp, out)) from None
+            if isinstance(exc, OSError) and not isinstance(exc, (BlockingIOError, InterruptedError)):
+                raise MimicError(f"{out}: cannot write ({exc.strerror or _rename(str(exc), tmp, out)})") from None
+            raise
 
 
 def _rename(msg: str, tmp: Path, out: Path) -> str:
@@ -293,33 +301,15 @@ def _rename(msg: str, tmp: Path, out: Path) -> str:
 def output_dir(out: str | Path) -> Path:
     """Create the output folder ``out`` if needed (never its parents); the command's transaction removes it
     again if the command fails."""
-    tx = _ACTIVE.get()
-    if tx is not None:
+    with _in_transaction() as tx:
         return tx.make_dir(out)
-    out = Path(out)
-    if not out.is_dir():
-        if not out.parent.is_dir():
-            raise MimicError(f"{out}: the folder {out.parent} does not exist")
-        out.mkdir()
-    return out
 
 
 @contextlib.contextmanager
 def output_folder(out: str | Path) -> Iterator[Path]:
     """A temporary folder that becomes ``out`` (new or empty) with the command's other outputs."""
-    tx = _ACTIVE.get()
-    own = tx is None
-    if own:
-        tx = OutputTransaction()
-    tmp = tx.claim_dir(out)
-    try:
-        yield tmp
-    except BaseException:
-        if own:
-            tx.abort()
-        raise
-    if own:
-        tx.commit()
+    with _in_transaction() as tx:
+        yield tx.claim_dir(out)
 
 
 def stream_rates(timeline: Timeline, which: str = "pos") -> np.ndarray:
