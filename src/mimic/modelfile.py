@@ -15,7 +15,6 @@ a failure is one line naming the key and the rule, e.g.
 from __future__ import annotations
 
 import json
-import zipfile
 from pathlib import Path
 
 import numpy as np

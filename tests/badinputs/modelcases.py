@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import math
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -247,10 +248,8 @@ def _sizes(case, meta, data) -> dict:
     return sizes
 
 
-def write(case: ModelCase, directory) -> "Path":
+def write(case: ModelCase, directory) -> Path:
     """The corrupted model written as ``directory/bad.npz``."""
-    from pathlib import Path
-
     p = Path(directory) / "bad.npz"
     with open(p, "wb") as fh:
         np.savez(fh, **apply(case))
