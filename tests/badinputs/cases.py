@@ -711,6 +711,10 @@ def _valid_cases():
     case("valid", "synth-longer-with-max-seconds", lambda env: [[
         "synth", env.model("bvh"), "-o", env.out / "o.bvh", "--seconds", "4000", "--max-seconds", "5000", "-q"]],
         valid=True, slow=True, expect=("o.bvh",))
+    case("valid", "demo-creates-its-folder", lambda env: [["demo", "--out", env.out / "new", "--seconds", "5"]],
+         valid=True, slow=True, expect=("new/demo.bvh", "new/demo_timeline.csv"))
+    case("valid", "plot-creates-its-folder", lambda env: [["plot", env.model("bvh"), "--out", env.out / "plots"]],
+         valid=True, slow=True, expect=("plots/pose_space.png", "plots/transition_matrix.png"))
     case("valid", "synth-all-outputs-together", lambda env: [[
         "synth", env.model("video"), "-o", env.out / "o.mp4", "--seconds", "1", "--timeline", env.out / "t.csv",
         "--frames", env.out / "png", "-q"]], valid=True, expect=("o.mp4", "t.csv", "png"))

@@ -123,7 +123,8 @@ def model_edit(draw, fmt: str):
             i = draw(st.integers(0, a.size - 1))
             v = draw(st.sampled_from(VALUES))
             try:
-                a.flat[i] = v
+                with np.errstate(over="ignore", invalid="ignore"):     # 1e300 into float32 is inf: on purpose
+                    a.flat[i] = v
             except (OverflowError, ValueError):
                 pass
             if a.dtype.kind == "f":

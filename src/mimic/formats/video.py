@@ -216,6 +216,9 @@ def read_video_frames(path, size=None, fps: float | None = None) -> tuple[np.nda
         else:
             src_dur = (n_declared / file_fps) if (n_declared and file_fps) else (duration or 0.0)
             est = int(math.floor(min(src_dur, 1e7) * fps)) + 2 if src_dur else 256
+        # a container's frame count is a claim: no more frames than 8 bytes of file each (the buffer grows,
+        # under the same memory check, if a file really holds more)
+        est = max(1, min(est, max(256, path.stat().st_size // 8)))
         _require(est, W, H, path)
         buf = _Buffer(est, H, W, path)
 
