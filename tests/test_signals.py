@@ -36,6 +36,29 @@ def wait_for_line(proc: subprocess.Popen, needle: str, timeout: float = 60.0) ->
     raise AssertionError(f"the process never printed {needle!r}: {proc.stderr.read()}")
 
 
+def record(url: str) -> None:
+    """Record half a second in one viewer session and wait for the rendered file."""
+    from websockets.sync.client import connect
+
+    from mimic.viewer import messages as M
+
+    with connect(url.replace("http://", "ws://") + "ws", open_timeout=30) as ws:
+        assert M.parse_server(ws.recv(timeout=30)).type == "hello"
+        ws.send(M.Record(action="start").to_json())
+        frames = 0
+        while frames < 15:
+            frames += isinstance(ws.recv(timeout=30), bytes)
+        ws.send(M.Record(action="stop").to_json())
+        for _ in range(2000):
+            msg = ws.recv(timeout=30)
+            if isinstance(msg, str):
+                m = M.parse_server(msg)
+                if m.type == "recording" and m.state in ("stopped", "failed", "empty"):
+                    assert m.state == "stopped", m
+                    return
+        raise AssertionError("the recording never finished")
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)], ids=["SIGINT", "SIGTERM"])
 def test_an_interrupted_fit_leaves_no_model(tmp_path, sig, code):
@@ -61,8 +84,10 @@ def test_a_stopped_server_removes_its_folder(tmp_path, sig, code):
     tmp = tmp_path / "tmp"
     tmp.mkdir()
     proc = start("serve", model, "--port", 0, "--no-browser", tmp=tmp)
-    wait_for_line(proc, "mimic viewer on")
-    assert [p.name.startswith("mimic-viewer-") for p in tmp.iterdir()] == [True]
+    url = wait_for_line(proc, "mimic viewer on").split()[3]
+    record(url)                           # a recording makes the server's folder
+    made = [p for p in tmp.iterdir() if p.name.startswith("mimic-viewer-")]
+    assert len(made) == 1 and list(made[0].rglob("*.bvh"))
     proc.send_signal(sig)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == code, err

@@ -358,12 +358,17 @@ class ViewerServer:
             pl.tables(-1 if name is None else self.inputs.label_id(name))
         self.sessions: dict[str, Session] = {}
         self._n_sessions = 0
-        self._tmp = Path(tempfile.mkdtemp(prefix="mimic-viewer-"))
+        self._tmp: Path | None = None          # made by the first recording, removed by close()
+        self._tmp_lock = threading.Lock()
         self._downloads: dict[str, Path] = {}
         self.app = self._build_app()
 
     def close(self) -> None:
-        shutil.rmtree(self._tmp, ignore_errors=True)
+        """Remove the folder of rendered recordings (if any was made)."""
+        with self._tmp_lock:
+            if self._tmp is not None:
+                shutil.rmtree(self._tmp, ignore_errors=True)
+                self._tmp = None
 
     # -- recordings
     def render_download(self, tl) -> tuple[str, str]:
@@ -373,6 +378,9 @@ class ViewerServer:
         suffix = ad.output_suffixes[0]
         token = secrets.token_urlsafe(12)
         name = f"mimic-recording-{time.strftime('%Y%m%d-%H%M%S')}{suffix}"
+        with self._tmp_lock:                   # recordings render in worker threads
+            if self._tmp is None:
+                self._tmp = Path(tempfile.mkdtemp(prefix="mimic-viewer-"))
         path = self._tmp / token / name
         path.parent.mkdir(parents=True)
         self.model.render(tl, path)
