@@ -1,4 +1,6 @@
-"""Pose-space PDF: the kd-tree fast path against a brute-force KDE oracle."""
+"""Pose-space PDF: the exact and the pruned paths against a plain-sum KDE oracle."""
+import math
+
 import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
@@ -7,64 +9,102 @@ from mimic.density import PoseDensity
 from mimic.errors import MimicError
 
 
-def oracle_log_pdf(Y, Q, alpha):
-    """Plain sum of diagonal Gaussians, one per data point (eq. 2–3), no tricks."""
+def oracle_log_pdf(Y, Q, alpha, exclude=None):
+    """Plain sum of diagonal Gaussians, one per data point (eq. 2–3), in log space, no tricks.
+
+    ``exclude(i_query) -> boolean mask of kernels to leave out``.
+    """
     sd = alpha * Y.std(axis=0)
     out = []
-    for q in Q:
-        dens = 0.0
-        for y in Y:
-            z = (q - y) / sd
-            dens += np.exp(-0.5 * z @ z) / np.prod(np.sqrt(2 * np.pi) * sd)
-        out.append(np.log(dens / len(Y)))
+    for k, q in enumerate(Q):
+        z = (Y - q) / sd
+        e = -0.5 * np.einsum("ij,ij->i", z, z)
+        if exclude is not None:
+            e = e[~exclude(k)]
+        m = e.max()
+        out.append(m + np.log(np.exp(e - m).sum()) - np.log(np.prod(np.sqrt(2 * np.pi) * sd)) - np.log(len(Y)))
     return np.array(out)
 
 
-def test_all_neighbours_equals_exact_kde():
+def loops(n=4000, seed=1):
+    """A trajectory-like data set: noisy loops, the kind of data the model sees."""
+    rng = np.random.default_rng(seed)
+    t = np.linspace(0, 40 * np.pi, n)
+    return np.stack([np.cos(t), np.sin(t), np.sin(0.5 * t), 0.3 * np.cos(3 * t)], 1) + rng.normal(scale=0.05, size=(n, 4))
+
+
+def test_exact_and_pruned_equal_the_plain_sum():
     rng = np.random.default_rng(0)
     Y = rng.normal(size=(120, 3)) * [3.0, 1.0, 0.5]
     Q = rng.normal(size=(15, 3))
-    d = PoseDensity(alpha=0.25, n_neighbours=120).fit(Y)
-    np.testing.assert_allclose(d.log_pdf(Q), oracle_log_pdf(Y, Q, 0.25), rtol=0, atol=1e-9)
-    np.testing.assert_allclose(d.log_pdf_exact(Q), oracle_log_pdf(Y, Q, 0.25), rtol=0, atol=1e-9)
+    d = PoseDensity(alpha=0.25).fit(Y)
+    ref = oracle_log_pdf(Y, Q, 0.25)
+    np.testing.assert_allclose(d.log_pdf_exact(Q), ref, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(d.log_pdf(Q), ref, rtol=0, atol=1e-12)
+    assert d.last_bound_ == 0.0
 
 
-def test_kdtree_neighbours_approximate_exact_from_below():
-    rng = np.random.default_rng(1)
-    # a trajectory-like data set: noisy loops, the kind of data the model sees
-    t = np.linspace(0, 40 * np.pi, 4000)
-    Y = np.stack([np.cos(t), np.sin(t), np.sin(0.5 * t)], 1) + rng.normal(scale=0.05, size=(4000, 3))
-    Q = Y[rng.choice(4000, 200, replace=False)] + rng.normal(scale=0.05, size=(200, 3))
-    d = PoseDensity(alpha=0.25, n_neighbours=1000).fit(Y)
-    fast, exact = d.log_pdf(Q), d.log_pdf_exact(Q)
-    assert np.all(fast <= exact + 1e-12)          # a truncated sum of positive terms
-    assert np.max(exact - fast) < 0.1             # ...that misses little
+def test_pruned_path_skips_far_kernels_and_stays_exact_on_trajectories():
+    Y = loops()
+    rng = np.random.default_rng(2)
+    Q = Y[rng.choice(len(Y), 300, replace=False)] + rng.normal(scale=0.05, size=(300, 4))
+    d = PoseDensity(alpha=0.25).fit(Y)
+    groups = np.floor(np.arctan2(Q[:, 1], Q[:, 0]) * 4).astype(int)       # nearby queries together
+    np.testing.assert_allclose(d.log_pdf(Q, groups), oracle_log_pdf(Y, Q, 0.25), rtol=0, atol=1e-12)
 
 
-@settings(max_examples=25, deadline=None)
-@given(n=st.integers(5, 40), d=st.integers(1, 4), alpha=st.floats(0.1, 1.0), seed=st.integers(0, 10_000))
-def test_property_full_neighbourhood_is_exact(n, d, alpha, seed):
+@pytest.mark.parametrize("tol", [0.1, 0.01, 1e-4])
+def test_certified_tolerance_holds_and_is_reported(tol):
+    Y = loops()
+    rng = np.random.default_rng(3)
+    Q = Y[rng.choice(len(Y), 200, replace=False)] + rng.normal(scale=0.1, size=(200, 4))
+    d = PoseDensity(alpha=0.25, tolerance=tol).fit(Y)
+    got = d.log_pdf(Q, np.floor(np.arctan2(Q[:, 1], Q[:, 0]) * 3).astype(int))
+    ref = oracle_log_pdf(Y, Q, 0.25)
+    assert d.last_bound_ == tol
+    assert np.all(got <= ref + 1e-12)                       # leaving kernels out only lowers the sum
+    assert np.max(ref - got) <= tol
+
+
+@settings(max_examples=30, deadline=None)
+@given(n=st.integers(5, 60), d=st.integers(1, 4), alpha=st.floats(0.05, 1.0), seed=st.integers(0, 10_000),
+       n_groups=st.integers(1, 4))
+def test_property_any_grouping_gives_the_exact_sum(n, d, alpha, seed, n_groups):
     rng = np.random.default_rng(seed)
-    Y = rng.normal(size=(n, d))
-    Q = rng.normal(size=(3, d))
-    dens = PoseDensity(alpha=alpha, n_neighbours=n).fit(Y)
-    np.testing.assert_allclose(dens.log_pdf(Q), oracle_log_pdf(Y, Q, alpha), atol=1e-8)
+    Y = rng.normal(size=(n, d)) * rng.uniform(0.1, 3.0, size=d)
+    Q = rng.normal(size=(7, d))
+    dens = PoseDensity(alpha=alpha).fit(Y)
+    np.testing.assert_allclose(dens.log_pdf(Q, rng.integers(n_groups, size=7)), oracle_log_pdf(Y, Q, alpha),
+                               rtol=0, atol=1e-10)
 
 
 def test_leave_own_pass_out_matches_oracle():
     rng = np.random.default_rng(2)
     Y = np.cumsum(rng.normal(size=(300, 2)), axis=0) * 0.1
     group = np.repeat([0, 1, 2], 100)
-    d = PoseDensity(alpha=0.3, n_neighbours=300).fit(Y)
-    idx = np.array([5, 50, 150, 299])
-    got = d.log_pdf_excluding(idx, group, window=4)
-    sd = 0.3 * Y.std(axis=0)
-    for i, g in zip(idx, got):
-        j = np.arange(300)
-        keep = ~((group == group[i]) & (np.abs(j - i) <= 4))
-        z = (Y[keep] - Y[i]) / sd
-        dens = np.exp(-0.5 * np.einsum("ij,ij->i", z, z)).sum() / np.prod(np.sqrt(2 * np.pi) * sd) / 300
-        assert g == pytest.approx(np.log(dens), abs=1e-9)
+    idx = np.array([5, 50, 99, 100, 150, 299])
+    j = np.arange(300)
+
+    def own_pass(k):
+        i = idx[k]
+        return (group == group[i]) & (np.abs(j - i) <= 4)
+
+    ref = oracle_log_pdf(Y, Y[idx], 0.3, own_pass)
+    for tol, qg in ((0.0, None), (0.0, np.array([0, 0, 1, 1, 2, 2])), (0.0, np.zeros(6, int))):
+        d = PoseDensity(alpha=0.3, tolerance=tol).fit(Y)
+        np.testing.assert_allclose(d.log_pdf_excluding(idx, group, window=4, query_groups=qg), ref,
+                                   rtol=0, atol=1e-10)
+    d = PoseDensity(alpha=0.3).fit(Y)
+    np.testing.assert_allclose(d.log_pdf_excluding(idx, group, window=-1), oracle_log_pdf(Y, Y[idx], 0.3),
+                               rtol=0, atol=1e-10)
+
+
+def test_isolated_query_is_redone_until_certified():
+    # one query far from every kernel: its nearest candidate lies outside the first reach
+    Y = np.concatenate([np.random.default_rng(4).normal(size=(500, 2)), [[40.0, 40.0]]])
+    Q = np.array([[0.0, 0.0], [0.1, 0.2], [20.0, 20.0]])
+    d = PoseDensity(alpha=0.05).fit(Y)
+    np.testing.assert_allclose(d.log_pdf(Q, np.zeros(3, int)), oracle_log_pdf(Y, Q, 0.05), rtol=0, atol=1e-10)
 
 
 def test_denser_region_has_higher_density():
@@ -75,7 +115,8 @@ def test_denser_region_has_higher_density():
     assert lp[0] > lp[1]
 
 
-@pytest.mark.parametrize("kw", [dict(alpha=0), dict(alpha=-1), dict(n_neighbours=0)], ids=["alpha0", "alpha-neg", "nn0"])
+@pytest.mark.parametrize("kw", [dict(alpha=0), dict(alpha=-1), dict(alpha=math.inf), dict(tolerance=-0.1),
+                                dict(tolerance=math.nan)], ids=["alpha0", "alpha-neg", "alpha-inf", "tol-neg", "tol-nan"])
 def test_bad_parameters(kw):
     with pytest.raises(MimicError):
         PoseDensity(**kw).fit(np.zeros((5, 2)) + np.arange(5)[:, None])

@@ -34,7 +34,7 @@ def test_rules_in_words_and_normalisation():
     assert PARAMS["medoids"].check(" AUTO ") == "auto" and PARAMS["medoids"].check("12") == 12
     assert PARAMS["theta"].check("0.25") == 0.25 and PARAMS["energy"].check(1) == 1.0
     with pytest.raises(MimicError, match="whole number"):
-        PARAMS["neighbours"].check(2.5)
+        PARAMS["min_cluster_size"].check(2.5)
     with pytest.raises(MimicError, match=r"\(0, 1\], got 0"):
         PARAMS["energy"].check(0)
     assert PARAMS["pdf_weight"].check(None) is None

@@ -80,14 +80,35 @@ def test_segment_end_to_end_is_scale_invariant_and_seeded():
     assert np.all(a.cut_dist < a.theta_abs)
 
 
-def test_clara_path_is_close_to_full_fasterpam():
+def test_sampled_fasterpam_costs_within_a_few_per_cent_of_fasterpam_on_every_frame():
+    import kmedoids
+
+    from mimic.segmentation import _Medoids, _pairwise
+
     rng = np.random.default_rng(0)
-    Y = np.concatenate([rng.normal(c, 0.3, size=(400, 3)) for c in np.eye(3) * 5])
-    full = segment(Y, np.array([0]), np.array([len(Y)]), n_medoids=3, theta=0.2, seed=0, max_full=5000)
-    clara = segment(Y, np.array([0]), np.array([len(Y)]), n_medoids=3, theta=0.2, seed=0, max_full=300)
-    assert "clara" in clara.report["k_medoids"]
-    cost = lambda s: np.sort(np.linalg.norm(Y[:, None] - Y[s.medoids][None], axis=2).min(1)).sum()  # noqa: E731
-    assert cost(clara) <= 1.05 * cost(full)
+    Y = np.concatenate([rng.normal(c, 0.3, size=(1200, 3)) for c in np.eye(3) * 5]).astype(np.float32)
+    Y = Y[rng.permutation(len(Y))]
+    km = _Medoids(Y, 0, [12])
+    assert km.method == "fasterpam(stratified sample of 1000 of 3600 frames)"
+    med = km.find(12)
+    full = np.asarray(kmedoids.fasterpam(_pairwise(Y), 12, max_iter=100, init="random", random_state=0,
+                                         n_cpu=1).medoids, dtype=np.int64)
+    cost = lambda m: np.linalg.norm(Y[:, None] - Y[m][None], axis=2).min(1).sum()  # noqa: E731
+    assert len(np.unique(med)) == 12 and cost(med) <= 1.05 * cost(full)
+    assert "sample of 1000 of 3600" in segment(Y, np.array([0]), np.array([len(Y)]), n_medoids=12, theta=0.2,
+                                               seed=0).report["k_medoids"]
+
+
+def test_strata_draw_one_frame_from_each_stretch():
+    from mimic.segmentation import _strata
+
+    rng = np.random.default_rng(1)
+    for n, s in ((10, 3), (1000, 7), (3324, 1000), (5, 9)):
+        idx = _strata(n, s, rng)
+        assert len(idx) == min(n, s) and np.all(np.diff(idx) > 0) and idx[0] >= 0 and idx[-1] < n
+        if s < n:
+            edges = np.linspace(0, n, s + 1)
+            assert np.all((idx >= np.floor(edges[:-1])) & (idx < np.ceil(edges[1:])))
 
 
 def test_auto_reports_its_choice_and_connects_all_labels():
@@ -133,12 +154,17 @@ def test_waypoints_match_a_brute_force_oracle():
     centres = rng.normal(scale=5.0, size=(6, 20))
     Z = (centres[rng.integers(6, size=4000)] + rng.normal(size=(4000, 20))).astype(np.float32)
     cut = np.sort(rng.choice(4000, 300, replace=False))
+    # each frame's cluster: its nearest centre, one cluster pruned (-1: no waypoint there)
+    cluster = np.linalg.norm(Z[:, None, :] - centres[None].astype(np.float32), axis=2).argmin(axis=1)
+    cluster[cluster == 5] = -1
+    cut = cut[cluster[cut] >= 0]
     for theta_abs in (0.5, 3.0, 6.0, 50.0):                # from almost no waypoint to every frame one
-        got = _waypoints(Z, cut, theta_abs)
+        got = _waypoints(Z, cut, theta_abs, cluster, cluster[cut])
         D = np.linalg.norm(Z[:, None, :].astype(np.float64) - Z[cut][None].astype(np.float64), axis=2)
+        D[cluster[:, None] != cluster[cut][None, :]] = np.inf        # only cut points of the frame's own cluster
         near = D.argmin(axis=1)
         want = np.where(D[np.arange(4000), near] < WAYPOINT_RADIUS * theta_abs, near, -1)
         want[cut] = np.arange(len(cut))
         np.testing.assert_array_equal(got, want)
-    assert (_waypoints(Z, cut, 0.5) >= 0).sum() == len(cut)      # only the cut points themselves
-    assert (_waypoints(Z, cut, 50.0) >= 0).all()
+    assert (_waypoints(Z, cut, 0.5, cluster, cluster[cut]) >= 0).sum() == len(cut)   # only the cut points
+    assert (_waypoints(Z, cut, 50.0, cluster, cluster[cut]) >= 0).sum() == (cluster >= 0).sum()

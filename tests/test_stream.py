@@ -97,8 +97,9 @@ def test_replanned_stream_is_continuous(model):
         assert seg.pos[-1] == seg.end_frame                    # its cut point (or a waypoint exit)
         if np.isnan(seg.prev[0]):
             assert seg.pos[0] == a + 1                         # natural continuation
-        else:
-            assert seg.prev[0] == a + 1                        # blended jump: the old clip plays on
+        else:                                                  # blended jump: the old clip plays on,
+            last = model.clip_stops_[np.searchsorted(model.clip_starts_, a, side="right") - 1] - 1
+            assert seg.prev[0] == min(a + 1, last)             # held at its last frame
         assert seg.cluster[0] == pl.cut_cluster[prev.end_cut]  # the triplet starts in the current cluster
     # the shown timeline is exactly the traced segments, in order
     np.testing.assert_array_equal(tl.pos, np.concatenate([s.pos for s in segs])[:len(tl)])

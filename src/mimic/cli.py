@@ -102,7 +102,7 @@ def fit(inputs: List[Path] = typer.Argument(..., help="Input files (BVH, C3D ...
         theta: str = _param("theta"),
         alpha: float = _param("alpha"),
         energy: float = _param("energy"),
-        neighbours: int = _param("neighbours"),
+        pdf_tolerance: float = _param("pdf_tolerance"),
         lookahead: int = _param("lookahead"),
         seed: int = _param("seed"),
         labels: Optional[Path] = typer.Option(None, help="CSV file,start_s,end_s,label overriding file-stem labels."),
@@ -125,7 +125,7 @@ def fit(inputs: List[Path] = typer.Argument(..., help="Input files (BVH, C3D ...
         raise MimicError(f"{output}: model files end in .npz")
     if fps is not None and not (fps > 0):
         raise MimicError(f"--fps must be positive, got {fps}")
-    params = validate(dict(energy=energy, alpha=alpha, neighbours=neighbours, medoids=medoids, theta=theta,
+    params = validate(dict(energy=energy, alpha=alpha, pdf_tolerance=pdf_tolerance, medoids=medoids, theta=theta,
                            lookahead=lookahead, seed=seed, velocity_weight=velocity_weight, blend_s=blend), cli=True)
     with _Progress(quiet) as prog:
         prog("reading inputs")
@@ -202,7 +202,7 @@ def info(model_path: Path = typer.Argument(..., metavar="MODEL"),
     else:
         print(_summary(m))
         i = m.info()
-        print(f"alpha {i['alpha']}, neighbours {i['neighbours']}, lookahead {i['lookahead']}, "
+        print(f"alpha {i['alpha']}, PDF tolerance {i['pdf_tolerance']} nats, lookahead {i['lookahead']}, "
               f"velocity weight {i['velocity_weight']}, blend {i['blend_frames']} frames, seed {i['seed']}")
         print(f"k-medoids: {i['segmentation']['k_medoids']}; merged medoids {i['segmentation']['merged_medoids']}, "
               f"pruned clusters {i['segmentation']['pruned_clusters']}")

@@ -94,8 +94,9 @@ class MotionModel:
                       min_cluster_size=self.min_cluster_size, target_segment_s=self.target_segment_s,
                       max_reach_s=self.max_reach_s, progress=say)
         say("pose-space PDF at cut points")
-        dens = PoseDensity(alpha=self.alpha, n_neighbours=self.neighbours).fit(Z)
-        cut_logp = dens.log_pdf_excluding(seg.cut_frames, fs.clip_of(), int(round(self.pdf_exclude_s * fs.fps)))
+        dens = PoseDensity(alpha=self.alpha, tolerance=self.pdf_tolerance).fit(Z)
+        cut_logp = dens.log_pdf_excluding(seg.cut_frames, fs.clip_of(), int(round(self.pdf_exclude_s * fs.fps)),
+                                          query_groups=seg.cut_cluster)
         say("transition matrix")
         P = transition_matrix(seg.cut_cluster, seg.cut_frames, fs.clip_starts, seg.n_clusters, self.nominal)
         W = symbol_cluster_probs(fs.labels[seg.cut_frames], seg.cut_cluster, len(fs.label_names), seg.n_clusters)
@@ -134,7 +135,7 @@ class MotionModel:
         """The pose-space PDF (kept from ``fit``; rebuilt from ``Z_`` on first use after ``load``)."""
         self._check()
         if getattr(self, "_density", None) is None:
-            self._density = PoseDensity(alpha=self.alpha, n_neighbours=self.neighbours).fit(self.Z_)
+            self._density = PoseDensity(alpha=self.alpha, tolerance=self.pdf_tolerance).fit(self.Z_)
         return self._density
 
     # -- generation --------------------------------------------------------------
@@ -236,7 +237,7 @@ class MotionModel:
             "frames": int(len(self.labels_)), "fps": self.fps_, "clips": self.clip_names_,
             "features": self.n_features_, "dims_kept": int(self.pose_space_.n_components_),
             "pose_space_dims": int(self.Z_.shape[1]),
-            "energy": self.energy, "alpha": self.alpha, "neighbours": self.neighbours,
+            "energy": self.energy, "alpha": self.alpha, "pdf_tolerance": self.pdf_tolerance,
             "velocity_weight": self.velocity_weight,
             "medoids": int(seg.n_medoids), "medoids_auto": isinstance(self.medoids, str),
             "clusters": int(seg.n_clusters),

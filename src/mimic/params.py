@@ -99,7 +99,8 @@ PARAMS: dict[str, Param] = {p.name: p for p in (
     Param("energy", 0.95, float, "Share of the pose variance the PCA pose space keeps (§V).",
           low=0, high=1, low_open=True),
     Param("alpha", 0.25, float, "Kernel width factor α of the pose PDF: σ_i = α√λ_i (§VI).", low=0, low_open=True),
-    Param("neighbours", 128, int, "Nearest kernels summed per PDF query, Nn (eq. 4).", low=1),
+    Param("pdf_tolerance", 0.0, float, "Largest change of log P′ (nats) the pose PDF may make by leaving far "
+          "kernels out; 0: exact (eq. 2).", low=0, high=1),
     Param("medoids", "auto", int, "Number of k-medoids Nc, or 'auto'.", low=2, auto=True),
     Param("theta", "auto", float, "Cut-point threshold relative to the pose space's rms radius, or 'auto'.",
           low=0, low_open=True, auto=True),

@@ -1,10 +1,14 @@
 """Unsupervised segmentation into cut points and subsequences (paper §VII-A).
 
 1. k-medoids (FasterPAM, ``kmedoids`` package) finds ``Nc`` medoids in pose
-   space.  Up to ``max_full`` frames the dissimilarity matrix is built in
-   row blocks and FasterPAM runs on all frames; beyond that a CLARA-style
-   path runs FasterPAM on random samples and keeps the draw whose medoids
-   cost least over *all* frames (assignment in blocks: never an N×N matrix).
+   space, on a sample of the frames stratified over time (one frame drawn
+   from each of s equal stretches; s = max(1000, 8 Nc), every frame when
+   there are fewer): consecutive frames are nearly alike, and the sampled
+   medoids cost within a few per cent of FasterPAM on every frame.  One
+   sample and one dissimilarity matrix serve every candidate Nc, so the cost
+   does not grow with the number of frames.  Every frame is then assigned
+   to its nearest medoid (float32 products in blocks, the winner's distance
+   in float64): never an N×N matrix.
 2. Medoids closer than θ to each other are merged into one cluster: in dense
    regions they would compete for the same cut points (the "pruning based on
    similarity" the paper's conclusion asks for).
@@ -16,8 +20,9 @@
    every subsequence is long enough to blend into.
 4. Sparsely populated clusters (fewer than ``min_cluster_size`` cut points:
    nothing to branch to) are pruned.
-5. Frames within θ of a cut point are *waypoints* of it: under a command
-   the planner may branch there instead of finishing a long subsequence.
+5. Frames within θ of a cut point of their own cluster are *waypoints* of
+   it: under a command the planner may branch there instead of finishing a
+   long subsequence.
 
 θ is given relative to the data's scale: ``theta_abs = theta * rms_radius``
 with ``rms_radius = sqrt(total variance of the pose space)``, so one value
@@ -28,7 +33,8 @@ subsequence no longer than 4 × ``target_segment_s``, reaches every label,
 and from every cluster some
 subsequence of every label can start within ``max_reach_s`` of playing time
 along the shortest route (good transitions need small θ, control needs
-connectivity), and picks the Nc that best trades a mean
+connectivity), found coarse to fine (every 4th θ of the grid, then the ones skipped below
+the first acceptable one), and picks the Nc that best trades a mean
 subsequence duration close to ``target_segment_s`` (the paper's four data
 sets: 0.4–1 s) against a small θ: cost = |log(segment / target)| +
 log(θ / smallest connected θ).
@@ -39,6 +45,7 @@ import os
 from dataclasses import dataclass, field
 
 import numpy as np
+
 from .cutgraph import live_clusters, route_times, subsequences
 from .errors import MimicError
 
@@ -86,56 +93,75 @@ def _pairwise(Z: np.ndarray) -> np.ndarray:
 
 
 def _nearest(Z: np.ndarray, centres: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Index of and distance to the nearest centre for every row, in blocks."""
-    C = centres.astype(np.float64)
-    sq = np.einsum("ij,ij->i", C, C)
+    """Index of and distance to the nearest centre for every row.
+
+    The argmin comes from float32 products in row blocks (fast); the distance
+    to the chosen centre is then computed directly in float64, so it is exact
+    (a float32 near-tie may pick either of two centres at the same distance).
+    """
+    C32 = np.ascontiguousarray(centres, dtype=np.float32)
+    sq = np.einsum("ij,ij->i", C32, C32)
     idx = np.empty(len(Z), dtype=np.int64)
-    dist = np.empty(len(Z), dtype=np.float64)
-    for a in range(0, len(Z), _BLOCK * 4):
-        d2 = _sq_dist_block(Z[a:a + _BLOCK * 4].astype(np.float64), C, sq)
-        j = d2.argmin(axis=1)
-        idx[a:a + len(j)] = j
-        dist[a:a + len(j)] = np.sqrt(d2[np.arange(len(j)), j])
-    return idx, dist
+    step = max(1, (32 << 20) // (4 * max(len(C32), 1)))
+    for a in range(0, len(Z), step):
+        A = np.asarray(Z[a:a + step], dtype=np.float32)
+        d2 = A @ C32.T
+        d2 *= -2.0
+        d2 += sq[None, :]                   # ‖a‖² is the same for every centre: not needed for the argmin
+        idx[a:a + len(A)] = d2.argmin(axis=1)
+    diff = np.asarray(Z, dtype=np.float64) - np.asarray(centres, dtype=np.float64)[idx]
+    return idx, np.sqrt(np.einsum("ij,ij->i", diff, diff))
+
+
+def _strata(n: int, s: int, rng: np.random.Generator) -> np.ndarray:
+    """``s`` frames of ``n``, one drawn at random from each of ``s`` equal consecutive strata (sorted)."""
+    if s >= n:
+        return np.arange(n)
+    edges = np.linspace(0, n, s + 1)
+    lo = np.ceil(edges[:-1]).astype(np.int64)
+    hi = np.maximum(np.ceil(edges[1:]).astype(np.int64), lo + 1)
+    return lo + (rng.random(s) * (hi - lo)).astype(np.int64)
 
 
 # -- k-medoids -----------------------------------------------------------------
-class _Medoids:
-    """FasterPAM on all frames, or CLARA-style sampled FasterPAM for large N."""
+#: k-medoids runs on a sample of the frames: at least this many, ...
+MIN_SAMPLE = 1000
+#: ... and this many per medoid (the sampled medoids' cost over all frames stays within a few per cent of
+#: FasterPAM on every frame: docs/benchmarks.md)
+SAMPLE_PER_MEDOID = 8
 
-    def __init__(self, Z: np.ndarray, seed: int, max_full: int, draws: int):
+
+class _Medoids:
+    """FasterPAM on a stratified sample of the frames, one sample shared by every candidate Nc.
+
+    The largest sample needed (``max(MIN_SAMPLE, SAMPLE_PER_MEDOID · Nc)``
+    for the largest candidate, at most every frame) is drawn once, stratified
+    over time, and its dissimilarity matrix built once; a smaller Nc runs on
+    an evenly spaced subset of it.  Memory is that one matrix (at most 2400²
+    float32 for the default grid), whatever the number of frames.
+    """
+
+    def __init__(self, Z: np.ndarray, seed: int, ks):
         self.Z = Z
         self.seed = seed
-        self.max_full = max_full
-        self.draws = draws
-        self.D = _pairwise(Z) if len(Z) <= max_full else None
+        n = len(Z)
+        self.size = lambda k: min(n, max(MIN_SAMPLE, SAMPLE_PER_MEDOID * int(k)))
+        self.sample = _strata(n, self.size(max(ks)), np.random.default_rng(seed))
+        self.D = _pairwise(Z[self.sample])
 
     @property
     def method(self) -> str:
-        return "fasterpam" if self.D is not None else f"clara-fasterpam(sample={self.max_full}, draws={self.draws})"
+        n, s = len(self.Z), len(self.sample)
+        return "fasterpam" if s == n else f"fasterpam(stratified sample of {s} of {n} frames)"
 
     def find(self, k: int) -> np.ndarray:
         import kmedoids
 
-        n = len(self.Z)
-        if self.D is not None:
-            res = kmedoids.fasterpam(self.D, k, max_iter=100, init="random", random_state=self.seed, n_cpu=1)
-            return np.sort(np.asarray(res.medoids, dtype=np.int64))
-        rng = np.random.default_rng(self.seed)
-        best, best_cost = None, np.inf
-        s = self.max_full
-        for draw in range(self.draws):
-            sample = rng.choice(n, size=s, replace=False)
-            if best is not None:  # CLARA refinement: keep the best medoids in the next sample
-                sample = np.concatenate([best, np.setdiff1d(sample, best)[: s - len(best)]])
-            Ds = _pairwise(self.Z[sample])
-            res = kmedoids.fasterpam(Ds, k, max_iter=100, init="random", random_state=self.seed + draw, n_cpu=1)
-            med = sample[np.asarray(res.medoids, dtype=np.int64)]
-            _, dist = _nearest(self.Z, self.Z[med])
-            cost = float(dist.sum())
-            if cost < best_cost:
-                best, best_cost = med, cost
-        return np.sort(best)
+        s = self.size(k)
+        sub = np.unique(np.linspace(0, len(self.sample) - 1, s).round().astype(np.int64))
+        D = self.D if len(sub) == len(self.sample) else self.D[np.ix_(sub, sub)]
+        res = kmedoids.fasterpam(D, int(k), max_iter=100, init="random", random_state=self.seed, n_cpu=1)
+        return np.sort(self.sample[sub[np.asarray(res.medoids, dtype=np.int64)]])
 
 
 # -- cut points ----------------------------------------------------------------
@@ -196,20 +222,36 @@ def _cut_points(near_idx: np.ndarray, near_dist: np.ndarray, medoid_cluster: np.
     return cand[ok], cc[ok], near_dist[cand[ok]]
 
 
-def _waypoints(Z: np.ndarray, cut_frames: np.ndarray, theta_abs: float) -> np.ndarray:
-    """For every frame, the cut point within WAYPOINT_RADIUS·θ it may stand in for (-1: none).
+def _waypoints(Z: np.ndarray, cut_frames: np.ndarray, theta_abs: float, frame_cluster: np.ndarray,
+               cut_cluster: np.ndarray) -> np.ndarray:
+    """For every frame, the nearest cut point of its own cluster within WAYPOINT_RADIUS·θ (-1: none).
 
     A waypoint lets a commanded stream leave a long subsequence early: the
-    frame is close enough to a cut point to branch like it.  Cut points
-    stand for themselves.
+    frame is close enough to a cut point of its cluster to branch like it.
+    ``frame_cluster`` is each frame's cluster (that of its nearest medoid),
+    ``cut_cluster`` each cut point's.  Cut points stand for themselves.  Only
+    frames within θ + radius of their medoid can qualify; each cluster's
+    frames are compared with its own cut points in float64 blocks, so the cost
+    is (frames) × (cut points per cluster), not (frames) × (cut points).
     """
-    from scipy.spatial import cKDTree
-
-    # exact nearest cut point; the distance bound prunes the search (frames beyond it get inf) and the
-    # sliding-midpoint tree (balanced_tree=False) queries these clustered points faster: ~3x at 1M frames
     radius = WAYPOINT_RADIUS * theta_abs
-    dist, idx = cKDTree(Z[cut_frames], balanced_tree=False).query(Z, k=1, workers=-1, distance_upper_bound=radius)
-    out = np.where(dist < radius, idx, -1).astype(np.int64)
+    out = np.full(len(Z), -1, dtype=np.int64)
+    order = np.argsort(cut_cluster, kind="stable")
+    bounds = np.searchsorted(cut_cluster[order], np.arange(int(cut_cluster.max()) + 2))
+    for c in range(len(bounds) - 1):
+        cuts = order[bounds[c]:bounds[c + 1]]
+        if cuts.size == 0:
+            continue
+        frames = np.flatnonzero(frame_cluster == c)
+        Y = Z[cut_frames[cuts]].astype(np.float64)
+        sqY = np.einsum("ij,ij->i", Y, Y)
+        step = max(1, (16 << 20) // (8 * len(cuts)))
+        for a in range(0, len(frames), step):
+            f = frames[a:a + step]
+            d2 = _sq_dist_block(Z[f].astype(np.float64), Y, sqY)
+            j = d2.argmin(axis=1)
+            near = d2[np.arange(len(f)), j] < radius * radius
+            out[f[near]] = cuts[j[near]]
     out[cut_frames] = np.arange(len(cut_frames))
     return out
 
@@ -247,7 +289,7 @@ def _relabel(medoids: np.ndarray, medoid_cluster: np.ndarray, cut_frames: np.nda
     lut[used] = np.arange(len(used))
     # representative medoid of a merged cluster: its first member medoid
     reps = np.array([medoids[np.flatnonzero(medoid_cluster == u)[0]] for u in used], dtype=np.int64)
-    return reps, lut[cut_cluster]
+    return reps, lut[cut_cluster], lut
 
 
 def _medoid_grid(n: int) -> np.ndarray:
@@ -265,7 +307,6 @@ def segment(Z: np.ndarray, clip_starts: np.ndarray, clip_stops: np.ndarray, labe
             *, fps: float = 30.0, n_medoids: int | str = "auto", theta: float | str = "auto",
             seed: int = 0, min_gap: int = 4, min_cluster_size: int = 2, min_coverage: float = 0.9,
             target_segment_s: float = 0.5, max_reach_s: float = 3.0, min_cut_points: int = 8,
-            max_full: int = 5000, clara_draws: int = 3,
             progress=None) -> Segmentation:
     """Find medoids, cut points and clusters in pose space.
 
@@ -310,17 +351,11 @@ def segment(Z: np.ndarray, clip_starts: np.ndarray, clip_stops: np.ndarray, labe
         raise MimicError(f"too few frames to segment: {n}")
 
     scale = float(np.sqrt(Z.astype(np.float64).var(axis=0).sum()))
-    if progress:
-        progress("k-medoids distance matrix" if n <= max_full else "k-medoids (sampled)")
-    km = _Medoids(Z, seed, max_full, clara_draws)
-
-    if n_medoids == "auto":
-        ks = _medoid_grid(n)
-    else:
-        ks = np.array([n_medoids])
+    ks = _medoid_grid(n) if n_medoids == "auto" else np.array([n_medoids])
     thetas = np.geomspace(0.02, 1.5, 24) if theta == "auto" else np.array([float(theta)])
-
-    tries = []
+    if progress:
+        progress("k-medoids sample")
+    km = _Medoids(Z, seed, ks)
     if progress:
         progress(f"k-medoids for Nc in {', '.join(map(str, ks))}")
     # FasterPAM runs release the GIL: the candidate Nc values run in parallel, each single-threaded
@@ -329,39 +364,34 @@ def segment(Z: np.ndarray, clip_starts: np.ndarray, clip_stops: np.ndarray, labe
 
     with ThreadPoolExecutor(max_workers=min(len(ks), os.cpu_count() or 1)) as pool:
         all_medoids = list(pool.map(lambda k: km.find(int(k)), ks))
+    need_cuts = max(min_cut_points, n / (fps * 4 * target_segment_s))
+    tries = []
     for k, med in zip(ks, all_medoids):
         if progress:
             progress(f"cut points for Nc={k}")
         near_idx, near_dist = _nearest(Z, Z[med])
-        chosen = None
-        fallback = None
-        for th in thetas:
+
+        def evaluate(th):
             th_abs = th * scale
             mc = _merge_close(Z, med, th_abs)
             cf, cc, cd = _cut_points(near_idx, near_dist, mc, clip_of, clip_starts, clip_stops,
                                      th_abs, min_gap, min_cluster_size)
             st = _graph_stats(cf, cc, clip_starts, labels, int(mc.max()) + 1)
-            cand = (th, mc, cf, cc, cd, st)
             reach_s = st.get("reach_frames", np.inf) / fps
             score = (st["labels_covered"], min(st["coverage"], min_coverage), -reach_s)
-            if fallback is None or score > fallback[0]:
-                fallback = (score, cand)
             # a graph of a handful of cut points is "connected" but only loops: ask for enough of them
-            enough = len(cf) >= max(min_cut_points, n / (fps * 4 * target_segment_s))
-            if (enough and st["coverage"] >= min_coverage and st["labels_covered"] >= n_labels
-                    and reach_s <= max_reach_s):
-                chosen = cand
-                break
-        ok = chosen is not None
-        if chosen is None:
-            chosen = fallback[1]
+            ok = (len(cf) >= need_cuts and st["coverage"] >= min_coverage and st["labels_covered"] >= n_labels
+                  and reach_s <= max_reach_s)
+            return ok, score, (th, mc, cf, cc, cd, st)
+
+        chosen, ok = _scan_thetas(thetas, evaluate)
         th, mc, cf, cc, cd, st = chosen
         seg_s = st.get("mean_segment", np.inf) / fps
         tries.append({"medoids": int(k), "theta": round(float(th), 4), "cut_points": int(len(cf)),
                       "coverage": round(st["coverage"], 3), "labels_covered": st["labels_covered"],
                       "mean_segment_s": round(float(seg_s), 3),
                       "reach_s": round(float(st.get("reach_frames", np.inf) / fps), 3), "connected": ok})
-        tries[-1]["_cand"] = (k, med, chosen, ok, seg_s)
+        tries[-1]["_cand"] = (k, med, chosen, near_idx)
 
     # choose Nc: among the connected tries, trade the distance of the mean subsequence length from
     # the target against θ (small θ = good blends), both in log units; unconnected tries only if none is
@@ -378,18 +408,48 @@ def segment(Z: np.ndarray, clip_starts: np.ndarray, clip_stops: np.ndarray, labe
         pick = max(tries, key=lambda t: (t["labels_covered"], min(t["coverage"], min_coverage), t["cut_points"]))
     for t in tries:
         t["chosen"] = t is pick
-    k, med, (th, mc, cf, cc, cd, st), _, _ = pick["_cand"]
+    k, med, (th, mc, cf, cc, cd, st), near_idx = pick["_cand"]
     for t in tries:
         del t["_cand"]
     if len(cf) < 2:
         raise MimicError("segmentation found fewer than 2 cut points; try a larger theta or fewer medoids")
-    reps, cc = _relabel(med, mc, cf, cc)
+    reps, cc, lut = _relabel(med, mc, cf, cc)
     report = {"k_medoids": km.method, "tries": tries, "auto_medoids": n_medoids == "auto",
               "auto_theta": theta == "auto", "coverage": st["coverage"], "labels_covered": st["labels_covered"],
               "merged_medoids": int(len(med) - (mc.max() + 1)),
               "pruned_clusters": int(mc.max() + 1 - len(reps))}
-    waypoint = _waypoints(Z, cf, th * scale)
+    if progress:
+        progress("waypoints")
+    waypoint = _waypoints(Z, cf, th * scale, lut[mc[near_idx]], cc)
     report["waypoints"] = int((waypoint >= 0).sum())
     return Segmentation(medoids=reps, cut_frames=cf, cut_cluster=cc, cut_dist=cd, theta=float(th),
                         waypoint_cut=waypoint,
                         theta_abs=float(th * scale), scale=scale, n_medoids=int(k), report=report)
+
+
+def _scan_thetas(thetas: np.ndarray, evaluate, stride: int = 4):
+    """The smallest θ of the grid that meets every criterion, found coarse to fine.
+
+    Every ``stride``-th θ is tried in increasing order until one is
+    acceptable; the θ skipped just below it are then tried in increasing
+    order, and the first acceptable one wins.  When none is, the tried θ with
+    the best score is returned.  ``evaluate(θ) -> (ok, score, candidate)``.
+    Returns ``(candidate, ok)``.
+    """
+    best = None
+    coarse = list(range(0, len(thetas), stride))
+    if coarse[-1] != len(thetas) - 1:
+        coarse.append(len(thetas) - 1)
+    prev = -1
+    for i in coarse:
+        ok, score, cand = evaluate(thetas[i])
+        if best is None or score > best[0]:
+            best = (score, cand)
+        if ok:
+            for j in range(prev + 1, i):
+                ok_j, score_j, cand_j = evaluate(thetas[j])
+                if ok_j:
+                    return cand_j, True
+            return cand, True
+        prev = i
+    return best[1], False
