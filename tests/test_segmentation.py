@@ -83,6 +83,7 @@ def test_segment_end_to_end_is_scale_invariant_and_seeded():
 def test_sampled_fasterpam_costs_within_a_few_per_cent_of_fasterpam_on_every_frame():
     import kmedoids
 
+    from mimic.ops.parallel import LocalMapper
     from mimic.segmentation import _Medoids, _pairwise
 
     rng = np.random.default_rng(0)
@@ -90,7 +91,7 @@ def test_sampled_fasterpam_costs_within_a_few_per_cent_of_fasterpam_on_every_fra
     Y = Y[rng.permutation(len(Y))]
     km = _Medoids(Y, 0, [12])
     assert km.method == "fasterpam(stratified sample of 1000 of 3600 frames)"
-    med = km.find(12)
+    med = km.find_all([12], LocalMapper())[0]
     full = np.asarray(kmedoids.fasterpam(_pairwise(Y), 12, max_iter=100, init="random", random_state=0,
                                          n_cpu=1).medoids, dtype=np.int64)
     cost = lambda m: np.linalg.norm(Y[:, None] - Y[m][None], axis=2).min(1).sum()  # noqa: E731

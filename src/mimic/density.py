@@ -35,6 +35,10 @@ The bound actually achieved is reported in ``last_bound_``.
 Excluding a point's own pass (:meth:`log_pdf_excluding`): kernels of the
 same clip within ``window`` frames of the query point are left out, so P′
 measures how well *other* passes through the data support the pose.
+
+Blocks of kernels and groups of queries are independent tasks, run by a
+mapper (:mod:`mimic.ops.parallel`: threads here, or a Dask cluster); the
+result does not depend on where they run.
 """
 from __future__ import annotations
 
@@ -43,6 +47,7 @@ import math
 import numpy as np
 
 from .errors import MimicError
+from .ops.parallel import LocalMapper
 
 __all__ = ["PoseDensity", "CLIP_NATS"]
 
@@ -84,7 +89,7 @@ class PoseDensity:
     log_norm_ : float
         Log of one kernel's normalising constant.
     last_bound_ : float
-        Largest certified |Δ log P| of the last pruned evaluation (0 for exact).
+        Largest certified |Δ log P| of the last evaluation (0: exact).
     """
 
     def __init__(self, alpha: float = 0.25, tolerance: float = 0.0):
@@ -114,41 +119,9 @@ class PoseDensity:
         if not hasattr(self, "white_"):
             raise MimicError("PoseDensity is not fitted; call fit() first")
 
-    def _rows(self, width: int) -> int:
-        return max(1, min(4096, _BLOCK_BYTES // (8 * max(width, 1))))
-
     def _finish(self, lse: np.ndarray) -> np.ndarray:
         return lse + self.log_norm_ - np.log(self.n_kernels_)
 
-    # -- exact ---------------------------------------------------------------------
-    def _d2(self, Qw: np.ndarray, sqq: np.ndarray, cols: np.ndarray | None) -> np.ndarray:
-        K = self.white_ if cols is None else self.white_[cols]
-        sqk = self.sq_ if cols is None else self.sq_[cols]
-        d2 = Qw @ K.T
-        d2 *= -2.0
-        d2 += sqq[:, None]
-        d2 += sqk[None, :]
-        np.maximum(d2, 0.0, out=d2)
-        return d2
-
-    def _exact_rows(self, Qw, sqq, index=None, group=None, window=-1) -> np.ndarray:
-        """Log-sum-exp over every kernel for whitened queries (optionally excluding own passes)."""
-        out = np.empty(len(Qw))
-        step = self._rows(self.n_kernels_)
-        for a in range(0, len(Qw), step):
-            d2 = self._d2(Qw[a:a + step], sqq[a:a + step], None)
-            if index is not None:
-                _exclude(d2, index[a:a + step], np.arange(self.n_kernels_), group, window)
-            out[a:a + step] = _lse_rows(d2)
-        return out
-
-    def log_pdf_exact(self, Q: np.ndarray) -> np.ndarray:
-        """Exact ``log P(q)`` for query rows ``Q`` (n, d): every kernel, blocked BLAS (eq. 2)."""
-        self._check()
-        Qw = np.asarray(Q, dtype=np.float64) / self.bandwidth_
-        return self._finish(self._exact_rows(Qw, np.einsum("ij,ij->i", Qw, Qw)))
-
-    # -- pruned with a certified bound -------------------------------------------------
     def _tau(self) -> float:
         """Far kernels are dropped once they total at most ``N e^-τ`` of the nearest kernel's term."""
         n = self.n_kernels_
@@ -156,89 +129,75 @@ class PoseDensity:
             return math.log(n) + EXACT_NATS
         return math.log(n) - math.log(math.expm1(self.tolerance))
 
-    def _candidates(self, centres: np.ndarray, reach: np.ndarray) -> list[np.ndarray]:
-        """Per centre, the sorted kernel indices within ``reach`` of it (blocked BLAS over the kernels)."""
-        sqc = np.einsum("ij,ij->i", centres, centres)
-        out: list[list[np.ndarray]] = [[] for _ in range(len(centres))]
-        step = self._rows(len(centres))
-        margin = 1e-9 * (1.0 + float(self.sq_.max()))
-        for a in range(0, self.n_kernels_, step):
-            d2 = self.white_[a:a + step] @ centres.T
-            d2 *= -2.0
-            d2 += self.sq_[a:a + step, None]
-            d2 += sqc[None, :]
-            hit = d2 < (reach * reach)[None, :] + margin
-            rows, gs = np.nonzero(hit)
-            order = np.argsort(gs, kind="stable")
-            rows, gs = rows[order] + a, gs[order]
-            cuts = np.searchsorted(gs, np.arange(len(centres) + 1))
-            for g in np.flatnonzero(np.diff(cuts)):
-                out[g].append(rows[cuts[g]:cuts[g + 1]])
-        return [np.concatenate(c) if c else np.zeros(0, dtype=np.int64) for c in out]
+    # -- exact ---------------------------------------------------------------------
+    def _exact(self, Qw, mapper, index=None, group=None, window=-1) -> np.ndarray:
+        mapper = mapper or LocalMapper()
+        step = _rows(self.n_kernels_)
+        kern = mapper.share((self.white_, self.sq_))
+        starts = range(0, len(Qw), step)
+        items = [(Qw[a:a + step], None if index is None else index[a:a + step]) for a in starts]
+        parts = mapper.map(_exact_task, items, kernels=kern, group=group, window=window)
+        return np.concatenate(parts) if parts else np.zeros(0)
 
-    def _pruned(self, Qw, groups, index=None, group=None, window=-1) -> np.ndarray:
+    def log_pdf_exact(self, Q: np.ndarray, mapper=None) -> np.ndarray:
+        """Exact ``log P(q)`` for query rows ``Q`` (n, d): every kernel, blocked BLAS (eq. 2)."""
+        self._check()
+        return self._finish(self._exact(np.asarray(Q, dtype=np.float64) / self.bandwidth_, mapper))
+
+    # -- pruned with a certified bound -------------------------------------------------
+    def _pruned(self, Qw, groups, mapper, index=None, group=None, window=-1) -> np.ndarray:
+        """Pruned log-sum-exp per query (see the module docstring)."""
+        mapper = mapper or LocalMapper()
         tau = self._tau()
-        sqq = np.einsum("ij,ij->i", Qw, Qw)
         out = np.full(len(Qw), np.nan)
-        labels, inv = np.unique(groups, return_inverse=True)
-        members = [np.flatnonzero(inv == g) for g in range(len(labels))]
-        centres = np.stack([Qw[m].mean(axis=0) for m in members])
-        rho = np.array([np.sqrt(((Qw[m] - c) ** 2).sum(axis=1).max()) for m, c in zip(members, centres)])
-        r = np.full(len(labels), math.sqrt(2.0 * tau) * 1.25)
-        todo = members
-        while any(t.size for t in todo):
-            live = [g for g, t in enumerate(todo) if t.size]
-            cands = self._candidates(centres[live], rho[live] + r[live])
-            nxt = [np.zeros(0, dtype=np.int64)] * len(labels)
-            for g, cols in zip(live, cands):
-                rows_all = todo[g]
-                if cols.size == 0:                           # no kernel within reach yet: look further
-                    nxt[g], r[g] = rows_all, r[g] * 2.0
-                    continue
-                if cols.size >= self.n_kernels_ // 2:       # hardly anything to prune: every kernel
-                    out[rows_all] = self._exact_rows(Qw[rows_all], sqq[rows_all],
-                                                     None if index is None else index[rows_all], group, window)
-                    continue
-                step = self._rows(cols.size)
-                redo = []
-                for a in range(0, rows_all.size, step):
-                    rows = rows_all[a:a + step]
-                    d2 = self._d2(Qw[rows], sqq[rows], cols)
-                    if index is not None:
-                        _exclude(d2, index[rows], cols, group, window)
-                    ok = np.sqrt(d2.min(axis=1) + 2.0 * tau) <= r[g]   # every kernel that matters is a candidate
-                    if not ok.all():
-                        redo.append(rows[~ok])
-                    if ok.any():
-                        out[rows[ok]] = _lse_rows(d2[ok])
-                if redo:
-                    nxt[g] = np.concatenate(redo)
-                    r[g] *= 2.0
-            todo = nxt
+        _, inv = np.unique(groups, return_inverse=True)
+        level1 = [np.flatnonzero(inv == g) for g in range(inv.max() + 1)] if len(inv) else []
+        kern = mapper.share((self.white_, self.sq_))
+        reach = math.sqrt(2.0 * tau) * 1.25
+        while level1:
+            centres = np.stack([Qw[m].mean(axis=0) for m in level1])
+            rho = np.array([_radius(Qw[m], c) for m, c in zip(level1, centres)])
+            lim2 = (rho + reach) ** 2
+            blocks = mapper.map(_candidates_task, range(0, self.n_kernels_, _rows(len(centres))),
+                                kernels=kern, centres=centres, lim2=lim2, step=_rows(len(centres)))
+            items = [(m, Qw[m], None if index is None else index[m],
+                      np.concatenate([b[g] for b in blocks])) for g, m in enumerate(level1)]
+            results = mapper.map(_group_task, items, kernels=kern, n_kernels=self.n_kernels_, reach=reach,
+                                 tau=tau, group=group, window=window)
+            redo = []
+            for (m, _, _, _), (values, ok) in zip(items, results):
+                out[m[ok]] = values[ok]
+                if not ok.all():
+                    redo.append(m[~ok])
+            # queries whose nearest candidate was too far: look twice as far, each on its own
+            level1 = [np.array([q]) for r in redo for q in r]
+            reach *= 2.0
         self.last_bound_ = float(self.tolerance) if self.tolerance > 0 else 0.0
         return out
 
-    def log_pdf(self, Q: np.ndarray, groups: np.ndarray | None = None) -> np.ndarray:
+    def log_pdf(self, Q: np.ndarray, groups: np.ndarray | None = None, mapper=None) -> np.ndarray:
         """``log P(q)`` for query rows ``Q`` (n, d), within ``tolerance`` nats (0: exact).
 
         ``groups`` (n,) puts nearby queries together (any labels; default:
         one group per block of queries in the given order), which is what
-        lets far kernels be skipped.
+        lets far kernels be skipped.  ``mapper`` runs the tasks
+        (:mod:`mimic.ops.parallel`; default: threads of this process).
         """
         self._check()
         Qw = np.asarray(Q, dtype=np.float64) / self.bandwidth_
         if groups is None:
             groups = np.arange(len(Qw)) // 256
-        return self._finish(self._pruned(Qw, np.asarray(groups)))
+        return self._finish(self._pruned(Qw, np.asarray(groups), mapper))
 
     def log_pdf_excluding(self, index: np.ndarray, group: np.ndarray, window: int,
-                          query_groups: np.ndarray | None = None) -> np.ndarray:
+                          query_groups: np.ndarray | None = None, mapper=None) -> np.ndarray:
         """``log P`` at data points, leaving out kernels of the point's own pass.
 
         For data point ``i`` the kernels ``j`` with ``group[j] == group[i]``
         and ``|j - i| <= window`` (the same clip, nearby in time) are skipped.
-        With ``window < 0`` nothing is excluded.  ``query_groups`` as in
-        :meth:`log_pdf` (the cut points' clusters are a good choice).
+        With ``window < 0`` nothing is excluded.  ``query_groups`` and
+        ``mapper`` as in :meth:`log_pdf` (the cut points' clusters are a good
+        choice of groups).
         """
         self._check()
         index = np.asarray(index, dtype=np.int64)
@@ -247,13 +206,115 @@ class PoseDensity:
             raise MimicError("query indices out of range")
         if window >= 0 and self.n_kernels_ <= 2 * window + 1 and np.unique(group).size == 1:
             raise MimicError("every kernel belongs to the queried point's own pass: nothing to compare with")
-        Qw = self.white_[index]
         if query_groups is None:
             query_groups = np.arange(len(index)) // 256
         if window < 0:
-            return self._finish(self._pruned(Qw, np.asarray(query_groups)))
-        out = self._pruned(Qw, np.asarray(query_groups), index, group, window)
-        return self._finish(out)
+            return self._finish(self._pruned(self.white_[index], np.asarray(query_groups), mapper))
+        return self._finish(self._pruned(self.white_[index], np.asarray(query_groups), mapper, index, group, window))
+
+
+# --------------------------------------------------------------------------- tasks
+
+def _rows(width: int) -> int:
+    """Query rows per block so that a block of squared distances takes about _BLOCK_BYTES."""
+    return max(1, min(4096, _BLOCK_BYTES // (8 * max(width, 1))))
+
+
+def _sq_dists(Qw: np.ndarray, K: np.ndarray, sqk: np.ndarray) -> np.ndarray:
+    d2 = Qw @ K.T
+    d2 *= -2.0
+    d2 += np.einsum("ij,ij->i", Qw, Qw)[:, None]
+    d2 += sqk[None, :]
+    np.maximum(d2, 0.0, out=d2)
+    return d2
+
+
+def _exact_task(item, kernels, group, window) -> np.ndarray:
+    """Log-sum-exp over every kernel for one block of whitened queries."""
+    Qw, index = item
+    white, sq = kernels
+    d2 = _sq_dists(Qw, white, sq)
+    if index is not None:
+        _exclude(d2, index, np.arange(len(white)), group, window)
+    return _lse_rows(d2)
+
+
+def _candidates_task(a: int, kernels, centres: np.ndarray, lim2: np.ndarray, step: int) -> list[np.ndarray]:
+    """For one block of kernels, the ones within ``sqrt(lim2[g])`` of each centre ``g``."""
+    white, sq = kernels
+    W = white[a:a + step]
+    d2 = W @ centres.T
+    d2 *= -2.0
+    d2 += sq[a:a + step, None]
+    d2 += np.einsum("ij,ij->i", centres, centres)[None, :]
+    margin = 1e-9 * (1.0 + float(sq.max()))
+    gs, rows = np.nonzero((d2 < lim2[None, :] + margin).T)        # by centre, then kernel
+    cuts = np.searchsorted(gs, np.arange(len(centres) + 1))
+    return [rows[cuts[g]:cuts[g + 1]] + a for g in range(len(centres))]
+
+
+def _group_task(item, kernels, n_kernels: int, reach: float, tau: float, group, window):
+    """One group of queries: tight subgroups, each against its candidate kernels.
+
+    Returns ``(values, ok)``: the log-sum-exp of each query, and whether it is
+    certified (every kernel within ``√(d₁² + 2τ)`` was a candidate).
+    """
+    _, Qw, index, cands = item
+    white, sq = kernels
+    values = np.full(len(Qw), np.nan)
+    ok = np.zeros(len(Qw), dtype=bool)
+    if cands.size == 0:
+        return values, ok
+    every = cands.size == n_kernels                  # nothing left out: the sum is exact as it is
+    K, sqk = white[cands], sq[cands]
+    if cands.size >= n_kernels // 2:                 # hardly anything to prune within this group
+        subs, sub_cols = [np.arange(len(Qw))], [np.arange(cands.size)]
+    else:
+        subs = _tight_groups(Qw, np.zeros(len(Qw)), 0.25 * reach)
+        sub_cols = []
+        margin = 1e-9 * (1.0 + float(sqk.max()))
+        for s in subs:
+            c = Qw[s].mean(axis=0)
+            lim = _radius(Qw[s], c) + reach
+            sub_cols.append(np.flatnonzero(sqk - 2.0 * (K @ c) + float(c @ c) < lim * lim + margin))
+    for rows_all, cols in zip(subs, sub_cols):
+        if cols.size == 0:
+            continue
+        step = _rows(cols.size)
+        Kc, sqc = K[cols], sqk[cols]
+        for a in range(0, rows_all.size, step):
+            rows = rows_all[a:a + step]
+            d2 = _sq_dists(Qw[rows], Kc, sqc)
+            if index is not None:
+                _exclude(d2, index[rows], cands[cols], group, window)
+            good = every | (np.sqrt(d2.min(axis=1) + 2.0 * tau) <= reach)
+            if good.any():
+                values[rows[good]] = _lse_rows(d2[good])
+            ok[rows] = good
+    return values, ok
+
+
+def _radius(P: np.ndarray, c: np.ndarray) -> float:
+    return float(np.sqrt(((P - c) ** 2).sum(axis=1).max()))
+
+
+def _tight_groups(Qw: np.ndarray, groups: np.ndarray, max_radius: float, min_size: int = 4) -> list[np.ndarray]:
+    """The given groups of queries, split at the median of their widest axis until each lies within
+    ``max_radius`` of its mean (or has at most ``min_size`` queries): a tight group needs few kernels."""
+    _, inv = np.unique(groups, return_inverse=True)
+    todo = [np.flatnonzero(inv == g) for g in range(inv.max() + 1)] if len(inv) else []
+    out = []
+    while todo:
+        m = todo.pop()
+        P = Qw[m]
+        if len(m) <= min_size or np.sqrt(((P - P.mean(axis=0)) ** 2).sum(axis=1).max()) <= max_radius:
+            out.append(m)
+            continue
+        dim = int(np.argmax(P.max(axis=0) - P.min(axis=0)))
+        order = np.argsort(P[:, dim], kind="stable")
+        half = len(m) // 2
+        todo += [m[order[half:]], m[order[:half]]]
+    return out
 
 
 def _exclude(d2: np.ndarray, rows_index: np.ndarray, cols: np.ndarray, group: np.ndarray, window: int) -> None:

@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .errors import MimicError
+from .ops.parallel import RowBlocks
 
 
 @dataclass
@@ -28,9 +29,10 @@ class FrameSet:
 
     Attributes
     ----------
-    features : ndarray of shape (n_frames, n_features), float32
+    features : ndarray of shape (n_frames, n_features), float32, or RowBlocks
         Analysis features.  Comparable across clips (e.g. mocap joint
-        positions in the root's heading frame).
+        positions in the root's heading frame).  Features read by the
+        workers of a cluster stay there, as :class:`~mimic.ops.parallel.RowBlocks`.
     fps : float
         Frame rate shared by all clips.
     clip_starts : ndarray of shape (n_clips,), int64
@@ -66,17 +68,20 @@ class FrameSet:
     speed: np.ndarray | None = None
 
     def __post_init__(self) -> None:
-        self.features = np.ascontiguousarray(self.features, dtype=np.float32)
         self.clip_starts = np.asarray(self.clip_starts, dtype=np.int64)
         self.clip_stops = np.asarray(self.clip_stops, dtype=np.int64)
         self.labels = np.asarray(self.labels, dtype=np.int32)
-        n = self.features.shape[0]
-        if self.features.ndim != 2:
-            raise MimicError(f"features must be 2-D (n_frames, n_features), got shape {self.features.shape}")
+        if isinstance(self.features, RowBlocks):       # checked by the workers that made them
+            n = self.features.n_rows
+        else:
+            self.features = np.ascontiguousarray(self.features, dtype=np.float32)
+            n = self.features.shape[0]
+            if self.features.ndim != 2:
+                raise MimicError(f"features must be 2-D (n_frames, n_features), got shape {self.features.shape}")
+            if not np.all(np.isfinite(self.features)):
+                raise MimicError("the input features contain NaN or infinite values")
         if n == 0:
             raise MimicError("the input has no frames")
-        if not np.all(np.isfinite(self.features)):
-            raise MimicError("the input features contain NaN or infinite values")
         if len(self.clip_starts) != len(self.clip_stops) or len(self.clip_names) != len(self.clip_starts):
             raise MimicError("clip_starts, clip_stops and clip_names must have one entry per clip")
         if self.clip_starts.size and (self.clip_starts[0] != 0 or self.clip_stops[-1] != n
@@ -112,7 +117,17 @@ class FrameSet:
 
     @property
     def n_frames(self) -> int:
-        return int(self.features.shape[0])
+        return self.features.n_rows if isinstance(self.features, RowBlocks) else int(self.features.shape[0])
+
+    @property
+    def n_features(self) -> int:
+        return self.features.n_features if isinstance(self.features, RowBlocks) else int(self.features.shape[1])
+
+    def without_features(self) -> "FrameSet":
+        """The same frame set with its features left behind (a placeholder of the same shape)."""
+        from dataclasses import replace
+
+        return replace(self, features=RowBlocks([None], [self.n_frames], self.n_features))
 
     @property
     def n_clips(self) -> int:
@@ -141,7 +156,7 @@ def concat_clips(parts: list[FrameSet]) -> FrameSet:
             raise MimicError(f"cannot mix formats in one model: {fmt} and {p.format}")
         if abs(p.fps - fps) > 1e-6 * fps:
             raise MimicError(f"all inputs must share one frame rate: {fps:g} vs {p.fps:g} (use --fps)")
-        if p.features.shape[1] != parts[0].features.shape[1]:
+        if p.n_features != parts[0].n_features:
             raise MimicError("inputs have different feature sizes (different skeletons or frame sizes?)")
     names: list[str] = []
     for p in parts:
@@ -169,8 +184,13 @@ def concat_clips(parts: list[FrameSet]) -> FrameSet:
     speed = None
     if all(p.speed is not None for p in parts):
         speed = np.concatenate([p.speed for p in parts])
+    if all(isinstance(p.features, RowBlocks) for p in parts):
+        features = RowBlocks([b for p in parts for b in p.features.blocks], [r for p in parts for r in p.features.rows],
+                             parts[0].n_features)
+    else:
+        features = np.concatenate([p.features for p in parts], axis=0)
     return FrameSet(
-        features=np.concatenate([p.features for p in parts], axis=0),
+        features=features,
         fps=fps,
         clip_starts=np.array(clip_starts), clip_stops=np.array(clip_stops), clip_names=clip_names,
         labels=np.concatenate(labels), label_names=names,

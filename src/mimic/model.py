@@ -22,6 +22,7 @@ from .dynamics import augment_with_velocity
 from .errors import MimicError
 from .formats.base import Source
 from .frames import FrameSet
+from .ops.parallel import LocalMapper
 from .params import PARAMS, defaults, validate
 from .planner import Planner
 from .posespace import PoseSpace
@@ -81,22 +82,34 @@ class MotionModel:
         return "MotionModel(" + ", ".join(f"{k}={v!r}" for k, v in changed.items()) + ")"
 
     # -- fitting -----------------------------------------------------------------
-    def fit(self, fs: FrameSet, progress=None) -> "MotionModel":
-        """Fit the model to a frame set; ``progress(message)`` is told each stage. Returns self."""
+    def fit(self, fs: FrameSet, progress=None, client=None) -> "MotionModel":
+        """Fit the model to a frame set. Returns self.
+
+        ``progress(message)`` is told each stage.  With a Dask ``client``
+        (:mod:`mimic.distributed`) the independent tasks run on its workers
+        and the model is the same as a serial fit's.
+        """
         say = progress or (lambda msg: None)
+        if client is None:
+            mapper, X = LocalMapper(), fs.features
+        else:
+            from .distributed import DaskMapper
+
+            mapper = DaskMapper(client)
+            X = mapper.blocks_of(fs.features, fs.clip_starts)
         say("PCA pose space")
-        pca = PoseSpace(energy=self.energy, random_state=self.seed).fit(fs.features)
-        Y = pca.transform(fs.features)
+        pca = PoseSpace(energy=self.energy, random_state=self.seed).fit(X, mapper, fs.clip_starts)
+        Y = pca.transform(X, mapper, fs.clip_starts)
         Z, vscale = augment_with_velocity(Y, fs.clip_starts, fs.clip_stops, self.velocity_weight)
         blend_frames = int(round(self.blend_s * fs.fps))
         seg = segment(Z, fs.clip_starts, fs.clip_stops, fs.labels, fps=fs.fps, n_medoids=self.medoids,
                       theta=self.theta, seed=self.seed, min_gap=blend_frames + 2,
                       min_cluster_size=self.min_cluster_size, target_segment_s=self.target_segment_s,
-                      max_reach_s=self.max_reach_s, progress=say)
+                      max_reach_s=self.max_reach_s, progress=say, mapper=mapper)
         say("pose-space PDF at cut points")
         dens = PoseDensity(alpha=self.alpha, tolerance=self.pdf_tolerance).fit(Z)
         cut_logp = dens.log_pdf_excluding(seg.cut_frames, fs.clip_of(), int(round(self.pdf_exclude_s * fs.fps)),
-                                          query_groups=seg.cut_cluster)
+                                          query_groups=seg.cut_cluster, mapper=mapper)
         say("transition matrix")
         P = transition_matrix(seg.cut_cluster, seg.cut_frames, fs.clip_starts, seg.n_clusters, self.nominal)
         W = symbol_cluster_probs(fs.labels[seg.cut_frames], seg.cut_cluster, len(fs.label_names), seg.n_clusters)
@@ -112,7 +125,7 @@ class MotionModel:
         self.blend_frames_ = blend_frames
         self.fps_ = float(fs.fps)
         self.format_ = fs.format
-        self.n_features_ = int(fs.features.shape[1])
+        self.n_features_ = fs.n_features
         self.labels_ = fs.labels
         self.label_names_ = list(fs.label_names)
         self.clip_starts_ = fs.clip_starts

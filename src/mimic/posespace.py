@@ -22,10 +22,11 @@ from __future__ import annotations
 import numpy as np
 
 from .errors import MimicError
+from .ops.parallel import BLOCK_ROWS as _BLOCK_ROWS
+from .ops.parallel import LocalMapper
 
 _COVARIANCE_MAX_DIM = 4096
 _GRAM_MAX_ROWS = 8192
-_BLOCK_ROWS = 8192
 _BLOCK_COLS = 4096
 
 
@@ -60,27 +61,41 @@ class PoseSpace:
         self.max_components = max_components
         self.random_state = random_state
 
-    def fit(self, X: np.ndarray) -> "PoseSpace":
-        """Fit on frames ``X`` of shape (n_frames, n_features)."""
+    def fit(self, X, mapper=None, starts=None) -> "PoseSpace":
+        """Fit on frames ``X``: an array of shape (n_frames, n_features), or :class:`RowBlocks`.
+
+        The covariance solver sums one partial product per row block, in
+        block order, so the fit is the same wherever the blocks are (this
+        process or a cluster: ``mapper``, see :mod:`mimic.ops.parallel`).  An
+        array is cut into blocks of at most 8192 rows that never cross
+        ``starts`` (the clips' first frames).
+        """
         if not (0.0 < float(self.energy) <= 1.0):
             raise MimicError(f"energy must be in (0, 1], got {self.energy}")
         if self.solver not in ("auto", "covariance", "gram", "randomized"):
             raise MimicError(f"unknown PCA solver {self.solver!r}")
-        X = np.asarray(X)
-        n, D = X.shape
+        mapper = mapper or LocalMapper()
+        blocks = mapper.blocks_of(X, starts)
+        n, D = blocks.n_rows, blocks.n_features
         if n < 2:
             raise MimicError("need at least 2 frames to build a pose space")
-        self.mean_ = X.mean(axis=0, dtype=np.float64)
+        sums = mapper.map(_sum_task, blocks.blocks)
+        self.mean_ = np.sum(np.stack(sums), axis=0) / n
         solver = self.solver
         if solver == "auto":
             solver = ("covariance" if D <= _COVARIANCE_MAX_DIM else
                       "gram" if n <= _GRAM_MAX_ROWS else "randomized")
+        if solver != "covariance" and not isinstance(X, np.ndarray):
+            raise MimicError(f"the {solver} PCA solver needs the frames in memory (use mimic.distributed for "
+                             "wide data on a cluster)")
         if solver == "covariance":
-            lam, V = self._fit_covariance(X)
+            C = sum(mapper.map(_centred_gram_task, blocks.blocks, mean=self.mean_))
+            lam, V = _eigh_sorted(C / (n - 1))
             total = float(max(lam.sum(), 0.0))
         elif solver == "gram":
-            lam, V, total = self._fit_gram(X)
+            lam, V, total = self._fit_gram(np.asarray(X))
         else:
+            X = np.asarray(X)
             total = float(self._total_variance(X))
             lam, V = self._fit_randomized(X, total)
         lam = np.maximum(lam, 0.0)
@@ -99,22 +114,6 @@ class PoseSpace:
         return self
 
     # -- solvers -----------------------------------------------------------
-    def _fit_covariance(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        n, D = X.shape
-        C = np.zeros((D, D), dtype=np.float64)
-        mu = self.mean_
-        for a in range(0, n, _BLOCK_ROWS):
-            B = np.asarray(X[a:a + _BLOCK_ROWS], dtype=np.float64) - mu
-            C += B.T @ B
-        C /= (n - 1)
-        lam, V = np.linalg.eigh(C)
-        order = np.argsort(lam)[::-1]
-        lam, V = lam[order], V[:, order]
-        # Deterministic sign: largest-magnitude entry of each eigenvector positive.
-        s = np.sign(V[np.abs(V).argmax(axis=0), np.arange(V.shape[1])])
-        s[s == 0] = 1
-        return lam, V * s
-
     def _fit_gram(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
         """Exact PCA of few, very wide frames through the n×n Gram matrix.
 
@@ -183,16 +182,39 @@ class PoseSpace:
         if not hasattr(self, "components_"):
             raise MimicError("PoseSpace is not fitted; call fit() first")
 
-    def transform(self, X: np.ndarray) -> np.ndarray:
-        """Project frames to pose space: shape (n, d), float32."""
+    def transform(self, X, mapper=None, starts=None) -> np.ndarray:
+        """Project frames (an array or :class:`RowBlocks`) to pose space: shape (n, d), float32."""
         self._check()
-        out = np.empty((X.shape[0], self.n_components_), dtype=np.float32)
-        mu = self.mean_.astype(np.float32)
-        for a in range(0, X.shape[0], _BLOCK_ROWS):
-            out[a:a + _BLOCK_ROWS] = (np.asarray(X[a:a + _BLOCK_ROWS], dtype=np.float32) - mu) @ self.components_.T
-        return out
+        mapper = mapper or LocalMapper()
+        blocks = mapper.blocks_of(X, starts)
+        parts = mapper.map(_project_task, blocks.blocks, mean=self.mean_.astype(np.float32),
+                           components=self.components_)
+        return np.concatenate(parts) if parts else np.zeros((0, self.n_components_), dtype=np.float32)
 
     def inverse_transform(self, Y: np.ndarray) -> np.ndarray:
         """Reconstruct frames from pose space (eq. 8): ``μ + V y``."""
         self._check()
         return np.asarray(Y, dtype=np.float32) @ self.components_ + self.mean_.astype(np.float32)
+
+
+def _sum_task(block) -> np.ndarray:
+    return np.asarray(block).sum(axis=0, dtype=np.float64)       # float64 sums, no float64 copy of the block
+
+
+def _centred_gram_task(block, mean: np.ndarray) -> np.ndarray:
+    B = np.asarray(block, dtype=np.float64) - mean
+    return B.T @ B
+
+
+def _project_task(block, mean: np.ndarray, components: np.ndarray) -> np.ndarray:
+    return (np.asarray(block, dtype=np.float32) - mean) @ components.T
+
+
+def _eigh_sorted(C: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Eigenvalues in decreasing order and eigenvectors with a deterministic sign (largest entry positive)."""
+    lam, V = np.linalg.eigh(C)
+    order = np.argsort(lam)[::-1]
+    lam, V = lam[order], V[:, order]
+    s = np.sign(V[np.abs(V).argmax(axis=0), np.arange(V.shape[1])])
+    s[s == 0] = 1
+    return lam, V * s

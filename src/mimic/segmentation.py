@@ -41,13 +41,13 @@ log(θ / smallest connected θ).
 """
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from .cutgraph import live_clusters, route_times, subsequences
 from .errors import MimicError
+from .ops.parallel import LocalMapper
 
 _BLOCK = 2048
 WAYPOINT_RADIUS = 1.0   # waypoints lie within this share of θ of a cut point
@@ -92,25 +92,32 @@ def _pairwise(Z: np.ndarray) -> np.ndarray:
     return D
 
 
-def _nearest(Z: np.ndarray, centres: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _nearest(Z: np.ndarray, centres: np.ndarray, mapper=None, Z_shared=None) -> tuple[np.ndarray, np.ndarray]:
     """Index of and distance to the nearest centre for every row.
 
     The argmin comes from float32 products in row blocks (fast); the distance
     to the chosen centre is then computed directly in float64, so it is exact
     (a float32 near-tie may pick either of two centres at the same distance).
+    Blocks are independent tasks of ``mapper``; ``Z_shared`` is ``Z`` as the
+    mapper shares it (computed here when not given).
     """
+    mapper = mapper or LocalMapper()
+    step = max(1, (32 << 20) // (4 * max(len(centres), 1)))
+    shared = Z_shared if Z_shared is not None else mapper.share(Z)
+    parts = mapper.map(_nearest_task, range(0, len(Z), step), Z=shared, centres=np.asarray(centres), step=step)
+    return (np.concatenate([p[0] for p in parts]) if parts else np.zeros(0, np.int64),
+            np.concatenate([p[1] for p in parts]) if parts else np.zeros(0))
+
+
+def _nearest_task(a: int, Z: np.ndarray, centres: np.ndarray, step: int) -> tuple[np.ndarray, np.ndarray]:
+    A = np.asarray(Z[a:a + step], dtype=np.float32)
     C32 = np.ascontiguousarray(centres, dtype=np.float32)
-    sq = np.einsum("ij,ij->i", C32, C32)
-    idx = np.empty(len(Z), dtype=np.int64)
-    step = max(1, (32 << 20) // (4 * max(len(C32), 1)))
-    for a in range(0, len(Z), step):
-        A = np.asarray(Z[a:a + step], dtype=np.float32)
-        d2 = A @ C32.T
-        d2 *= -2.0
-        d2 += sq[None, :]                   # ‖a‖² is the same for every centre: not needed for the argmin
-        idx[a:a + len(A)] = d2.argmin(axis=1)
-    diff = np.asarray(Z, dtype=np.float64) - np.asarray(centres, dtype=np.float64)[idx]
-    return idx, np.sqrt(np.einsum("ij,ij->i", diff, diff))
+    d2 = A @ C32.T
+    d2 *= -2.0
+    d2 += np.einsum("ij,ij->i", C32, C32)[None, :]     # ‖a‖² is the same for every centre: not needed
+    idx = d2.argmin(axis=1)
+    diff = A.astype(np.float64) - np.asarray(centres, dtype=np.float64)[idx]
+    return idx.astype(np.int64), np.sqrt(np.einsum("ij,ij->i", diff, diff))
 
 
 def _strata(n: int, s: int, rng: np.random.Generator) -> np.ndarray:
@@ -154,14 +161,22 @@ class _Medoids:
         n, s = len(self.Z), len(self.sample)
         return "fasterpam" if s == n else f"fasterpam(stratified sample of {s} of {n} frames)"
 
-    def find(self, k: int) -> np.ndarray:
-        import kmedoids
+    def find_all(self, ks, mapper) -> list[np.ndarray]:
+        """Medoids (frame indices, sorted) for every Nc in ``ks``: one task per Nc."""
+        items = [(int(k), np.unique(np.linspace(0, len(self.sample) - 1, self.size(k)).round().astype(np.int64)))
+                 for k in ks]
+        found = mapper.map(_fasterpam_task, items, D=mapper.share(self.D), seed=self.seed)
+        return [np.sort(self.sample[sub[med]]) for (_, sub), med in zip(items, found)]
 
-        s = self.size(k)
-        sub = np.unique(np.linspace(0, len(self.sample) - 1, s).round().astype(np.int64))
-        D = self.D if len(sub) == len(self.sample) else self.D[np.ix_(sub, sub)]
-        res = kmedoids.fasterpam(D, int(k), max_iter=100, init="random", random_state=self.seed, n_cpu=1)
-        return np.sort(self.sample[sub[np.asarray(res.medoids, dtype=np.int64)]])
+
+def _fasterpam_task(item, D: np.ndarray, seed: int) -> np.ndarray:
+    """FasterPAM (single-threaded, seeded) for ``k`` medoids on the sub-sample ``sub`` of the sample."""
+    import kmedoids
+
+    k, sub = item
+    Ds = D if len(sub) == len(D) else D[np.ix_(sub, sub)]
+    res = kmedoids.fasterpam(Ds, k, max_iter=100, init="random", random_state=seed, n_cpu=1)
+    return np.asarray(res.medoids, dtype=np.int64)
 
 
 # -- cut points ----------------------------------------------------------------
@@ -223,37 +238,48 @@ def _cut_points(near_idx: np.ndarray, near_dist: np.ndarray, medoid_cluster: np.
 
 
 def _waypoints(Z: np.ndarray, cut_frames: np.ndarray, theta_abs: float, frame_cluster: np.ndarray,
-               cut_cluster: np.ndarray) -> np.ndarray:
+               cut_cluster: np.ndarray, mapper=None, Z_shared=None) -> np.ndarray:
     """For every frame, the nearest cut point of its own cluster within WAYPOINT_RADIUS·θ (-1: none).
 
     A waypoint lets a commanded stream leave a long subsequence early: the
     frame is close enough to a cut point of its cluster to branch like it.
     ``frame_cluster`` is each frame's cluster (that of its nearest medoid),
-    ``cut_cluster`` each cut point's.  Cut points stand for themselves.  Only
-    frames within θ + radius of their medoid can qualify; each cluster's
-    frames are compared with its own cut points in float64 blocks, so the cost
-    is (frames) × (cut points per cluster), not (frames) × (cut points).
+    ``cut_cluster`` each cut point's.  Cut points stand for themselves.  Each
+    cluster's frames are compared with its own cut points in float64 blocks
+    (one task per cluster), so the cost is (frames) × (cut points per
+    cluster), not (frames) × (cut points).
     """
+    mapper = mapper or LocalMapper()
     radius = WAYPOINT_RADIUS * theta_abs
     out = np.full(len(Z), -1, dtype=np.int64)
     order = np.argsort(cut_cluster, kind="stable")
     bounds = np.searchsorted(cut_cluster[order], np.arange(int(cut_cluster.max()) + 2))
-    for c in range(len(bounds) - 1):
-        cuts = order[bounds[c]:bounds[c + 1]]
-        if cuts.size == 0:
-            continue
-        frames = np.flatnonzero(frame_cluster == c)
-        Y = Z[cut_frames[cuts]].astype(np.float64)
-        sqY = np.einsum("ij,ij->i", Y, Y)
-        step = max(1, (16 << 20) // (8 * len(cuts)))
-        for a in range(0, len(frames), step):
-            f = frames[a:a + step]
-            d2 = _sq_dist_block(Z[f].astype(np.float64), Y, sqY)
-            j = d2.argmin(axis=1)
-            near = d2[np.arange(len(f)), j] < radius * radius
-            out[f[near]] = cuts[j[near]]
+    items = [(np.flatnonzero(frame_cluster == c), order[bounds[c]:bounds[c + 1]])
+             for c in range(len(bounds) - 1) if bounds[c + 1] > bounds[c]]
+    shared = Z_shared if Z_shared is not None else mapper.share(Z)
+    for (frames, _), (hit, cut) in zip(items, mapper.map(_waypoint_task, items, Z=shared, cut_frames=cut_frames,
+                                                          radius=radius)):
+        out[frames[hit]] = cut
     out[cut_frames] = np.arange(len(cut_frames))
     return out
+
+
+def _waypoint_task(item, Z: np.ndarray, cut_frames: np.ndarray, radius: float):
+    """One cluster: which of its frames lie within ``radius`` of one of its cut points, and the nearest."""
+    frames, cuts = item
+    Y = Z[cut_frames[cuts]].astype(np.float64)
+    sqY = np.einsum("ij,ij->i", Y, Y)
+    step = max(1, (16 << 20) // (8 * len(cuts)))
+    hit, near_cut = [], []
+    for a in range(0, len(frames), step):
+        f = frames[a:a + step]
+        d2 = _sq_dist_block(Z[f].astype(np.float64), Y, sqY)
+        j = d2.argmin(axis=1)
+        ok = d2[np.arange(len(f)), j] < radius * radius
+        hit.append(np.flatnonzero(ok) + a)
+        near_cut.append(cuts[j[ok]])
+    return (np.concatenate(hit) if hit else np.zeros(0, np.int64),
+            np.concatenate(near_cut) if near_cut else np.zeros(0, np.int64))
 
 
 def _graph_stats(cut_frames: np.ndarray, cut_cluster: np.ndarray, clip_starts: np.ndarray,
@@ -307,7 +333,7 @@ def segment(Z: np.ndarray, clip_starts: np.ndarray, clip_stops: np.ndarray, labe
             *, fps: float = 30.0, n_medoids: int | str = "auto", theta: float | str = "auto",
             seed: int = 0, min_gap: int = 4, min_cluster_size: int = 2, min_coverage: float = 0.9,
             target_segment_s: float = 0.5, max_reach_s: float = 3.0, min_cut_points: int = 8,
-            progress=None) -> Segmentation:
+            progress=None, mapper=None) -> Segmentation:
     """Find medoids, cut points and clusters in pose space.
 
     Parameters
@@ -323,12 +349,16 @@ def segment(Z: np.ndarray, clip_starts: np.ndarray, clip_stops: np.ndarray, labe
         Minimum frames between two cut points of one clip.
     progress : callable(str) or None
         Called with a short message at each step.
+    mapper : see :mod:`mimic.ops.parallel` (default: threads of this process)
+        Runs the independent tasks: FasterPAM per candidate Nc, assignment
+        of row blocks to medoids, waypoints per cluster.
 
     Returns
     -------
     Segmentation
     """
     Z = np.ascontiguousarray(Z, dtype=np.float32)
+    mapper = mapper or LocalMapper()
     n = len(Z)
     clip_starts = np.asarray(clip_starts, dtype=np.int64)
     clip_stops = np.asarray(clip_stops, dtype=np.int64)
@@ -358,18 +388,16 @@ def segment(Z: np.ndarray, clip_starts: np.ndarray, clip_stops: np.ndarray, labe
     km = _Medoids(Z, seed, ks)
     if progress:
         progress(f"k-medoids for Nc in {', '.join(map(str, ks))}")
-    # FasterPAM runs release the GIL: the candidate Nc values run in parallel, each single-threaded
-    # and seeded, so the result does not depend on the scheduling
-    from concurrent.futures import ThreadPoolExecutor
-
-    with ThreadPoolExecutor(max_workers=min(len(ks), os.cpu_count() or 1)) as pool:
-        all_medoids = list(pool.map(lambda k: km.find(int(k)), ks))
+    # the candidate Nc are independent tasks, each single-threaded and seeded, so the result does not
+    # depend on where or in which order they run
+    all_medoids = km.find_all(ks, mapper)
+    Z_shared = mapper.share(Z)
     need_cuts = max(min_cut_points, n / (fps * 4 * target_segment_s))
     tries = []
     for k, med in zip(ks, all_medoids):
         if progress:
             progress(f"cut points for Nc={k}")
-        near_idx, near_dist = _nearest(Z, Z[med])
+        near_idx, near_dist = _nearest(Z, Z[med], mapper, Z_shared)
 
         def evaluate(th):
             th_abs = th * scale
@@ -420,7 +448,7 @@ def segment(Z: np.ndarray, clip_starts: np.ndarray, clip_stops: np.ndarray, labe
               "pruned_clusters": int(mc.max() + 1 - len(reps))}
     if progress:
         progress("waypoints")
-    waypoint = _waypoints(Z, cf, th * scale, lut[mc[near_idx]], cc)
+    waypoint = _waypoints(Z, cf, th * scale, lut[mc[near_idx]], cc, mapper, Z_shared)
     report["waypoints"] = int((waypoint >= 0).sum())
     return Segmentation(medoids=reps, cut_frames=cf, cut_cluster=cc, cut_dist=cd, theta=float(th),
                         waypoint_cut=waypoint,

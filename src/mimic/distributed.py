@@ -1,0 +1,152 @@
+"""Scale-out on a Dask cluster (``pip install "mimic-motion[dask]"``).
+
+``MotionModel.fit(frames, client=...)`` and ``mimic fit ... --dask ADDRESS|local[:N]``
+run the fit's independent tasks on the cluster's workers: the PCA's partial
+sums and projections per row block, FasterPAM per candidate Nc, the
+assignment of row blocks to medoids, the waypoints per cluster and the pose
+PDF per group of cut points.  The cut-point graph, the Markov matrix and the
+planner tables are global and small, so they are built on the client.
+
+:class:`DaskMapper` is the cluster's mapper (the interface of
+:mod:`mimic.ops.parallel`): large shared arrays are sent to each worker once
+(``scatter(..., broadcast=True)``), tasks are module-level functions mapped
+over lists, and results come back in order.  Every task computes exactly
+what it computes in a serial fit, on the same blocks, and the client
+combines the results in the same order, so a fit on a cluster gives the same
+model as a serial fit with the same seed (tests/test_distributed.py).
+
+:func:`read_inputs` lets the workers read their own files (shared storage):
+the frames' features stay on the workers as row blocks; the client receives
+only what the model keeps (labels, clip layout, the source payload).  See
+docs/scale.md.
+"""
+from __future__ import annotations
+
+import re
+
+import numpy as np
+
+from .errors import MimicError
+from .ops.parallel import BLOCK_ROWS, RowBlocks
+
+__all__ = ["DaskMapper", "connect", "read_inputs"]
+
+
+def _distributed():
+    try:
+        import distributed
+    except ImportError:
+        raise MimicError("scale-out needs dask.distributed: pip install \"mimic-motion[dask]\"") from None
+    return distributed
+
+
+def connect(spec: str):
+    """A Dask client for ``local``, ``local:N`` (a LocalCluster of N single-threaded workers) or a
+    scheduler address (``tcp://host:8786``)."""
+    distributed = _distributed()
+    s = str(spec).strip()
+    m = re.fullmatch(r"local(?::(\d+))?", s)
+    if m:
+        from .ops.parallel import default_jobs
+
+        n = int(m.group(1)) if m.group(1) else default_jobs()
+        if not 1 <= n <= 256:
+            raise MimicError(f"--dask local:N needs 1 <= N <= 256, got {n}")
+        # one thread per worker process: the tasks' BLAS is single-threaded too.  The workers' default
+        # MALLOC_TRIM_THRESHOLD_ made cKDTree-style small allocations slower; glibc's default is kept.
+        cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                           dashboard_address=None, silence_logs=40,
+                                           env={"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
+                                                "MKL_NUM_THREADS": "1"})
+        return distributed.Client(cluster)
+    if not re.fullmatch(r"(tcp|tls|inproc|ucx)://\S+", s):
+        raise MimicError(f"--dask must be local, local:N or a scheduler address like tcp://host:8786, got {spec!r}")
+    try:
+        return distributed.Client(s, timeout="20s")
+    except (OSError, TimeoutError) as exc:
+        raise MimicError(f"cannot reach the Dask scheduler at {s}: {exc}") from None
+
+
+class DaskMapper:
+    """The mapper of :mod:`mimic.ops.parallel` on a Dask cluster."""
+
+    def __init__(self, client):
+        self.client = client
+
+    def share(self, x):
+        return self.client.scatter(x, broadcast=True, hash=False)
+
+    def gather(self, x):
+        return self.client.gather(x)
+
+    def blocks_of(self, X, starts=None) -> RowBlocks:
+        if isinstance(X, RowBlocks):
+            return X
+        local = RowBlocks.of(np.asarray(X), starts=starts)
+        futures = self.client.scatter(local.blocks, hash=False)
+        return RowBlocks(futures, local.rows, local.n_features)
+
+    def map(self, fn, items, **shared) -> list:
+        items = list(items)
+        if not items:
+            return []
+        futures = self.client.map(fn, items, pure=False, **shared)
+        return self.client.gather(futures)
+
+
+# --------------------------------------------------------------------------- reading on the workers
+
+def _read_task(path: str, options: dict):
+    """Read one input on a worker: its frame set, with the features split off as row blocks."""
+    from .formats.registry import adapter_for_path
+
+    fs = adapter_for_path(path).read(path, **options)
+    blocks = RowBlocks.of(fs.features, starts=fs.clip_starts)
+    return fs, blocks.blocks
+
+
+def _strip_features(part):
+    fs, _ = part
+    return fs.without_features()
+
+
+def _nth_block(part, k: int):
+    return part[1][k]
+
+
+def read_inputs(paths, client, fps: float | None = None, labels_csv=None, **options):
+    """:func:`mimic.formats.read_inputs` with every file read by a worker (the files must be on
+    storage the workers share).  The features stay on the workers as row blocks of at most
+    :data:`~mimic.ops.parallel.BLOCK_ROWS` rows; the returned FrameSet holds them as
+    :class:`~mimic.ops.parallel.RowBlocks` of futures.
+    """
+    from pathlib import Path
+
+    from .formats.labels import apply_label_ranges, read_label_ranges
+    from .formats.registry import adapter_for_path
+    from .frames import concat_clips
+
+    paths = [Path(p) for p in paths]
+    if not paths:
+        raise MimicError("no input files given")
+    names = [p.name for p in paths]
+    if len(set(names)) != len(names):
+        raise MimicError("two inputs share a file name; rename one so labels and clips stay unambiguous")
+    kinds = {adapter_for_path(p).name for p in paths}
+    if len(kinds) > 1:
+        raise MimicError("all inputs must be of one format: " + ", ".join(sorted(kinds)))
+    opts = dict(options, fps=fps)
+    parts = client.map(_read_task, [str(p) for p in paths], options=opts, pure=False)
+    heads = client.gather(client.map(_strip_features, parts, pure=False))
+    adapter_for_path(paths[0]).check_compatible(heads)
+    blocks, rows = [], []
+    for part, head in zip(parts, heads):
+        per = [min(BLOCK_ROWS, int(b) - x) for a, b in zip(head.clip_starts, head.clip_stops)
+               for x in range(int(a), int(b), BLOCK_ROWS)]
+        blocks += [client.submit(_nth_block, part, k, pure=False) for k in range(len(per))]
+        rows += per
+    fs = concat_clips(heads)
+    fs.features = RowBlocks(blocks, rows, heads[0].n_features)
+    if labels_csv is not None:
+        fs = apply_label_ranges(fs, read_label_ranges(labels_csv), names)
+    return fs

@@ -1,0 +1,96 @@
+"""Where a stage's independent tasks run: this process (threads) or a cluster (see mimic.distributed).
+
+A *mapper* has two methods:
+
+``share(x)``
+    Make ``x`` available to every task (here: ``x`` itself; on a cluster:
+    one copy per worker, sent once).
+``map(fn, items, **shared) -> list``
+    ``[fn(item, **shared) for item in items]``, in order.  ``fn`` is a
+    module-level function (a cluster ships it to its workers by name).
+``blocks_of(X, starts) -> RowBlocks``
+    Frames as row blocks of at most :data:`BLOCK_ROWS` rows that never
+    cross a clip start (here: views; on a cluster: blocks on the workers).
+
+Stages take a mapper instead of a thread pool or a Dask client, so the
+same code runs on one machine and on many, and gives the same result: each
+task computes the same thing on the same block, and results are combined
+in the order of ``items``.
+
+:class:`LocalMapper` runs tasks on a thread pool with BLAS limited to one
+thread per task: the tasks' products are thin (tens of columns), and on a
+few shared cores threaded BLAS made such products several times slower
+than one thread each (docs/benchmarks.md).
+"""
+from __future__ import annotations
+
+import os
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+
+__all__ = ["LocalMapper", "RowBlocks", "default_jobs", "BLOCK_ROWS"]
+
+#: Frames per row block: a float64 copy of a block of 4096 features is 268 MB.
+BLOCK_ROWS = 8192
+
+
+def default_jobs() -> int:
+    """The CPUs this process may run on."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not on Linux
+        return max(1, os.cpu_count() or 1)
+
+
+class LocalMapper:
+    """Tasks on ``n_jobs`` threads of this process, each with single-threaded BLAS."""
+
+    def __init__(self, n_jobs: int | None = None):
+        self.n_jobs = max(1, int(n_jobs or default_jobs()))
+
+    def share(self, x):
+        return x
+
+    def blocks_of(self, X: np.ndarray, starts=None) -> "RowBlocks":
+        """Frames as row blocks that never cross ``starts`` (clip starts); here, views of ``X``."""
+        return X if isinstance(X, RowBlocks) else RowBlocks.of(np.asarray(X), starts=starts)
+
+    def gather(self, x):
+        """A shared or returned value, here (the identity; on a cluster it fetches it)."""
+        return x
+
+    def map(self, fn, items, **shared) -> list:
+        from threadpoolctl import threadpool_limits
+
+        items = list(items)
+        if self.n_jobs == 1 or len(items) <= 1:
+            with threadpool_limits(1):
+                return [fn(it, **shared) for it in items]
+        with threadpool_limits(1), ThreadPoolExecutor(self.n_jobs) as pool:
+            return list(pool.map(lambda it: fn(it, **shared), items))
+
+
+class RowBlocks:
+    """Frames as consecutive row blocks: ``blocks`` (arrays here, or handles a mapper resolves),
+    ``rows`` (frames per block) and ``n_features``."""
+
+    def __init__(self, blocks: list, rows: list[int], n_features: int):
+        if len(blocks) != len(rows):
+            raise ValueError("one row count per block is needed")
+        self.blocks, self.rows, self.n_features = list(blocks), [int(r) for r in rows], int(n_features)
+
+    @property
+    def n_rows(self) -> int:
+        return int(sum(self.rows))
+
+    @classmethod
+    def of(cls, X: np.ndarray, block_rows: int = BLOCK_ROWS, starts=None) -> "RowBlocks":
+        """``X`` cut into blocks of at most ``block_rows`` rows, never across the given ``starts``."""
+        if X.ndim != 2:
+            raise ValueError(f"frames must be 2-D (n_frames, n_features), got shape {X.shape}")
+        n = len(X)
+        bounds = sorted({0, n, *(int(a) for a in (starts if starts is not None else []) if 0 < a < n)})
+        cuts = [c for a, b in zip(bounds[:-1], bounds[1:]) for c in range(a, b, block_rows)] + [n]
+        return cls([X[a:b] for a, b in zip(cuts[:-1], cuts[1:])], [b - a for a, b in zip(cuts[:-1], cuts[1:])],
+                   X.shape[1])

@@ -1,0 +1,56 @@
+"""A fit on a Dask LocalCluster gives the same model as the serial fit (same seed)."""
+import numpy as np
+import pytest
+
+distributed = pytest.importorskip("distributed", reason="dask.distributed is not installed")
+
+from mimic import MotionModel  # noqa: E402
+from mimic.demo import demo_frames, demo_paths  # noqa: E402
+from mimic.modelfile import ARRAYS  # noqa: E402
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def client():
+    from mimic.distributed import connect
+
+    c = connect("local:2")
+    yield c
+    cluster = c.cluster
+    c.close()
+    cluster.close()
+
+
+def same_model(a: MotionModel, b: MotionModel) -> None:
+    for spec in ARRAYS:
+        x, y = a, b
+        for part in spec.attr.split("."):
+            x, y = getattr(x, part), getattr(y, part)
+        if x is None or y is None:
+            assert x is None and y is None, spec.key
+            continue
+        np.testing.assert_array_equal(np.asarray(x), np.asarray(y), err_msg=spec.key)
+    assert a.segmentation_.theta == b.segmentation_.theta
+    assert a.segmentation_.report["tries"] == b.segmentation_.report["tries"]
+
+
+def test_bundled_walks_on_a_local_cluster_equal_the_serial_fit(client):
+    fs = demo_frames()
+    serial = MotionModel(seed=3).fit(fs)
+    on_dask = MotionModel(seed=3).fit(fs, client=client)
+    same_model(serial, on_dask)
+    t1 = serial.synthesize(20, [(5.0, "joy")], seed=1)
+    t2 = on_dask.synthesize(20, [(5.0, "joy")], seed=1)
+    np.testing.assert_array_equal(t1.pos, t2.pos)
+
+
+def test_workers_read_their_own_files(client):
+    from mimic.distributed import read_inputs
+
+    paths, labels = demo_paths()
+    fs = read_inputs(paths, client, labels_csv=labels)
+    local = demo_frames()
+    assert fs.n_frames == local.n_frames and fs.label_names == local.label_names
+    np.testing.assert_array_equal(fs.labels, local.labels)
+    same_model(MotionModel(seed=2).fit(local), MotionModel(seed=2).fit(fs, client=client))
