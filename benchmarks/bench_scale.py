@@ -1,6 +1,7 @@
-"""Fit cost and peak memory at 10k, 100k and 1M frames.
+"""Fit cost, peak memory and the per-stage profile from 3k to 1M frames, serially and on Dask.
 
-Run:  python benchmarks/bench_scale.py [--sizes 10000 100000 1000000] [--noise 0.02]
+Run:  python benchmarks/bench_scale.py [--sizes 3324 10000 30000 100000 300000 1000000]
+                                      [--noise 0.02] [--dask local:2] [--dask-sizes 1000000]
 
 Data: the features of the five bundled CMU walks, reduced to their first 30
 principal components (30-dim real features, the paper's mocap d), tiled
@@ -10,16 +11,19 @@ walk is its own clip, the last one is cut at N) and the labels.  The frame
 set has no render payload (format "none"), so only the model is measured.
 
 Each size is fitted in a fresh subprocess with the default parameters
-(automatic Nc and θ; k-medoids is sampled (CLARA) beyond 5000 frames and
-all distances are blocked).  Wall time per stage comes from the fit's
-progress messages; peak memory is the child's VmHWM (peak resident set,
-read from /proc/self/status at the end of the child), which includes the
-input features themselves.  Baseline RSS before the fit is also printed.
-Targets: 1M frames in ≤ 5 min and ≤ 4 GB peak.
+(automatic Nc and θ, exact pose PDF).  Wall time per stage comes from the
+fit's progress messages; peak memory is the child's VmHWM (peak resident
+set, read from /proc/self/status at the end of the child), which includes
+the input features themselves.  With ``--dask`` the sizes in
+``--dask-sizes`` are fitted again on that cluster (workers' memory is not
+included) and the two models are compared array by array.
+Targets: ≤ 0.5 s for the walks (3,324 frames), ≤ 2 s at 10k, ≤ 10 s at 100k,
+≤ 60 s and ≤ 2 GB at 1M; ≤ 10× per 10× frames above 10k.
 """
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import os
 import platform
@@ -30,6 +34,10 @@ from importlib import resources
 from pathlib import Path
 
 import numpy as np
+
+STAGES = (("PCA", "PCA pose space"), ("k-medoids", "k-medoids"), ("assignment", "assignment to medoids"),
+          ("θ search", "θ search"), ("waypoints", "waypoints"), ("PDF", "pose-space PDF"),
+          ("graph + tables", "transition matrix"), ("graph + tables", "planner tables"))
 
 
 def _status_kb(key: str) -> int:
@@ -46,12 +54,17 @@ def build_frameset(n: int, noise: float, seed: int = 0, dims: int = 30):
     from mimic.formats import read_inputs
 
     root = Path(str(resources.files("mimic") / "data" / "cmu"))
-    files = sorted(root.glob("*.bvh"))
+    files = [root / f for f in ("142_02.bvh", "142_03.bvh", "142_08.bvh", "142_09.bvh", "142_11.bvh")]
     fs = read_inputs(files, labels_csv=root / "labels.csv")
     X = fs.features.astype(np.float64)
     X -= X.mean(axis=0)
     _, _, Vt = np.linalg.svd(X, full_matrices=False)
     F0 = (X @ Vt[:dims].T).astype(np.float32)
+    if n == fs.n_frames:
+        F, labels = F0, fs.labels
+        starts, stops, names = list(fs.clip_starts), list(fs.clip_stops), list(fs.clip_names)
+        return FrameSet(features=F, fps=fs.fps, clip_starts=starts, clip_stops=stops, clip_names=names,
+                        labels=labels, label_names=fs.label_names, format="none"), fs.n_frames
     sd = F0.std(axis=0)
     rng = np.random.default_rng(seed)
     reps = int(np.ceil(n / fs.n_frames))
@@ -74,79 +87,108 @@ def build_frameset(n: int, noise: float, seed: int = 0, dims: int = 30):
                     labels=labels, label_names=fs.label_names, format="none"), fs.n_frames
 
 
-def child(n: int, noise: float) -> None:
+def _digest(model) -> str:
+    from mimic.modelfile import ARRAYS
+
+    h = hashlib.sha256()
+    for spec in ARRAYS:
+        v = model
+        for part in spec.attr.split("."):
+            v = getattr(v, part)
+        if v is not None:
+            h.update(np.ascontiguousarray(v).tobytes())
+    return h.hexdigest()[:16]
+
+
+def child(n: int, noise: float, dask: str | None) -> None:
     from mimic import MotionModel
 
     t0 = time.perf_counter()
     fs, n0 = build_frameset(n, noise)
     t_build = time.perf_counter() - t0
+    client = None
+    if dask:
+        from mimic.distributed import connect
+
+        client = connect(dask)
     rss0 = _status_kb("VmRSS")
     marks = []
 
     def progress(msg):
         marks.append((time.perf_counter(), msg))
-        print(f"  [N={n}] {marks[-1][0] - t1:7.1f} s  {msg}", file=sys.stderr, flush=True)
 
     t1 = time.perf_counter()
-    model = MotionModel().fit(fs, progress=progress)
+    model = MotionModel().fit(fs, progress=progress, client=client)
     t_fit = time.perf_counter() - t1
     marks.append((time.perf_counter(), "end"))
     stages: dict[str, float] = {}
     for (ta, ma), (tb, _) in zip(marks[:-1], marks[1:]):
-        key = ("k-medoids" if ma.startswith("k-medoids") else
-               "cut points + θ search + waypoints" if ma.startswith("cut points") else ma)
+        key = next((name for name, prefix in STAGES if ma.startswith(prefix)), ma)
         stages[key] = stages.get(key, 0.0) + (tb - ta)
     i = model.info()
     print(json.dumps({
         "n": n, "source_frames": n0, "clips": fs.n_clips, "build_s": t_build, "fit_s": t_fit, "stages": stages,
-        "rss_before_fit_mb": rss0 / 1024, "peak_rss_mb": _status_kb("VmHWM") / 1024,
+        "rss_before_fit_mb": rss0 / 1024, "peak_rss_mb": _status_kb("VmHWM") / 1024, "digest": _digest(model),
         "medoids": i["medoids"], "theta": i["theta"], "cut_points": i["cut_points"], "clusters": i["clusters"],
-        "pose_space_dims": i["pose_space_dims"], "k_medoids": i["segmentation"]["k_medoids"],
-        "tries": i["segmentation"]["tries"],
+        "pose_space_dims": i["pose_space_dims"], "k_medoids": i["segmentation"]["k_medoids"], "dask": dask,
     }))
+    if client is not None:
+        cluster = client.cluster
+        client.close()
+        cluster.close()
+
+
+def run(n: int, noise: float, dask: str | None, verbose: bool):
+    args = [sys.executable, __file__, "--child", str(n), "--noise", str(noise)] + (["--dask", dask] if dask else [])
+    r = subprocess.run(args, stdout=subprocess.PIPE, stderr=None if verbose else subprocess.PIPE, text=True)
+    if r.returncode != 0:
+        print(f"N={n}{' on ' + dask if dask else ''}: failed (exit {r.returncode})\n{(r.stderr or '')[-3000:]}")
+        return None
+    return json.loads(r.stdout.strip().splitlines()[-1])
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--sizes", type=int, nargs="+", default=[10_000, 100_000, 1_000_000])
+    ap.add_argument("--sizes", type=int, nargs="+", default=[3324, 10_000, 30_000, 100_000, 300_000, 1_000_000])
     ap.add_argument("--noise", type=float, default=0.02)
-    ap.add_argument("--verbose", action="store_true", help="show each stage as it starts")
+    ap.add_argument("--dask", default=None, help="also fit on this cluster (e.g. local:2)")
+    ap.add_argument("--dask-sizes", type=int, nargs="+", default=[1_000_000])
+    ap.add_argument("--verbose", action="store_true")
     ap.add_argument("--child", type=int, default=None, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.child is not None:
-        child(args.child, args.noise)
+        child(args.child, args.noise, args.dask)
         return
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, python {platform.python_version()}, "
           f"numpy {np.__version__}")
     print(f"30-dim features of the bundled walks, tiled with noise {args.noise:g} × per-dim std; default parameters "
-          f"(auto Nc, auto θ); one subprocess per size")
+          f"(auto Nc, auto θ, exact PDF); one subprocess per fit")
     rows = []
     for n in args.sizes:
-        r = subprocess.run([sys.executable, __file__, "--child", str(n), "--noise", str(args.noise)],
-                           stdout=subprocess.PIPE, stderr=None if args.verbose else subprocess.PIPE, text=True)
-        if r.returncode != 0:
-            print(f"N={n}: failed (exit {r.returncode})\n{(r.stderr or '')[-3000:]}")
+        d = run(n, args.noise, None, args.verbose)
+        if d is None:
             continue
-        d = json.loads(r.stdout.strip().splitlines()[-1])
         rows.append(d)
-        st = ", ".join(f"{k} {v:.1f} s" for k, v in d["stages"].items())
-        print(f"N={n:>9,}: fit {d['fit_s']:7.1f} s, peak RSS {d['peak_rss_mb']:7.0f} MB "
-              f"(before fit {d['rss_before_fit_mb']:.0f} MB); Nc {d['medoids']}, θ {d['theta']:.3g}, "
-              f"{d['cut_points']} cut points, {d['clusters']} clusters, d' = {d['pose_space_dims']}, "
-              f"{d['k_medoids']}\n              stages: {st}", flush=True)
+        st = ", ".join(f"{k} {v:.2f}" for k, v in d["stages"].items())
+        print(f"N={n:>9,}: fit {d['fit_s']:7.2f} s, peak RSS {d['peak_rss_mb']:6.0f} MB; Nc {d['medoids']}, "
+              f"θ {d['theta']:.3g}, {d['cut_points']} cut points, {d['clusters']} clusters; {d['k_medoids']}\n"
+              f"              stages (s): {st}", flush=True)
+        if args.dask and n in args.dask_sizes:
+            e = run(n, args.noise, args.dask, args.verbose)
+            if e is not None:
+                st = ", ".join(f"{k} {v:.2f}" for k, v in e["stages"].items())
+                print(f"   on {args.dask}: fit {e['fit_s']:7.2f} s ({e['fit_s'] / d['fit_s']:.2f}× serial), client peak "
+                      f"RSS {e['peak_rss_mb']:.0f} MB; same model as serial: {e['digest'] == d['digest']}\n"
+                      f"              stages (s): {st}", flush=True)
     print()
-    print(f"{'N':>10} {'fit s':>8} {'x per 10x':>10} {'peak MB':>8} {'x per 10x':>10}")
+    print(f"{'N':>10} {'fit s':>8} {'growth':>8} {'peak MB':>8}")
     for k, d in enumerate(rows):
-        if k and rows[k - 1]["n"] * 10 == d["n"]:
-            gt = f"{d['fit_s'] / rows[k - 1]['fit_s']:.1f}"
-            gm = f"{d['peak_rss_mb'] / rows[k - 1]['peak_rss_mb']:.1f}"
-        else:
-            gt = gm = "—"
-        print(f"{d['n']:>10,} {d['fit_s']:>8.1f} {gt:>10} {d['peak_rss_mb']:>8.0f} {gm:>10}")
-    big = [d for d in rows if d["n"] >= 1_000_000]
-    for d in big:
-        print(f"target at N={d['n']:,}: ≤ 300 s and ≤ 4096 MB -> measured {d['fit_s']:.0f} s, {d['peak_rss_mb']:.0f} MB "
-              f"({'met' if d['fit_s'] <= 300 and d['peak_rss_mb'] <= 4096 else 'MISSED'})")
+        g = "—"
+        prev = [r for r in rows[:k] if r["n"] >= 10_000 and d["n"] >= 10 * r["n"] * 0.99]
+        if prev and d["n"] > 10_000:
+            r = max(prev, key=lambda r: r["n"])
+            g = f"{(d['fit_s'] / r['fit_s']) / (d['n'] / r['n']) * 10:.1f}×/10×"
+        print(f"{d['n']:>10,} {d['fit_s']:>8.2f} {g:>8} {d['peak_rss_mb']:>8.0f}")
 
 
 if __name__ == "__main__":

@@ -115,10 +115,11 @@ def fit(inputs: List[Path] = typer.Argument(..., help="Input files (BVH, C3D ...
         size: Optional[str] = typer.Option(None, "--size", help="Video only: resize frames to WIDTHxHEIGHT (e.g. 185x140)."),
         auto_labels: Optional[str] = typer.Option(None, "--auto-labels", help="Video only: label frames by lean, "
                                                   "sector:N or brightness:N (mimic.inputs.quantise)."),
+        dask: Optional[str] = typer.Option(None, "--dask", help="Fit on a Dask cluster: local, local:N (N worker "
+                                           "processes) or a scheduler address (tcp://host:8786); the workers read "
+                                           "the inputs from shared storage (docs/scale.md)."),
         quiet: bool = typer.Option(False, "-q", "--quiet", help="Print nothing but errors.")):
     """Fit a motion model to recorded motion."""
-    from .formats.registry import read_inputs
-    from .model import MotionModel
     from .params import validate
 
     if output.suffix.lower() != ".npz":
@@ -127,6 +128,27 @@ def fit(inputs: List[Path] = typer.Argument(..., help="Input files (BVH, C3D ...
         raise MimicError(f"--fps must be positive, got {fps}")
     params = validate(dict(energy=energy, alpha=alpha, pdf_tolerance=pdf_tolerance, medoids=medoids, theta=theta,
                            lookahead=lookahead, seed=seed, velocity_weight=velocity_weight, blend_s=blend), cli=True)
+    client = None
+    if dask is not None:
+        if audio:
+            raise MimicError("--dask and --audio cannot be combined yet: fit face models on one machine")
+        from .distributed import connect
+
+        client = connect(dask)
+    try:
+        _fit(inputs, output, fps, labels, audio, points, audio_classes, size, auto_labels, seed, params, client, quiet)
+    finally:
+        if client is not None:
+            cluster = getattr(client, "cluster", None)
+            client.close()
+            if cluster is not None:
+                cluster.close()
+
+
+def _fit(inputs, output, fps, labels, audio, points, audio_classes, size, auto_labels, seed, params, client, quiet):
+    from .formats.registry import read_inputs
+    from .model import MotionModel
+
     with _Progress(quiet) as prog:
         prog("reading inputs")
         vopts = _video_options(inputs, size, auto_labels, labels)
@@ -140,8 +162,14 @@ def fit(inputs: List[Path] = typer.Argument(..., help="Input files (BVH, C3D ...
                 from .formats.registry import adapter_for_path
                 if any(adapter_for_path(p).name != "landmarks" for p in inputs):
                     raise MimicError("--points applies to landmark inputs only")
-            fs = read_inputs(inputs, fps=fps, labels_csv=labels, **({"points": points} if points else {}), **vopts)
-        model = MotionModel(**params).fit(fs, progress=prog)
+            opts = dict(fps=fps, labels_csv=labels, **({"points": points} if points else {}), **vopts)
+            if client is not None:
+                from .distributed import read_inputs as read_on_workers
+
+                fs = read_on_workers(inputs, client, **opts)
+            else:
+                fs = read_inputs(inputs, **opts)
+        model = MotionModel(**params).fit(fs, progress=prog, client=client)
         model.save(output)
     if not quiet:
         print(_summary(model))

@@ -5,26 +5,26 @@ standard deviation of pose-space dimension j (``√λ_j`` for a PCA axis).  In
 the whitened space ``w = y / (α σ)`` every kernel is the unit Gaussian, so
 ``log P(q) = log Σ_i exp(-‖w(q) − w_i‖² / 2) + log_norm − log N``.
 
-Two ways to evaluate it, both in float64 and in log space:
+Both ways of evaluating it below work in float64 and in log space, and
+both leave a kernel out only when it provably cannot matter.  Let ``d₁`` be
+a query's distance to its nearest kernel.  A kernel farther than
+``R = √(d₁² + 2τ)`` adds less than ``e^{-τ}`` times the nearest kernel's
+term, so all of them together change ``log P`` by at most
+``bound = log(1 + N e^{-τ})``.  ``τ`` comes from the tolerance:
+``tolerance = 0`` gives ``τ = log N + 37``: what is left out is below
+``e⁻³⁷ ≈ 8.5·10⁻¹⁷`` of the result, under float64 rounding, so the result is
+the exact sum to float64 precision; ``tolerance = ε > 0`` gives
+``bound = ε`` nats.
 
 **Exact** (:meth:`PoseDensity.log_pdf_exact`): squared distances to every
 kernel by blocked BLAS (``‖q‖² + ‖w‖² − 2 q·w``, blocks sized by memory),
-then a log-sum-exp per query whose terms more than 60 nats below the
-largest are clipped there (not left to underflow into subnormals, which
-costs about 40× per term): their total is below ``N e⁻⁶⁰`` of the result,
-far under float64 rounding for any N this library handles.
+then a log-sum-exp per query over the terms within ``2τ`` of the largest
+(the others are not exponentiated at all: they would underflow towards
+subnormals, which costs about 40× per term).
 
 **Pruned** (:meth:`PoseDensity.log_pdf`, the default path): queries come in
 groups (for P′ at the cut points: the cut-point clusters, whose points lie
-near their medoid).  Let ``d₁`` be a query's distance to its nearest kernel.
-Every kernel farther than ``R = √(d₁² + 2τ)`` adds at most ``e^{-R²/2}``,
-and all of them together at most ``N e^{-τ}`` times the nearest kernel's
-term, so leaving them out changes ``log P`` by at most
-``bound = log(1 + N e^{-τ})``.  ``τ`` is chosen from the tolerance:
-``tolerance = 0`` gives ``τ = log N + 37``: what is left out is below
-``e⁻³⁷ ≈ 8.5·10⁻¹⁷`` of the result, under float64 rounding, so the result is
-the exact sum to float64 precision;
-``tolerance = ε > 0`` gives ``bound = ε`` nats.  For a group with centre
+near their medoid).  For a group with centre
 ``c`` and radius ``ρ`` (every query within ``ρ`` of ``c``) only kernels
 within ``ρ + r`` of ``c`` can be within ``r`` of a query, so distances to
 the centre select the candidates once per group, and each query's result
@@ -49,23 +49,11 @@ import numpy as np
 from .errors import MimicError
 from .ops.parallel import LocalMapper
 
-__all__ = ["PoseDensity", "CLIP_NATS"]
+__all__ = ["PoseDensity", "EXACT_NATS"]
 
-#: Log-sum-exp terms this many nats below the largest are clipped there (e^-60 ≈ 9e-27).
-CLIP_NATS = 60.0
 #: With tolerance 0, far kernels are dropped only below N e^-37 of the result: under float64 rounding.
 EXACT_NATS = 37.0
 _BLOCK_BYTES = 64 << 20            # working memory of one block of squared distances
-
-
-def _lse_rows(d2: np.ndarray) -> np.ndarray:
-    """``log Σ_j exp(-d2[i, j] / 2)`` per row, terms below the largest by CLIP_NATS clipped (in place)."""
-    m = d2.min(axis=1, keepdims=True)
-    np.subtract(m, d2, out=d2)
-    d2 *= 0.5
-    np.maximum(d2, -CLIP_NATS, out=d2)
-    np.exp(d2, out=d2)
-    return np.log(d2.sum(axis=1)) - 0.5 * m[:, 0]
 
 
 class PoseDensity:
@@ -220,23 +208,41 @@ def _rows(width: int) -> int:
     return max(1, min(4096, _BLOCK_BYTES // (8 * max(width, 1))))
 
 
-def _sq_dists(Qw: np.ndarray, K: np.ndarray, sqk: np.ndarray) -> np.ndarray:
+def _lse_block(Qw: np.ndarray, K: np.ndarray, sqk: np.ndarray, tau: float, index=None, cols=None,
+               group=None, window: int = -1) -> tuple[np.ndarray, np.ndarray]:
+    """``(log Σ_j exp(-‖q - k_j‖²/2), min_j ‖q - k_j‖²)`` for a block of whitened queries.
+
+    Squared distances by one float64 product (``‖q‖² + ‖k‖² − 2 q·k``); only
+    the terms within ``2τ`` of a row's smallest squared distance are
+    exponentiated (the rest would underflow towards subnormals, which costs
+    about 40× per term): a term left out is below ``e^-τ`` of the largest,
+    so all of them together below ``N e^-τ`` of the result (``τ`` as in the
+    module docstring).  Kernels of a query's own pass (``index``, ``cols``,
+    ``group``, ``window``) are left out.
+    """
     d2 = Qw @ K.T
     d2 *= -2.0
     d2 += np.einsum("ij,ij->i", Qw, Qw)[:, None]
     d2 += sqk[None, :]
-    np.maximum(d2, 0.0, out=d2)
-    return d2
+    if index is not None:
+        _exclude(d2, index, cols, group, window)
+    m = d2.min(axis=1)
+    np.maximum(m, 0.0, out=m)
+    thr = m + 2.0 * tau
+    thr[~np.isfinite(thr)] = -1.0                   # every kernel of the row was left out
+    rows, hit = np.nonzero(d2 <= thr[:, None])
+    w = np.exp(-0.5 * (np.maximum(d2[rows, hit], 0.0) - m[rows]))
+    with np.errstate(divide="ignore"):
+        lse = np.log(np.bincount(rows, weights=w, minlength=len(Qw))) - 0.5 * m
+    return lse, m
 
 
 def _exact_task(item, kernels, group, window) -> np.ndarray:
-    """Log-sum-exp over every kernel for one block of whitened queries."""
+    """Log-sum-exp over every kernel for one block of whitened queries (exact: τ = log N + 37)."""
     Qw, index = item
     white, sq = kernels
-    d2 = _sq_dists(Qw, white, sq)
-    if index is not None:
-        _exclude(d2, index, np.arange(len(white)), group, window)
-    return _lse_rows(d2)
+    tau = math.log(len(white)) + EXACT_NATS
+    return _lse_block(Qw, white, sq, tau, index, np.arange(len(white)), group, window)[0]
 
 
 def _candidates_task(a: int, kernels, centres: np.ndarray, lim2: np.ndarray, step: int) -> list[np.ndarray]:
@@ -284,12 +290,10 @@ def _group_task(item, kernels, n_kernels: int, reach: float, tau: float, group, 
         Kc, sqc = K[cols], sqk[cols]
         for a in range(0, rows_all.size, step):
             rows = rows_all[a:a + step]
-            d2 = _sq_dists(Qw[rows], Kc, sqc)
-            if index is not None:
-                _exclude(d2, index[rows], cands[cols], group, window)
-            good = every | (np.sqrt(d2.min(axis=1) + 2.0 * tau) <= reach)
-            if good.any():
-                values[rows[good]] = _lse_rows(d2[good])
+            lse, d1 = _lse_block(Qw[rows], Kc, sqc, tau, None if index is None else index[rows],
+                                 cands[cols], group, window)
+            good = every | (np.sqrt(d1 + 2.0 * tau) <= reach)
+            values[rows[good]] = lse[good]
             ok[rows] = good
     return values, ok
 

@@ -396,8 +396,10 @@ def segment(Z: np.ndarray, clip_starts: np.ndarray, clip_stops: np.ndarray, labe
     tries = []
     for k, med in zip(ks, all_medoids):
         if progress:
-            progress(f"cut points for Nc={k}")
+            progress(f"assignment to medoids, Nc={k}")
         near_idx, near_dist = _nearest(Z, Z[med], mapper, Z_shared)
+        if progress:
+            progress(f"θ search for Nc={k}")
 
         def evaluate(th):
             th_abs = th * scale
