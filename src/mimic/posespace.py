@@ -26,6 +26,8 @@ from .ops.parallel import BLOCK_ROWS as _BLOCK_ROWS
 from .ops.parallel import LocalMapper
 
 _COVARIANCE_MAX_DIM = 4096
+#: Power iterations of the out-of-core randomized solver (each is two passes over the frames).
+POWER_ITERATIONS = 2
 _GRAM_MAX_ROWS = 8192
 _BLOCK_COLS = 4096
 
@@ -85,19 +87,20 @@ class PoseSpace:
         if solver == "auto":
             solver = ("covariance" if D <= _COVARIANCE_MAX_DIM else
                       "gram" if n <= _GRAM_MAX_ROWS else "randomized")
-        if solver != "covariance" and not isinstance(X, np.ndarray):
-            raise MimicError(f"the {solver} PCA solver needs the frames in memory (use mimic.distributed for "
-                             "wide data on a cluster)")
+        in_memory = isinstance(X, np.ndarray)
+        if solver == "gram" and not in_memory:
+            solver = "randomized"                # the Gram matrix needs every frame at once
         if solver == "covariance":
             C = sum(mapper.map(_centred_gram_task, blocks.blocks, mean=self.mean_))
             lam, V = _eigh_sorted(C / (n - 1))
             total = float(max(lam.sum(), 0.0))
         elif solver == "gram":
             lam, V, total = self._fit_gram(np.asarray(X))
-        else:
-            X = np.asarray(X)
+        elif in_memory:
             total = float(self._total_variance(X))
             lam, V = self._fit_randomized(X, total)
+        else:
+            lam, V, total = self._fit_randomized_blocks(blocks, mapper)
         lam = np.maximum(lam, 0.0)
         if total <= 0:
             raise MimicError("all frames are identical: nothing to model")
@@ -177,6 +180,48 @@ class PoseSpace:
         s[s == 0] = 1
         return lam, V * s
 
+    def _fit_randomized_blocks(self, blocks, mapper) -> tuple[np.ndarray, np.ndarray, float]:
+        """Randomized PCA out of core (Halko, Martinsson & Tropp 2011), one pass over the blocks at a time.
+
+        For frames that do not fit in memory (or live on a cluster): the
+        blocks are read (decoded) once per pass and never held together.
+        The total variance is exact (per-feature sums of squares); a random
+        range of ``k + 20`` columns is refined by ``POWER_ITERATIONS`` power
+        iterations (two passes each), then ``k`` doubles until the kept
+        eigenvalues reach the energy share.  Memory: ``n × (k + 20)`` and
+        ``(k + 20) × D`` float64 matrices.
+        """
+        n, D = blocks.n_rows, blocks.n_features
+        mean = self.mean_
+        sq = np.sum(np.stack(mapper.map(_sum_sq_task, blocks.blocks)), axis=0)
+        total = float(max((sq - n * mean * mean).sum(), 0.0)) / (n - 1)
+        rng = np.random.default_rng(self.random_state)
+        k = min(64, n - 1, D)
+        cuts = np.concatenate([[0], np.cumsum(blocks.rows)])
+        while True:
+            ell = min(k + 20, n, D)
+            Y = np.concatenate(mapper.map(_range_task, blocks.blocks, mean=mean,
+                                          omega=rng.standard_normal((D, ell)).astype(np.float32)))
+            for _ in range(POWER_ITERATIONS):
+                Q = np.linalg.qr(Y)[0]
+                parts = [Q[a:b] for a, b in zip(cuts[:-1], cuts[1:])]
+                W = sum(mapper.map(_back_task, list(zip(blocks.blocks, parts)), mean=mean))   # Xcᵀ Q: D × ℓ
+                Qw = np.linalg.qr(W)[0]
+                Y = np.concatenate(mapper.map(_range_task, blocks.blocks, mean=mean, omega=Qw.astype(np.float32)))
+            Q = np.linalg.qr(Y)[0]
+            parts = [Q[a:b] for a, b in zip(cuts[:-1], cuts[1:])]
+            B = sum(mapper.map(_back_task, list(zip(blocks.blocks, parts)), mean=mean)).T          # Qᵀ Xc: ℓ × D
+            _, S, Vt = np.linalg.svd(B, full_matrices=False)
+            lam = (S[:k] ** 2) / (n - 1)
+            if lam.sum() >= float(self.energy) * total - 1e-9 * total or k >= min(n - 1, D) \
+                    or (self.max_components and k >= self.max_components):
+                break
+            k = min(2 * k, n - 1, D)
+        V = Vt[:k].T
+        s = np.sign(V[np.abs(V).argmax(axis=0), np.arange(V.shape[1])])
+        s[s == 0] = 1
+        return lam, V * s, total
+
     # -- projection --------------------------------------------------------
     def _check(self) -> None:
         if not hasattr(self, "components_"):
@@ -204,6 +249,25 @@ def _sum_task(block) -> np.ndarray:
 def _centred_gram_task(block, mean: np.ndarray) -> np.ndarray:
     B = np.asarray(block, dtype=np.float64) - mean
     return B.T @ B
+
+
+def _sum_sq_task(block) -> np.ndarray:
+    B = np.asarray(block)
+    return np.einsum("ij,ij->j", B, B, dtype=np.float64)
+
+
+def _range_task(block, mean: np.ndarray, omega: np.ndarray) -> np.ndarray:
+    """``(X_b − μ) Ω`` for one block (float32 products, float64 result)."""
+    B = np.asarray(block, dtype=np.float32)
+    return (B @ omega - mean.astype(np.float32) @ omega).astype(np.float64)
+
+
+def _back_task(item, mean: np.ndarray) -> np.ndarray:
+    """``(X_b − μ)ᵀ Q_b`` for one block and its rows of ``Q`` (D × ℓ, float64)."""
+    block, Qb = item
+    B = np.asarray(block, dtype=np.float32)
+    Q32 = Qb.astype(np.float32)
+    return (B.T @ Q32).astype(np.float64) - np.outer(mean, Qb.sum(axis=0))
 
 
 def _project_task(block, mean: np.ndarray, components: np.ndarray) -> np.ndarray:
