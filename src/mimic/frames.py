@@ -108,7 +108,7 @@ class FrameSet:
         The name is the file's stem; every frame is labelled with it unless
         ``labels`` and ``label_names`` are given.
         """
-        n = len(features)
+        n = features.n_rows if isinstance(features, RowBlocks) else len(features)
         if labels is None:
             labels, label_names = np.zeros(n, dtype=np.int32), [name]
         return cls(features=features, fps=fps, clip_starts=[0], clip_stops=[n], clip_names=[name],

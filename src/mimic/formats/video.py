@@ -512,3 +512,82 @@ class VideoAdapter(FormatAdapter):
                 write_mp4(tmp, compose_frames(frames, timeline), timeline.fps, We, He, crf=crf, preset=preset,
                            threads=threads, on_frame=on_frame)
                 commit()
+
+
+# -- frames that stay on disk ----------------------------------------------------------------
+class VideoClip:
+    """One video file read with fixed options, decoded only when asked (picklable: a cluster's workers
+    decode their own clips).
+
+    ``np.asarray(clip)`` gives the analysis features of every frame (float32,
+    RGB/255, as :func:`frames_to_features`); :meth:`frames` the uint8 frames.
+    Decoding runs :func:`read_video_frames` with the same options as an eager
+    read, so the frames are the same bits.
+    """
+
+    def __init__(self, path, size=None, fps: float | None = None, n_frames: int | None = None):
+        self.path, self.size, self.fps, self.n_frames = str(path), parse_size(size), _check_fps(fps), n_frames
+
+    def frames(self) -> np.ndarray:
+        frames, _, _ = read_video_frames(self.path, size=self.size, fps=self.fps)
+        if self.n_frames is not None and len(frames) != self.n_frames:
+            raise MimicError(f"{self.path}: decodes to {len(frames)} frames now, {self.n_frames} when it was read")
+        return frames
+
+    def __array__(self, dtype=None, copy=None):
+        out = frames_to_features(self.frames())
+        return out if dtype is None else out.astype(dtype, copy=False)
+
+
+class LazyFrames:
+    """The uint8 frames of several :class:`VideoClip` s as one indexable (n, H, W, 3) sequence.
+
+    A frame's clip is decoded when first needed; the last ``keep`` clips
+    stay decoded (rendering a timeline touches a few clips at a time).
+    """
+
+    dtype = np.dtype(np.uint8)
+    ndim = 4
+
+    def __init__(self, clips: list[VideoClip], height: int, width: int, keep: int = 2):
+        self.clips = list(clips)
+        self.starts = np.concatenate([[0], np.cumsum([c.n_frames for c in self.clips])]).astype(np.int64)
+        self.shape = (int(self.starts[-1]), int(height), int(width), 3)
+        self.keep = int(keep)
+        self._cache: dict[int, np.ndarray] = {}
+
+    def __len__(self) -> int:
+        return self.shape[0]
+
+    def __getitem__(self, i):
+        i = int(i)
+        if not 0 <= i < len(self):
+            raise IndexError(i)
+        c = int(np.searchsorted(self.starts, i, side="right") - 1)
+        if c not in self._cache:
+            while len(self._cache) >= self.keep:
+                self._cache.pop(next(iter(self._cache)))
+            self._cache[c] = self.clips[c].frames()
+        return self._cache[c][i - self.starts[c]]
+
+
+def read_video_lazily(path, size=None, fps: float | None = None) -> FrameSet:
+    """A video file as a single-clip FrameSet whose frames stay in the file.
+
+    The file is decoded once to count its frames (and check it); the
+    features are a one-block :class:`~mimic.ops.parallel.RowBlocks` of a
+    :class:`VideoClip` and the source payload a :class:`LazyFrames`, so
+    neither holds the frames.  For fits over more video than fits in memory
+    (docs/scale.md).
+    """
+    from ..ops.parallel import RowBlocks
+
+    path = Path(path)
+    frames, out_fps, meta = read_video_frames(path, size=size, fps=fps)
+    n, H, W = frames.shape[:3]
+    del frames
+    clip = VideoClip(path, size=size, fps=fps, n_frames=n)
+    meta.update({"kind": "video", "file": path.name, "width": int(W), "height": int(H), "fps": float(out_fps),
+                 "auto_labels": None, "features": "RGB/255 float32, row-major (y, x, channel)", "lazy": True})
+    return FrameSet.single_clip(RowBlocks([clip], [n], H * W * 3), float(out_fps), path.stem, "video",
+                                {"frames": LazyFrames([clip], H, W)}, meta)
