@@ -131,6 +131,7 @@ def child(n: int, noise: float, dask: str | None) -> None:
         "rss_before_fit_mb": rss0 / 1024, "peak_rss_mb": _status_kb("VmHWM") / 1024, "digest": _digest(model),
         "medoids": i["medoids"], "theta": i["theta"], "cut_points": i["cut_points"], "clusters": i["clusters"],
         "pose_space_dims": i["pose_space_dims"], "k_medoids": i["segmentation"]["k_medoids"], "dask": dask,
+        "traffic_mb": {k: v / 2 ** 20 for k, v in (model.fit_traffic_ or {}).items()},
     }))
     if client is not None:
         cluster = client.cluster
@@ -178,7 +179,8 @@ def main() -> None:
             if e is not None:
                 st = ", ".join(f"{k} {v:.2f}" for k, v in e["stages"].items())
                 print(f"   on {args.dask}: fit {e['fit_s']:7.2f} s ({e['fit_s'] / d['fit_s']:.2f}× serial), client peak "
-                      f"RSS {e['peak_rss_mb']:.0f} MB; same model as serial: {e['digest'] == d['digest']}\n"
+                      f"RSS {e['peak_rss_mb']:.0f} MB; same model as serial: {e['digest'] == d['digest']}; client sent "
+                      f"{e['traffic_mb']['sent']:.0f} MB, received {e['traffic_mb']['received']:.0f} MB\n"
                       f"              stages (s): {st}", flush=True)
     print()
     print(f"{'N':>10} {'fit s':>8} {'growth':>8} {'peak MB':>8}")

@@ -68,12 +68,25 @@ def connect(spec: str):
 
 
 class DaskMapper:
-    """The mapper of :mod:`mimic.ops.parallel` on a Dask cluster."""
+    """The mapper of :mod:`mimic.ops.parallel` on a Dask cluster.
+
+    ``traffic`` counts the bytes the client sends (shared arrays once per
+    worker, task arguments) and receives (task results), by
+    ``dask.sizeof``: what moves over the network besides the workers' own
+    reads of their files.
+    """
 
     def __init__(self, client):
         self.client = client
+        self.traffic = {"sent": 0, "received": 0}
+
+    def _size(self, x) -> int:
+        from dask.sizeof import sizeof
+
+        return 0 if type(x).__name__ == "Future" else int(sizeof(x))
 
     def share(self, x):
+        self.traffic["sent"] += self._size(x) * max(1, len(self.client.scheduler_info()["workers"]))
         return self.client.scatter(x, broadcast=True, hash=False)
 
     def gather(self, x):
@@ -83,6 +96,7 @@ class DaskMapper:
         if isinstance(X, RowBlocks):
             return X
         local = RowBlocks.of(np.asarray(X), starts=starts)
+        self.traffic["sent"] += sum(b.nbytes for b in local.blocks)
         futures = self.client.scatter(local.blocks, hash=False)
         return RowBlocks(futures, local.rows, local.n_features)
 
@@ -90,8 +104,14 @@ class DaskMapper:
         items = list(items)
         if not items:
             return []
+        self.traffic["sent"] += sum(self._size(it) for it in items)
+        # arrays given to every task go to each worker once, not once per task
+        shared = {k: (self.share(v) if isinstance(v, np.ndarray) and v.nbytes > 64 << 10 else v)
+                  for k, v in shared.items()}
         futures = self.client.map(fn, items, pure=False, **shared)
-        return self.client.gather(futures)
+        out = self.client.gather(futures)
+        self.traffic["received"] += sum(self._size(r) for r in out)
+        return out
 
 
 # --------------------------------------------------------------------------- reading on the workers

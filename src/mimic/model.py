@@ -135,6 +135,8 @@ class MotionModel:
         self.source_ = dict(fs.source)
         self.source_meta_ = dict(fs.source_meta)
         self._planner = None
+        # bytes the client sent to and received from a cluster's workers (not saved with the model)
+        self.fit_traffic_ = getattr(mapper, "traffic", None)
         say("planner tables")
         self.planner()
         return self
