@@ -138,10 +138,10 @@ class PoseDensity:
         mapper = mapper or LocalMapper()
         tau = self._tau()
         out = np.full(len(Qw), np.nan)
-        _, inv = np.unique(groups, return_inverse=True)
-        level1 = [np.flatnonzero(inv == g) for g in range(inv.max() + 1)] if len(inv) else []
         kern = mapper.share((self.white_, self.sq_))
         reach = math.sqrt(2.0 * tau) * 1.25
+        # wide groups are split first: their candidates are fewer, and the tasks more even
+        level1 = _tight_groups(Qw, groups, reach, min_size=64)
         while level1:
             centres = np.stack([Qw[m].mean(axis=0) for m in level1])
             rho = np.array([_radius(Qw[m], c) for m, c in zip(level1, centres)])
