@@ -167,5 +167,10 @@ def test_waypoints_match_a_brute_force_oracle():
         want = np.where(D[np.arange(4000), near] < WAYPOINT_RADIUS * theta_abs, near, -1)
         want[cut] = np.arange(len(cut))
         np.testing.assert_array_equal(got, want)
+        # the skip of frames far from their medoid is exact: medoids = the centres, cut points within θ of them
+        near = np.linalg.norm(Z[:, None, :].astype(np.float64) - centres[None], axis=2).min(axis=1)
+        inside = near[cut] < theta_abs
+        got2 = _waypoints(Z, cut[inside], theta_abs, cluster, cluster[cut[inside]], near_dist=near)
+        np.testing.assert_array_equal(got2, _waypoints(Z, cut[inside], theta_abs, cluster, cluster[cut[inside]]))
     assert (_waypoints(Z, cut, 0.5, cluster, cluster[cut]) >= 0).sum() == len(cut)   # only the cut points
     assert (_waypoints(Z, cut, 50.0, cluster, cluster[cut]) >= 0).sum() == (cluster >= 0).sum()

@@ -238,7 +238,7 @@ def _cut_points(near_idx: np.ndarray, near_dist: np.ndarray, medoid_cluster: np.
 
 
 def _waypoints(Z: np.ndarray, cut_frames: np.ndarray, theta_abs: float, frame_cluster: np.ndarray,
-               cut_cluster: np.ndarray, mapper=None, Z_shared=None) -> np.ndarray:
+               cut_cluster: np.ndarray, mapper=None, Z_shared=None, near_dist: np.ndarray | None = None) -> np.ndarray:
     """For every frame, the nearest cut point of its own cluster within WAYPOINT_RADIUS·θ (-1: none).
 
     A waypoint lets a commanded stream leave a long subsequence early: the
@@ -247,14 +247,21 @@ def _waypoints(Z: np.ndarray, cut_frames: np.ndarray, theta_abs: float, frame_cl
     ``cut_cluster`` each cut point's.  Cut points stand for themselves.  Each
     cluster's frames are compared with its own cut points in float64 blocks
     (one task per cluster), so the cost is (frames) × (cut points per
-    cluster), not (frames) × (cut points).
+    cluster), not (frames) × (cut points).  With ``near_dist`` (each frame's
+    distance to its nearest medoid) frames at least θ + radius from it are
+    skipped: every cut point lies within θ of its own medoid, and no medoid
+    is nearer to the frame than its nearest, so such a frame is at least
+    the radius away from every cut point.
     """
     mapper = mapper or LocalMapper()
     radius = WAYPOINT_RADIUS * theta_abs
     out = np.full(len(Z), -1, dtype=np.int64)
+    if len(cut_frames) == 0:
+        return out
     order = np.argsort(cut_cluster, kind="stable")
     bounds = np.searchsorted(cut_cluster[order], np.arange(int(cut_cluster.max()) + 2))
-    items = [(np.flatnonzero(frame_cluster == c), order[bounds[c]:bounds[c + 1]])
+    may = frame_cluster >= 0 if near_dist is None else (frame_cluster >= 0) & (near_dist < theta_abs + radius)
+    items = [(np.flatnonzero(may & (frame_cluster == c)), order[bounds[c]:bounds[c + 1]])
              for c in range(len(bounds) - 1) if bounds[c + 1] > bounds[c]]
     shared = Z_shared if Z_shared is not None else mapper.share(Z)
     for (frames, _), (hit, cut) in zip(items, mapper.map(_waypoint_task, items, Z=shared, cut_frames=cut_frames,
@@ -421,7 +428,7 @@ def segment(Z: np.ndarray, clip_starts: np.ndarray, clip_stops: np.ndarray, labe
                       "coverage": round(st["coverage"], 3), "labels_covered": st["labels_covered"],
                       "mean_segment_s": round(float(seg_s), 3),
                       "reach_s": round(float(st.get("reach_frames", np.inf) / fps), 3), "connected": ok})
-        tries[-1]["_cand"] = (k, med, chosen, near_idx)
+        tries[-1]["_cand"] = (k, med, chosen, near_idx, near_dist)
 
     # choose Nc: among the connected tries, trade the distance of the mean subsequence length from
     # the target against θ (small θ = good blends), both in log units; unconnected tries only if none is
@@ -438,7 +445,7 @@ def segment(Z: np.ndarray, clip_starts: np.ndarray, clip_stops: np.ndarray, labe
         pick = max(tries, key=lambda t: (t["labels_covered"], min(t["coverage"], min_coverage), t["cut_points"]))
     for t in tries:
         t["chosen"] = t is pick
-    k, med, (th, mc, cf, cc, cd, st), near_idx = pick["_cand"]
+    k, med, (th, mc, cf, cc, cd, st), near_idx, near_dist = pick["_cand"]
     for t in tries:
         del t["_cand"]
     if len(cf) < 2:
@@ -450,7 +457,7 @@ def segment(Z: np.ndarray, clip_starts: np.ndarray, clip_stops: np.ndarray, labe
               "pruned_clusters": int(mc.max() + 1 - len(reps))}
     if progress:
         progress("waypoints")
-    waypoint = _waypoints(Z, cf, th * scale, lut[mc[near_idx]], cc, mapper, Z_shared)
+    waypoint = _waypoints(Z, cf, th * scale, lut[mc[near_idx]], cc, mapper, Z_shared, near_dist)
     report["waypoints"] = int((waypoint >= 0).sum())
     return Segmentation(medoids=reps, cut_frames=cf, cut_cluster=cc, cut_dist=cd, theta=float(th),
                         waypoint_cut=waypoint,
