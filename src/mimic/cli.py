@@ -120,7 +120,7 @@ def fit(inputs: List[Path] = typer.Argument(..., help="Input files (BVH, C3D ...
         theta: str = _param("theta"),
         alpha: float = _param("alpha"),
         energy: float = _param("energy"),
-        neighbours: int = _param("neighbours"),
+        pdf_tolerance: float = _param("pdf_tolerance"),
         lookahead: int = _param("lookahead"),
         seed: int = _param("seed"),
         labels: Optional[Path] = typer.Option(None, help="CSV file,start_s,end_s,label overriding file-stem labels."),
@@ -134,43 +134,72 @@ def fit(inputs: List[Path] = typer.Argument(..., help="Input files (BVH, C3D ...
         size: Optional[str] = typer.Option(None, "--size", help="Video only: resize frames to WIDTHxHEIGHT (e.g. 185x140)."),
         auto_labels: Optional[str] = typer.Option(None, "--auto-labels", help="Video only: label frames by lean, "
                                                   "sector:N or brightness:N (mimic.inputs.quantise)."),
+        dask: Optional[str] = typer.Option(None, "--dask", help="Fit on a Dask cluster: local, local:N (N worker "
+                                           "processes) or a scheduler address (tcp://host:8786); the workers read "
+                                           "the inputs from shared storage (docs/scale.md)."),
         quiet: bool = typer.Option(False, "-q", "--quiet", help="Print nothing but errors.")):
     """Fit a motion model to recorded motion."""
-    from .formats.registry import read_inputs
-    from .model import MotionModel
     from .params import validate
 
     if output.suffix.lower() != ".npz":
         raise MimicError(f"{output}: model files end in .npz")
     if fps is not None:
         fps = check_option("fps", fps, cli=True)
-    params = validate(dict(energy=energy, alpha=alpha, neighbours=neighbours, medoids=medoids, theta=theta,
+    params = validate(dict(energy=energy, alpha=alpha, pdf_tolerance=pdf_tolerance, medoids=medoids, theta=theta,
                            lookahead=lookahead, seed=seed, velocity_weight=velocity_weight, blend_s=blend), cli=True)
     if audio_classes is not None:
         if not audio:
             raise MimicError("--audio-classes applies with --audio only (the audio classes of a face model)")
         audio_classes = check_option("audio_classes", audio_classes, cli=True)
+    if dask is not None and audio:
+        raise MimicError("--dask and --audio cannot be combined yet: fit face models on one machine")
     with _transaction(*inputs, labels, *audio) as tx, _Progress(quiet) as prog:
         tx.reserve(output)
-        prog("reading inputs")
-        vopts = _video_options(inputs, size, auto_labels, labels)
-        if audio:
-            from .inputs.audio import read_with_audio
-            if labels is not None:
-                raise MimicError("--labels and --audio both set the labels; give one of them")
-            fs = read_with_audio(inputs, audio, fps=fps, points=points,
-                                 n_classes=audio_classes or OPTIONS["audio_classes"].default, seed=seed)
-        else:
-            if points is not None:
-                from .formats.registry import adapter_for_path
-                if any(adapter_for_path(p).name != "landmarks" for p in inputs):
-                    raise MimicError("--points applies to landmark inputs only")
-            fs = read_inputs(inputs, fps=fps, labels_csv=labels, **({"points": points} if points else {}), **vopts)
-        model = MotionModel(**params).fit(fs, progress=prog)
+        client = None
+        if dask is not None:
+            from .distributed import connect
+
+            client = connect(dask)
+        try:
+            model = _fit(inputs, fps, labels, audio, points, audio_classes, size, auto_labels, seed, params, client,
+                         prog)
+        finally:
+            if client is not None:
+                from .distributed import close
+
+                close(client)
         model.save(output)
     if not quiet:
         print(_summary(model))
         print(f"model written to {output}")
+
+
+def _fit(inputs, fps, labels, audio, points, audio_classes, size, auto_labels, seed, params, client, prog):
+    """Read the inputs (on the cluster's workers with a client) and fit the model."""
+    from .formats.registry import read_inputs
+    from .model import MotionModel
+
+    prog("reading inputs")
+    vopts = _video_options(inputs, size, auto_labels, labels)
+    if audio:
+        from .inputs.audio import read_with_audio
+        if labels is not None:
+            raise MimicError("--labels and --audio both set the labels; give one of them")
+        fs = read_with_audio(inputs, audio, fps=fps, points=points,
+                             n_classes=audio_classes or OPTIONS["audio_classes"].default, seed=seed)
+    else:
+        if points is not None:
+            from .formats.registry import adapter_for_path
+            if any(adapter_for_path(p).name != "landmarks" for p in inputs):
+                raise MimicError("--points applies to landmark inputs only")
+        opts = dict(fps=fps, labels_csv=labels, **({"points": points} if points else {}), **vopts)
+        if client is not None:
+            from .distributed import read_inputs as read_on_workers
+
+            fs = read_on_workers(inputs, client, **opts)
+        else:
+            fs = read_inputs(inputs, **opts)
+    return MotionModel(**params).fit(fs, progress=prog, client=client)
 
 
 @app.command()
@@ -244,7 +273,7 @@ def info(model_path: Path = typer.Argument(..., metavar="MODEL"),
     else:
         print(_summary(m))
         i = m.info()
-        print(f"alpha {i['alpha']}, neighbours {i['neighbours']}, lookahead {i['lookahead']}, "
+        print(f"alpha {i['alpha']}, PDF tolerance {i['pdf_tolerance']} nats, lookahead {i['lookahead']}, "
               f"velocity weight {i['velocity_weight']}, blend {i['blend_frames']} frames, seed {i['seed']}")
         print(f"k-medoids: {i['segmentation']['k_medoids']}; merged medoids {i['segmentation']['merged_medoids']}, "
               f"pruned clusters {i['segmentation']['pruned_clusters']}")

@@ -1,116 +1,337 @@
-"""Pose-space PDF: Gaussian KDE with per-dimension widths α·√λ (paper §VI).
+"""Pose-space PDF: Gaussian KDE with per-dimension widths α·√λ (paper §VI), exact first.
 
 ``P(y) = (1/N) Σ_i G(y; y_i, Σ)`` with ``Σ = diag((α σ_j)²)`` and ``σ_j`` the
-standard deviation of pose-space dimension j (``√λ_j`` for a PCA axis).
+standard deviation of pose-space dimension j (``√λ_j`` for a PCA axis).  In
+the whitened space ``w = y / (α σ)`` every kernel is the unit Gaussian, so
+``log P(q) = log Σ_i exp(-‖w(q) − w_i‖² / 2) + log_norm − log N``.
 
-The fast path (eq. 4) sums only the ``n_neighbours`` nearest kernels, found
-with a kd-tree built on the whitened points (``y / (α σ)``) so that the
-Euclidean distance in the tree is the kernel's Mahalanobis distance.  We
-keep the 1/N normalisation of eq. 2, so the fast path approximates the
-exact density from below; eq. 4's 1/|Y′| only adds the constant
-log(N/Nn), which cancels when candidate likelihoods are normalised (eq. 5).
-Everything is computed in log space (logsumexp).
+Both ways of evaluating it below work in float64 and in log space, and
+both leave a kernel out only when it provably cannot matter.  Let ``d₁`` be
+a query's distance to its nearest kernel.  A kernel farther than
+``R = √(d₁² + 2τ)`` adds less than ``e^{-τ}`` times the nearest kernel's
+term, so all of them together change ``log P`` by at most
+``bound = log(1 + N e^{-τ})``.  ``τ`` comes from the tolerance:
+``tolerance = 0`` gives ``τ = log N + 37``: what is left out is below
+``e⁻³⁷ ≈ 8.5·10⁻¹⁷`` of the result, under float64 rounding, so the result is
+the exact sum to float64 precision; ``tolerance = ε > 0`` gives
+``bound = ε`` nats.
+
+**Exact** (:meth:`PoseDensity.log_pdf_exact`): squared distances to every
+kernel by blocked BLAS (``‖q‖² + ‖w‖² − 2 q·w``, blocks sized by memory),
+then a log-sum-exp per query over the terms within ``2τ`` of the largest
+(the others are not exponentiated at all: they would underflow towards
+subnormals, which costs about 40× per term).
+
+**Pruned** (:meth:`PoseDensity.log_pdf`, the default path): queries come in
+groups (for P′ at the cut points: the cut-point clusters, whose points lie
+near their medoid).  For a group with centre
+``c`` and radius ``ρ`` (every query within ``ρ`` of ``c``) only kernels
+within ``ρ + r`` of ``c`` can be within ``r`` of a query, so distances to
+the centre select the candidates once per group, and each query's result
+is certified when its ``R ≤ r``; the few queries whose nearest candidate is
+too far are redone with a larger ``r`` (at worst, against every kernel).
+The bound actually achieved is reported in ``last_bound_``.
+
+Excluding a point's own pass (:meth:`log_pdf_excluding`): kernels of the
+same clip within ``window`` frames of the query point are left out, so P′
+measures how well *other* passes through the data support the pose.
+
+Blocks of kernels and groups of queries are independent tasks, run by a
+mapper (:mod:`mimic.ops.parallel`: threads here, or a Dask cluster); the
+result does not depend on where they run.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
-from scipy.spatial import cKDTree
-from scipy.special import logsumexp
 
 from .errors import MimicError
+from .ops.parallel import LocalMapper
+
+__all__ = ["PoseDensity", "EXACT_NATS"]
+
+#: With tolerance 0, far kernels are dropped only below N e^-37 of the result: under float64 rounding.
+EXACT_NATS = 37.0
+_BLOCK_BYTES = 64 << 20            # working memory of one block of squared distances
 
 
 class PoseDensity:
-    """Kernel density over pose space with a kd-tree neighbour approximation.
+    """Kernel density over pose space, evaluated exactly or with a certified bound.
 
     Parameters
     ----------
     alpha : float > 0
         Kernel width as a fraction of each dimension's standard deviation.
-    n_neighbours : int >= 1
-        Kernels summed per query (Nn).
+    tolerance : float >= 0
+        Largest change of ``log P`` (nats) the pruned path may make by leaving
+        far kernels out; 0: exact to float64 precision.
 
     Attributes
     ----------
     bandwidth_ : ndarray of shape (d,)
         Kernel standard deviation per dimension, ``α σ_j``.
-    tree_ : scipy.spatial.cKDTree over whitened points.
+    white_ : ndarray of shape (n_kernels, d), float64
+        The kernels' centres in whitened units.
     n_kernels_ : int
+    log_norm_ : float
+        Log of one kernel's normalising constant.
+    last_bound_ : float
+        Largest certified |Δ log P| of the last evaluation (0: exact).
     """
 
-    def __init__(self, alpha: float = 0.25, n_neighbours: int = 128):
+    def __init__(self, alpha: float = 0.25, tolerance: float = 0.0):
         self.alpha = alpha
-        self.n_neighbours = n_neighbours
+        self.tolerance = tolerance
 
     def fit(self, Y: np.ndarray) -> "PoseDensity":
         """Place a kernel on every row of ``Y`` (n_frames, d)."""
-        if not (self.alpha > 0):
+        if not (self.alpha > 0 and math.isfinite(self.alpha)):
             raise MimicError(f"alpha must be positive, got {self.alpha}")
-        if int(self.n_neighbours) < 1:
-            raise MimicError(f"neighbours must be >= 1, got {self.n_neighbours}")
+        if not (self.tolerance >= 0 and math.isfinite(self.tolerance)):
+            raise MimicError(f"tolerance must be >= 0, got {self.tolerance}")
         Y = np.asarray(Y, dtype=np.float64)
+        if Y.ndim != 2 or len(Y) == 0:
+            raise MimicError(f"the density needs a non-empty (n, d) array, got shape {Y.shape}")
         sd = Y.std(axis=0)
         sd[sd <= 0] = 1.0
         self.bandwidth_ = self.alpha * sd
-        self.n_kernels_ = Y.shape[0]
-        self.dim_ = Y.shape[1]
+        self.n_kernels_, self.dim_ = Y.shape
         self.white_ = Y / self.bandwidth_
-        self.tree_ = cKDTree(self.white_)
-        # log of the Gaussian's normalising constant, shared by every kernel
+        self.sq_ = np.einsum("ij,ij->i", self.white_, self.white_)
         self.log_norm_ = -float(np.log(self.bandwidth_).sum()) - 0.5 * self.dim_ * np.log(2 * np.pi)
+        self.last_bound_ = 0.0
         return self
 
     def _check(self) -> None:
-        if not hasattr(self, "tree_"):
+        if not hasattr(self, "white_"):
             raise MimicError("PoseDensity is not fitted; call fit() first")
 
-    def log_pdf(self, Q: np.ndarray) -> np.ndarray:
-        """Approximate ``log P(q)`` for query rows ``Q`` (n, d) over the Nn nearest kernels."""
-        self._check()
-        k = min(int(self.n_neighbours), self.n_kernels_)
-        dist, _ = self.tree_.query(np.asarray(Q, dtype=np.float64) / self.bandwidth_, k=k, workers=-1)
-        dist = dist.reshape(len(Q), k)
-        return logsumexp(-0.5 * dist ** 2, axis=1) + self.log_norm_ - np.log(self.n_kernels_)
+    def _finish(self, lse: np.ndarray) -> np.ndarray:
+        return lse + self.log_norm_ - np.log(self.n_kernels_)
 
-    def log_pdf_exact(self, Q: np.ndarray, block: int = 2048) -> np.ndarray:
-        """Exact ``log P(q)`` summing every kernel (eq. 2), in blocks of queries."""
+    def _tau(self) -> float:
+        """Far kernels are dropped once they total at most ``N e^-τ`` of the nearest kernel's term."""
+        n = self.n_kernels_
+        if self.tolerance <= 0:
+            return math.log(n) + EXACT_NATS
+        return math.log(n) - math.log(math.expm1(self.tolerance))
+
+    # -- exact ---------------------------------------------------------------------
+    def _exact(self, Qw, mapper, index=None, group=None, window=-1) -> np.ndarray:
+        mapper = mapper or LocalMapper()
+        step = _rows(self.n_kernels_)
+        kern = mapper.share((self.white_, self.sq_))
+        starts = range(0, len(Qw), step)
+        items = [(Qw[a:a + step], None if index is None else index[a:a + step]) for a in starts]
+        parts = mapper.map(_exact_task, items, kernels=kern, group=group, window=window)
+        return np.concatenate(parts) if parts else np.zeros(0)
+
+    def log_pdf_exact(self, Q: np.ndarray, mapper=None) -> np.ndarray:
+        """Exact ``log P(q)`` for query rows ``Q`` (n, d): every kernel, blocked BLAS (eq. 2)."""
+        self._check()
+        return self._finish(self._exact(np.asarray(Q, dtype=np.float64) / self.bandwidth_, mapper))
+
+    # -- pruned with a certified bound -------------------------------------------------
+    def _pruned(self, Qw, groups, mapper, index=None, group=None, window=-1) -> np.ndarray:
+        """Pruned log-sum-exp per query (see the module docstring)."""
+        mapper = mapper or LocalMapper()
+        tau = self._tau()
+        out = np.full(len(Qw), np.nan)
+        kern = mapper.share((self.white_, self.sq_))
+        reach = math.sqrt(2.0 * tau) * 1.25
+        # wide groups are split first: their candidates are fewer, and the tasks more even
+        level1 = _tight_groups(Qw, groups, reach, min_size=64)
+        while level1:
+            centres = np.stack([Qw[m].mean(axis=0) for m in level1])
+            rho = np.array([_radius(Qw[m], c) for m, c in zip(level1, centres)])
+            lim2 = (rho + reach) ** 2
+            blocks = mapper.map(_candidates_task, range(0, self.n_kernels_, _rows(len(centres))),
+                                kernels=kern, centres=centres, lim2=lim2, step=_rows(len(centres)))
+            items = [(m, Qw[m], None if index is None else index[m],
+                      np.concatenate([b[g] for b in blocks])) for g, m in enumerate(level1)]
+            results = mapper.map(_group_task, items, kernels=kern, n_kernels=self.n_kernels_, reach=reach,
+                                 tau=tau, group=group, window=window)
+            redo = []
+            for (m, _, _, _), (values, ok) in zip(items, results):
+                out[m[ok]] = values[ok]
+                if not ok.all():
+                    redo.append(m[~ok])
+            # queries whose nearest candidate was too far: look twice as far, each on its own
+            level1 = [np.array([q]) for r in redo for q in r]
+            reach *= 2.0
+        self.last_bound_ = float(self.tolerance) if self.tolerance > 0 else 0.0
+        return out
+
+    def log_pdf(self, Q: np.ndarray, groups: np.ndarray | None = None, mapper=None) -> np.ndarray:
+        """``log P(q)`` for query rows ``Q`` (n, d), within ``tolerance`` nats (0: exact).
+
+        ``groups`` (n,) puts nearby queries together (any labels; default:
+        one group per block of queries in the given order), which is what
+        lets far kernels be skipped.  ``mapper`` runs the tasks
+        (:mod:`mimic.ops.parallel`; default: threads of this process).
+        """
         self._check()
         Qw = np.asarray(Q, dtype=np.float64) / self.bandwidth_
-        out = np.empty(len(Qw))
-        sq_k = np.einsum("ij,ij->i", self.white_, self.white_)
-        for a in range(0, len(Qw), block):
-            q = Qw[a:a + block]
-            d2 = np.einsum("ij,ij->i", q, q)[:, None] + sq_k[None, :] - 2.0 * (q @ self.white_.T)
-            np.maximum(d2, 0.0, out=d2)
-            out[a:a + block] = logsumexp(-0.5 * d2, axis=1)
-        return out + self.log_norm_ - np.log(self.n_kernels_)
+        if groups is None:
+            groups = np.arange(len(Qw)) // 256
+        return self._finish(self._pruned(Qw, np.asarray(groups), mapper))
 
-    def log_pdf_excluding(self, index: np.ndarray, group: np.ndarray, window: int) -> np.ndarray:
+    def log_pdf_excluding(self, index: np.ndarray, group: np.ndarray, window: int,
+                          query_groups: np.ndarray | None = None, mapper=None) -> np.ndarray:
         """``log P`` at data points, leaving out kernels of the point's own pass.
 
         For data point ``i`` the kernels ``j`` with ``group[j] == group[i]``
-        and ``|j - i| <= window`` (the same clip, nearby in time) are skipped,
-        so the value measures how well *other* passes through the data
-        support this pose, rather than the point's own trajectory.  With
-        ``window < 0`` nothing is excluded.
+        and ``|j - i| <= window`` (the same clip, nearby in time) are skipped.
+        With ``window < 0`` nothing is excluded.  ``query_groups`` and
+        ``mapper`` as in :meth:`log_pdf` (the cut points' clusters are a good
+        choice of groups).
         """
         self._check()
         index = np.asarray(index, dtype=np.int64)
+        group = np.asarray(group)
+        if len(index) and (index.min() < 0 or index.max() >= self.n_kernels_):
+            raise MimicError("query indices out of range")
+        if window >= 0 and self.n_kernels_ <= 2 * window + 1 and np.unique(group).size == 1:
+            raise MimicError("every kernel belongs to the queried point's own pass: nothing to compare with")
+        if query_groups is None:
+            query_groups = np.arange(len(index)) // 256
         if window < 0:
-            return self.log_pdf(self.white_[index] * self.bandwidth_)
-        nn = int(self.n_neighbours)
-        k = min(nn + 2 * window + 1, self.n_kernels_)
-        dist, idx = self.tree_.query(self.white_[index], k=k, workers=-1)
-        dist = dist.reshape(len(index), k)
-        idx = idx.reshape(len(index), k)
-        own = (group[idx] == group[index][:, None]) & (np.abs(idx - index[:, None]) <= window)
-        logk = np.where(own, -np.inf, -0.5 * dist ** 2)
-        # keep at most nn of the remaining nearest kernels (they are sorted by distance)
-        rank = np.cumsum(~own, axis=1)
-        logk[rank > nn] = -np.inf
-        out = logsumexp(logk, axis=1)
-        # a point whose neighbourhood is all its own pass: fall back to the nearest other kernel
-        bad = ~np.isfinite(out)
-        if np.any(bad):
-            out[bad] = -0.5 * dist[bad, -1] ** 2
-        return out + self.log_norm_ - np.log(self.n_kernels_)
+            return self._finish(self._pruned(self.white_[index], np.asarray(query_groups), mapper))
+        return self._finish(self._pruned(self.white_[index], np.asarray(query_groups), mapper, index, group, window))
+
+
+# --------------------------------------------------------------------------- tasks
+
+def _rows(width: int) -> int:
+    """Query rows per block so that a block of squared distances takes about _BLOCK_BYTES."""
+    return max(1, min(4096, _BLOCK_BYTES // (8 * max(width, 1))))
+
+
+def _lse_block(Qw: np.ndarray, K: np.ndarray, sqk: np.ndarray, tau: float, index=None, cols=None,
+               group=None, window: int = -1) -> tuple[np.ndarray, np.ndarray]:
+    """``(log Σ_j exp(-‖q - k_j‖²/2), min_j ‖q - k_j‖²)`` for a block of whitened queries.
+
+    Squared distances by one float64 product (``‖q‖² + ‖k‖² − 2 q·k``); only
+    the terms within ``2τ`` of a row's smallest squared distance are
+    exponentiated (the rest would underflow towards subnormals, which costs
+    about 40× per term): a term left out is below ``e^-τ`` of the largest,
+    so all of them together below ``N e^-τ`` of the result (``τ`` as in the
+    module docstring).  Kernels of a query's own pass (``index``, ``cols``,
+    ``group``, ``window``) are left out.
+    """
+    d2 = Qw @ K.T
+    d2 *= -2.0
+    d2 += np.einsum("ij,ij->i", Qw, Qw)[:, None]
+    d2 += sqk[None, :]
+    if index is not None:
+        _exclude(d2, index, cols, group, window)
+    m = d2.min(axis=1)
+    np.maximum(m, 0.0, out=m)
+    thr = m + 2.0 * tau
+    thr[~np.isfinite(thr)] = -1.0                   # every kernel of the row was left out
+    rows, hit = np.nonzero(d2 <= thr[:, None])
+    w = np.exp(-0.5 * (np.maximum(d2[rows, hit], 0.0) - m[rows]))
+    with np.errstate(divide="ignore"):
+        lse = np.log(np.bincount(rows, weights=w, minlength=len(Qw))) - 0.5 * m
+    return lse, m
+
+
+def _exact_task(item, kernels, group, window) -> np.ndarray:
+    """Log-sum-exp over every kernel for one block of whitened queries (exact: τ = log N + 37)."""
+    Qw, index = item
+    white, sq = kernels
+    tau = math.log(len(white)) + EXACT_NATS
+    return _lse_block(Qw, white, sq, tau, index, np.arange(len(white)), group, window)[0]
+
+
+def _candidates_task(a: int, kernels, centres: np.ndarray, lim2: np.ndarray, step: int) -> list[np.ndarray]:
+    """For one block of kernels, the ones within ``sqrt(lim2[g])`` of each centre ``g``."""
+    white, sq = kernels
+    W = white[a:a + step]
+    d2 = W @ centres.T
+    d2 *= -2.0
+    d2 += sq[a:a + step, None]
+    d2 += np.einsum("ij,ij->i", centres, centres)[None, :]
+    margin = 1e-9 * (1.0 + float(sq.max()))
+    gs, rows = np.nonzero((d2 < lim2[None, :] + margin).T)        # by centre, then kernel
+    cuts = np.searchsorted(gs, np.arange(len(centres) + 1))
+    return [rows[cuts[g]:cuts[g + 1]] + a for g in range(len(centres))]
+
+
+def _group_task(item, kernels, n_kernels: int, reach: float, tau: float, group, window):
+    """One group of queries: tight subgroups, each against its candidate kernels.
+
+    Returns ``(values, ok)``: the log-sum-exp of each query, and whether it is
+    certified (every kernel within ``√(d₁² + 2τ)`` was a candidate).
+    """
+    _, Qw, index, cands = item
+    white, sq = kernels
+    values = np.full(len(Qw), np.nan)
+    ok = np.zeros(len(Qw), dtype=bool)
+    if cands.size == 0:
+        return values, ok
+    every = cands.size == n_kernels                  # nothing left out: the sum is exact as it is
+    K, sqk = white[cands], sq[cands]
+    if cands.size >= n_kernels // 2:                 # hardly anything to prune within this group
+        subs, sub_cols = [np.arange(len(Qw))], [np.arange(cands.size)]
+    else:
+        subs = _tight_groups(Qw, np.zeros(len(Qw)), 0.25 * reach)
+        sub_cols = []
+        margin = 1e-9 * (1.0 + float(sqk.max()))
+        for s in subs:
+            c = Qw[s].mean(axis=0)
+            lim = _radius(Qw[s], c) + reach
+            sub_cols.append(np.flatnonzero(sqk - 2.0 * (K @ c) + float(c @ c) < lim * lim + margin))
+    for rows_all, cols in zip(subs, sub_cols):
+        if cols.size == 0:
+            continue
+        step = _rows(cols.size)
+        Kc, sqc = K[cols], sqk[cols]
+        for a in range(0, rows_all.size, step):
+            rows = rows_all[a:a + step]
+            lse, d1 = _lse_block(Qw[rows], Kc, sqc, tau, None if index is None else index[rows],
+                                 cands[cols], group, window)
+            good = every | (np.sqrt(d1 + 2.0 * tau) <= reach)
+            values[rows[good]] = lse[good]
+            ok[rows] = good
+    return values, ok
+
+
+def _radius(P: np.ndarray, c: np.ndarray) -> float:
+    return float(np.sqrt(((P - c) ** 2).sum(axis=1).max()))
+
+
+def _tight_groups(Qw: np.ndarray, groups: np.ndarray, max_radius: float, min_size: int = 4) -> list[np.ndarray]:
+    """The given groups of queries, split at the median of their widest axis until each lies within
+    ``max_radius`` of its mean (or has at most ``min_size`` queries): a tight group needs few kernels."""
+    _, inv = np.unique(groups, return_inverse=True)
+    todo = [np.flatnonzero(inv == g) for g in range(inv.max() + 1)] if len(inv) else []
+    out = []
+    while todo:
+        m = todo.pop()
+        P = Qw[m]
+        if len(m) <= min_size or np.sqrt(((P - P.mean(axis=0)) ** 2).sum(axis=1).max()) <= max_radius:
+            out.append(m)
+            continue
+        dim = int(np.argmax(P.max(axis=0) - P.min(axis=0)))
+        order = np.argsort(P[:, dim], kind="stable")
+        half = len(m) // 2
+        todo += [m[order[half:]], m[order[:half]]]
+    return out
+
+
+def _exclude(d2: np.ndarray, rows_index: np.ndarray, cols: np.ndarray, group: np.ndarray, window: int) -> None:
+    """Set to +inf the squared distances from data point ``rows_index[r]`` to kernels of its own pass.
+
+    ``cols`` are the (sorted) kernel indices of the columns of ``d2``.
+    """
+    if window < 0:
+        return
+    lo = np.searchsorted(cols, rows_index - window, side="left")
+    hi = np.searchsorted(cols, rows_index + window, side="right")
+    for r in range(len(rows_index)):
+        a, b = lo[r], hi[r]
+        if b > a:
+            same = group[cols[a:b]] == group[rows_index[r]]
+            d2[r, a:b][same] = np.inf

@@ -552,7 +552,7 @@ def _option_cases():
     case("options", "no-seconds", synth_bvh())
     for opt, vals in {"--fps": ("1e9", "0", "nan"), "--alpha": ("nan", "inf", "-1", "0"),
                       "--velocity-weight": ("nan", "inf", "-1"), "--blend": ("nan", "-1", "inf"),
-                      "--energy": ("0", "1.5", "nan"), "--neighbours": ("0", "2.5"),
+                      "--energy": ("0", "1.5", "nan"), "--pdf-tolerance": ("-0.1", "2", "nan"),
                       "--medoids": ("1", "lots", "nan"), "--theta": ("0", "nan", "-1"),
                       "--lookahead": ("0",), "--seed": ("-1",)}.items():
         for v in vals:
