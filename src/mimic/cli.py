@@ -137,6 +137,9 @@ def fit(inputs: List[Path] = typer.Argument(..., help="Input files (BVH, C3D ...
         dask: Optional[str] = typer.Option(None, "--dask", help="Fit on a Dask cluster: local, local:N (N worker "
                                            "processes) or a scheduler address (tcp://host:8786); the workers read "
                                            "the inputs from shared storage (docs/scale.md)."),
+        reference_sources: bool = typer.Option(False, "--reference-sources", help="Video only: store the input "
+                                               "files' paths and SHA-256 instead of the videos; loading needs them, "
+                                               "unchanged (at the same path or beside the model)."),
         quiet: bool = typer.Option(False, "-q", "--quiet", help="Print nothing but errors.")):
     """Fit a motion model to recorded motion."""
     from .params import validate
@@ -153,6 +156,13 @@ def fit(inputs: List[Path] = typer.Argument(..., help="Input files (BVH, C3D ...
         audio_classes = check_option("audio_classes", audio_classes, cli=True)
     if dask is not None and audio:
         raise MimicError("--dask and --audio cannot be combined yet: fit face models on one machine")
+    if reference_sources:
+        from .formats.registry import adapter_for_path
+
+        other = next((p for p in inputs if adapter_for_path(p).name != "video"), None)
+        if other is not None:
+            raise MimicError(f"--reference-sources applies to video inputs only ({other} is not a video); "
+                             "other models embed their small sources")
     with _transaction(*inputs, labels, *audio) as tx, _Progress(quiet) as prog:
         tx.reserve(output)
         client = None
@@ -168,7 +178,7 @@ def fit(inputs: List[Path] = typer.Argument(..., help="Input files (BVH, C3D ...
                 from .distributed import close
 
                 close(client)
-        model.save(output)
+        model.save(output, reference_sources=reference_sources)
     if not quiet:
         print(_summary(model))
         print(f"model written to {output}")

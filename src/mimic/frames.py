@@ -49,7 +49,9 @@ class FrameSet:
     source : dict of str -> ndarray
         Adapter-owned arrays needed to render (saved in the model file).
     source_meta : dict
-        Adapter-owned JSON-able metadata (skeleton, channel layout ...).
+        Adapter-owned JSON-able metadata (skeleton, channel layout ...).  A
+        list under ``"clips"`` holds one record per input; joining sets
+        joins these lists (the rest is the first set's).
     speed : ndarray of shape (n_frames,) or None
         Optional scalar speed per frame (e.g. mocap root speed, units/s),
         used for velocity interpolation at transitions (paper §IX-A).
@@ -194,5 +196,14 @@ def concat_clips(parts: list[FrameSet]) -> FrameSet:
         fps=fps,
         clip_starts=np.array(clip_starts), clip_stops=np.array(clip_stops), clip_names=clip_names,
         labels=np.concatenate(labels), label_names=names,
-        format=fmt, source=source, source_meta=parts[0].source_meta, speed=speed,
+        format=fmt, source=source, source_meta=_merged_meta(parts), speed=speed,
     )
+
+
+def _merged_meta(parts: list[FrameSet]) -> dict:
+    """The first part's ``source_meta``, with the per-input records of every part (the list under
+    ``"clips"``, where an adapter keeps one) joined in order."""
+    meta = dict(parts[0].source_meta)
+    if all(isinstance(p.source_meta.get("clips"), list) for p in parts):
+        meta["clips"] = [c for p in parts for c in p.source_meta["clips"]]
+    return meta

@@ -49,7 +49,9 @@ class MotionModel:
     Attributes (after :meth:`fit` or :meth:`load`)
     ----------------------------------------------
     pose_space_ : PoseSpace
-        The fitted PCA (eq. 1).
+        The fitted PCA (eq. 1).  After loading a model of wide frames (video)
+        its ``components_`` is None: the basis is not stored (a refit
+        recomputes it) since synthesis and rendering never use it.
     segmentation_ : Segmentation
         Medoids, cut points and clusters (§VII-A).
     density_ : PoseDensity
@@ -300,10 +302,14 @@ class MotionModel:
         return out
 
     # -- persistence ---------------------------------------------------------------
-    def save(self, path: str | Path) -> None:
-        """Write the model to one ``.npz`` file, atomically (:mod:`mimic.modelfile`)."""
+    def save(self, path: str | Path, reference_sources: bool = False) -> None:
+        """Write the model to one ``.npz`` file, atomically (:mod:`mimic.modelfile`).
+
+        ``reference_sources``: store the input files' paths and hashes instead of their content
+        (video models; loading then needs the files, unchanged).
+        """
         self._check()
-        modelfile.save(self, path)
+        modelfile.save(self, path, reference_sources=reference_sources)
 
     @classmethod
     def load(cls, path: str | Path) -> "MotionModel":
@@ -313,6 +319,7 @@ class MotionModel:
         m.pose_space_ = PoseSpace(energy=m.energy, random_state=m.seed)
         m.segmentation_ = object.__new__(Segmentation)
         m.speed_ = None
+        m.pose_space_.components_ = None         # not stored for wide (video) frames: modelfile.WIDE_FEATURES
         values = {a.attr: arrays[a.key] for a in modelfile.ARRAYS if a.key in arrays}
         values.update({s.attr: meta[s.key] for s in modelfile.META if s.key != "params"})
         for attr, v in values.items():

@@ -24,11 +24,17 @@ from .params import PARAMS
 from .schema import (DISTINCT, INCREASING, NAME, ROWS_SUM_TO_1_OR_0, STOCHASTIC, UNIQUE_STRINGS, ArraySpec,
                      Context, Cross, MetaSpec, Rule, Schema, check, isclose, number)
 
-__all__ = ["FORMAT_VERSION", "ArraySpec", "MetaSpec", "ARRAYS", "META", "SIZES", "CROSS", "SCHEMA", "save", "load",
-           "source_schema"]
+__all__ = ["FORMAT_VERSION", "ArraySpec", "MetaSpec", "ARRAYS", "META", "SIZES", "CROSS", "SCHEMA", "save", "load"]
+
+#: Frames with more features than this are "wide" (video): their PCA basis is not stored, since nothing
+#: that synthesizes or renders needs it and it would dominate the file (``pose_space_.components_`` is
+#: None after loading such a model; a refit recomputes it).
+WIDE_FEATURES = 4096
+#: The arrays a wide model leaves out.
+RECOMPUTABLE = ("pca_components",)
 
 #: Version of the file layout; a file of another version is refused with a clear message.
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
 LIBRARY = "mimic"
 SOURCE_PREFIX = "source/"
 
@@ -65,7 +71,7 @@ TILES_FRAMES = Rule("clips tile the frames", _tiles, _untile)
 ARRAYS = (
     ArraySpec("Z", "Z_", "f", ("n_frames", "dims")),
     ArraySpec("pca_mean", "pose_space_.mean_", "f", ("n_features",)),
-    ArraySpec("pca_components", "pose_space_.components_", "f", ("n_components", "n_features")),
+    ArraySpec("pca_components", "pose_space_.components_", "f", ("n_components", "n_features"), optional=True),
     ArraySpec("pca_variance", "pose_space_.explained_variance_", "f", ("n_components",), low=0.0),
     ArraySpec("medoids", "segmentation_.medoids", "i", ("n_clusters",), low=0, high="n_frames", rule=DISTINCT),
     ArraySpec("cut_frames", "segmentation_.cut_frames", "i", ("n_cut",), low=0, high="n_frames", rule=INCREASING),
@@ -156,7 +162,18 @@ def _velocity_check(ctx):
     return None
 
 
+def _basis_check(ctx):
+    wide = ctx.meta["n_features"] > WIDE_FEATURES
+    has = "pca_components" in ctx.arrays
+    if has == wide:
+        return (f"pca_components is stored but n_features ({ctx.meta['n_features']}) is wide (> {WIDE_FEATURES})"
+                if wide else "the model file lacks the array 'pca_components'")
+    return None
+
+
 CROSS = (
+    _c("pca_components stored exactly when n_features <= WIDE_FEATURES", ("pca_components", "n_features"),
+       _basis_check, lambda ctx: ctx.arrays.pop("pca_components", None)),
     _c("n_components <= n_features", ("n_components", "n_features"),
        lambda ctx: None if ctx.sizes["n_components"] <= ctx.sizes["n_features"] else
        f"n_components ({ctx.sizes['n_components']}) exceeds n_features ({ctx.sizes['n_features']})",
@@ -199,28 +216,56 @@ def get_attr(obj, path: str):
 
 # --------------------------------------------------------------------------- saving
 
-def save(model, path: str | Path) -> None:
-    """Write a fitted model to ``path`` (atomically), from the schema."""
+def save(model, path: str | Path, reference_sources: bool = False) -> None:
+    """Write a fitted model to ``path`` (atomically), from the schema.
+
+    The adapter packs its source (:meth:`~mimic.formats.base.FormatAdapter.pack_source`); with
+    ``reference_sources`` it stores references to the input files instead of their content.
+    """
     from .formats.base import atomic_output
+    from .formats.registry import known_formats
 
     arrays = {}
+    wide = model.n_features_ > WIDE_FEATURES
     for a in ARRAYS:
         v = get_attr(model, a.attr)
-        if v is None and a.optional:
+        if (v is None and a.optional) or (wide and a.key in RECOMPUTABLE):
             continue
         arrays[a.key] = np.asarray(v)
-    for k, v in model.source_.items():
+    meta = {"format_version": FORMAT_VERSION, "library": LIBRARY}
+    for m in META:
+        meta[m.key] = model.get_params() if m.key == "params" else _jsonable(get_attr(model, m.attr))
+    adapter = known_formats().get(model.format_)
+    stored = model.source_              # a model made from bare arrays (no adapter): its source as it is
+    if adapter is not None:
+        stored, meta["source_meta"] = adapter().pack_source(model.source_, meta["source_meta"], reference_sources)
+    elif reference_sources:
+        raise MimicError("--reference-sources: this model was not read from files")
+    for k, v in stored.items():
         arrays[SOURCE_PREFIX + k] = np.asarray(v)
     for k, v in arrays.items():
         if v.dtype == object:
             raise TypeError(f"model array {k!r} must not be an object array")
-    meta = {"format_version": FORMAT_VERSION, "library": LIBRARY}
-    for m in META:
-        meta[m.key] = model.get_params() if m.key == "params" else _jsonable(get_attr(model, m.attr))
     arrays["meta_json"] = np.frombuffer(json.dumps(meta).encode("utf-8"), dtype=np.uint8)
     with atomic_output(Path(path)) as tmp:
-        with open(tmp, "wb") as fh:
-            np.savez(fh, **arrays)
+        _write_npz(tmp, arrays)
+
+
+def _write_npz(path: Path, arrays: dict) -> None:
+    """An ``.npz`` whose members are deflated where that pays (numbers), stored as they are where it cannot
+    (already-compressed streams: uint8 members under ``source/encoded``)."""
+    import io
+    import zipfile
+
+    from numpy.lib import format as npformat
+
+    with zipfile.ZipFile(path, "w", allowZip64=True) as zf:
+        for key, a in arrays.items():
+            buf = io.BytesIO()
+            npformat.write_array(buf, np.ascontiguousarray(a), allow_pickle=False)
+            packed = key.startswith(SOURCE_PREFIX + "encoded") or a.nbytes < 4096
+            zf.writestr(zipfile.ZipInfo(key + ".npy", date_time=(1980, 1, 1, 0, 0, 0)), buf.getvalue(),
+                        compress_type=zipfile.ZIP_STORED if packed else zipfile.ZIP_DEFLATED, compresslevel=6)
 
 
 def _jsonable(v):
@@ -268,25 +313,21 @@ def load(path: str | Path) -> tuple[dict, dict, dict]:
     extra = sorted(set(meta) - {m.key for m in META} - {"format_version", "library"})
     if extra:
         raise MimicError(f"{name}: unknown metadata key {extra[0][:40]!r}")
-    source = {k[len(SOURCE_PREFIX):]: v for k, v in data.items() if k.startswith(SOURCE_PREFIX)}
+    stored = {k[len(SOURCE_PREFIX):]: v for k, v in data.items() if k.startswith(SOURCE_PREFIX)}
     arrays = {k: v for k, v in data.items() if not k.startswith(SOURCE_PREFIX)}
     with numeric_input(name):
         ctx = Context(name, meta, arrays)
         check(SCHEMA, ctx)
-        schema = source_schema(meta["format"])
-        if schema is not None:
-            sctx = Context(name, meta["source_meta"], source, sizes={"n_frames": ctx.sizes["n_frames"]},
-                           origins={"n_frames": "labels"}, base=meta)
-            check(schema, sctx)
+        from .formats.registry import known_formats
+
+        adapter = known_formats().get(meta["format"])
+        if adapter is None:              # no adapter reads or renders this source: it is never used
+            return meta, arrays, stored
+        sctx = Context(name, meta["source_meta"], stored, sizes={"n_frames": ctx.sizes["n_frames"]},
+                       origins={"n_frames": "labels"}, base=meta)
+        check(adapter.source_schema, sctx)
+        source = adapter().unpack_source(stored, meta["source_meta"], path)
     return meta, arrays, source
-
-
-def source_schema(fmt: str) -> Schema | None:
-    """The ``source_schema`` of the adapter named ``fmt`` (None: no such adapter; its source is never read)."""
-    from .formats.registry import known_formats
-
-    cls = known_formats().get(fmt)
-    return None if cls is None else cls.source_schema
 
 
 def _read_npz(path: Path) -> dict:

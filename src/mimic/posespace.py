@@ -226,6 +226,9 @@ class PoseSpace:
     def _check(self) -> None:
         if not hasattr(self, "components_"):
             raise MimicError("PoseSpace is not fitted; call fit() first")
+        if self.components_ is None:
+            raise MimicError("this pose space's basis was not stored (a model of wide frames, such as video, "
+                             "keeps only the projected frames); refit the model to project new frames")
 
     def transform(self, X, mapper=None, starts=None) -> np.ndarray:
         """Project frames (an array or :class:`RowBlocks`) to pose space: shape (n, d), float32."""

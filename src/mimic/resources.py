@@ -14,6 +14,7 @@ import os
 import re
 import tokenize
 import zipfile
+import zlib
 
 from .errors import MimicError
 
@@ -76,7 +77,8 @@ def require_memory(nbytes: float, what: str, remedy: str = "") -> None:
 
 #: What numpy's .npy reader raises on a damaged file (its header is parsed as a Python literal).
 _NPY_ERRORS = (OSError, ValueError, zipfile.BadZipFile, EOFError, KeyError, TypeError, SyntaxError, tokenize.TokenError,
-               RecursionError, NotImplementedError, OverflowError, MemoryError, UnicodeDecodeError, IndexError)
+               RecursionError, NotImplementedError, OverflowError, MemoryError, UnicodeDecodeError, IndexError,
+               zlib.error)
 
 
 def load_npz(path, kind: str = "npz file", max_members: int = 4096) -> dict:

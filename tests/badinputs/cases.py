@@ -19,6 +19,7 @@ import numpy as np
 
 import fixture_models
 from badinputs import modelcases, models
+from mimic.modelfile import FORMAT_VERSION
 
 
 @dataclass
@@ -469,7 +470,8 @@ def _model_file_cases():
     case("model", "foreign-npz", info_model(lambda: _npz_bytes(a=np.arange(3))))
     case("model", "pickled-metadata", info_model(lambda: _npz_bytes(meta_json=np.array([{"library": "mimic"}],
                                                                                          dtype=object))))
-    for name, v in {"version-0": 0, "version-2": 2, "version-text": "1", "version-true": True}.items():
+    for name, v in {"version-0": 0, "version-older": FORMAT_VERSION - 1, "version-newer": FORMAT_VERSION + 1,
+                    "version-text": str(FORMAT_VERSION), "version-true": True}.items():
         case("model", name, info_model(lambda v=v: _with_meta(lambda m: m.__setitem__("format_version", v))))
     case("model", "library-missing", info_model(lambda: _with_meta(lambda m: m.pop("library"))))
     case("model", "metadata-not-json", info_model(lambda: _with_arrays(lambda a: a.__setitem__(

@@ -67,6 +67,21 @@ def inputs() -> dict[str, list[Path]]:
     return out
 
 
+@functools.lru_cache(maxsize=None)
+def image_folder() -> Path:
+    """A folder of 24 PNG frames (the short video's first second, at 16x12)."""
+    from PIL import Image
+
+    from mimic.formats.video import read_video_frames
+
+    d = workdir() / "frames"
+    d.mkdir()
+    frames = read_video_frames(SHORT_VIDEO, size=(16, 12))[0]
+    for i, f in enumerate(frames[:24]):
+        Image.fromarray(f).save(d / f"f{i}.png")
+    return d
+
+
 FIT_OPTIONS = {"video": ["--size", "16x12", "--auto-labels", "sector:4", "--energy", "0.9"],
                "landmarks": ["--audio-classes", "8"]}
 
@@ -86,8 +101,8 @@ def model_path(fmt: str) -> Path:
     files = inputs()
     if fmt == "landmarks":
         fs = read_with_audio(files["landmarks"], files["wav"], n_classes=8)
-    elif fmt == "video":
-        fs = read_inputs(files["video"], size=(16, 12), auto_labels="sector:4")
+    elif fmt == "video":        # a video (stored as its file) and an image folder (stored as frames)
+        fs = read_inputs([*files["video"], image_folder()], fps=30.0, size=(16, 12), auto_labels="sector:4")
     else:
         fs = read_inputs(files[fmt])
     MotionModel(seed=0, **({"energy": 0.9} if fmt == "video" else {})).fit(fs).save(path)

@@ -435,8 +435,8 @@ def test_cli_fit_synth_bundled_fire(cli, fire_model, tmp_path):
 
 
 def test_cli_model_is_self_contained_and_deterministic(cli, fire_model, tmp_path):
-    with np.load(fire_model, allow_pickle=False) as z:
-        assert z["source/frames"].shape == (720, 62, 64, 3) and z["source/frames"].dtype == np.uint8
+    with np.load(fire_model, allow_pickle=False) as z:   # the video is embedded as its file
+        assert "source/frames" not in z.files and z["source/encoded"].tobytes() == BUNDLED.read_bytes()
     moved = tmp_path / "moved.npz"
     shutil.copy(fire_model, moved)                        # no reference back to the input video
     a, b, c = tmp_path / "a.mp4", tmp_path / "b.mp4", tmp_path / "c.mp4"

@@ -81,6 +81,26 @@ class FormatAdapter:
         """Write the timeline to ``out`` (atomically: no partial file on error)."""
         raise NotImplementedError
 
+    def pack_source(self, arrays: dict, meta: dict, reference: bool = False) -> tuple[dict, dict]:
+        """The source payload as a model file stores it: ``(stored arrays, stored meta)``, what
+        :attr:`source_schema` describes.
+
+        Default: as it is.  An adapter may store something smaller from which
+        :meth:`unpack_source` rebuilds exactly the same arrays (the video
+        adapter stores the source's encoded stream instead of its frames).
+        ``reference``: store references to the input files instead of their
+        content (``mimic fit --reference-sources``), where the adapter can.
+        """
+        if reference:
+            raise MimicError(f"--reference-sources: {self.name} models always embed their source (it is small); "
+                             "only video models can reference their files")
+        return arrays, meta
+
+    def unpack_source(self, stored: dict, meta: dict, model_path: Path) -> dict:
+        """The source arrays rebuilt from what :meth:`pack_source` stored (already checked against
+        :attr:`source_schema`; ``model_path``: the model file, for messages and files beside it)."""
+        return stored
+
     def render_bytes_per_frame(self, source: Source) -> float:
         """Memory rendering needs per output frame (an upper bound, for the memory guard).
 

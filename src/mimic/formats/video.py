@@ -37,10 +37,21 @@ flattened row-major over ``(y, x, channel)``, so ``n_features = H * W * 3``
 
 Source payload and model files
 ------------------------------
-``source["frames"]`` holds the ``uint8`` frames, shape ``(n, H, W, 3)``.
-Rendering needs nothing else, so a fitted model file is self-contained —
-and it embeds the whole video uncompressed: ``H * W * 3`` bytes per frame
-(3000 frames at 185×140: 233 MB).
+``source["frames"]`` holds the ``uint8`` frames, shape ``(n, H, W, 3)``;
+rendering needs nothing else.  ``source_meta["clips"]`` records each input
+(:func:`clip_record`): its path, size and SHA-256, the read options, its
+frame count and the SHA-256 of its decoded frames.
+
+A model file does not store the decoded frames of a video: it stores the
+video file itself (its encoded stream, a few per cent of the frames' size),
+and loading decodes it again with the recorded options, checking the frame
+count (an error if it differs) and the frames' hash (a warning if this
+FFmpeg build decodes other pixels).  Image folders, and videos that changed
+on disk after the fit, are stored as their ``uint8`` frames (deflated).
+With ``reference=True`` (``mimic fit --reference-sources``) a video is not
+stored at all: loading reads it from its recorded path (or, if it is not
+there, from the model file's folder) and refuses it, in one line, when it
+is missing or its size or SHA-256 changed.
 
 Rendering
 ---------
@@ -61,24 +72,26 @@ load it.
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import math
 import re
+import tempfile
 from pathlib import Path
 
 import numpy as np
 
-from ..errors import MimicError
+from ..errors import MimicError, warn
 from ..frames import FrameSet
-from ..timeline import Timeline
 from ..params import OPTIONS, check_option
+from ..timeline import Timeline
 from ..resources import require_memory
-from ..schema import ArraySpec, MetaSpec, Schema, number, one_of
+from ..schema import ArraySpec, Cross, MetaSpec, Rule, Schema, number, one_of
 from .base import FormatAdapter, Source, atomic_output, output_folder
 from .mp4 import reason, write_mp4
 
 __all__ = [
     "VideoAdapter", "VIDEO_SUFFIXES", "IMAGE_SUFFIXES", "FOLDER_FPS", "parse_size", "read_video_frames",
-    "read_image_folder", "frames_to_features", "compose_frames", "probe_video",
+    "read_image_folder", "frames_to_features", "compose_frames", "probe_video", "clip_record",
 ]
 
 VIDEO_SUFFIXES = (".mp4", ".avi", ".mpg", ".mpeg", ".mov", ".mkv", ".webm", ".gif")
@@ -405,13 +418,142 @@ def probe_video(path) -> dict:
         raise MimicError(f"{path}: not a readable video ({reason(exc)})") from None
 
 
+# -- clip records ----------------------------------------------------------------------------
+_HASH_BLOCK = 1 << 22
+
+
+def _file_sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for chunk in iter(lambda: fh.read(_HASH_BLOCK), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def _frames_sha256(frames) -> str:
+    h = hashlib.sha256()
+    for i in range(0, len(frames), 64):
+        h.update(np.ascontiguousarray(frames[i:i + 64]).data)
+    return h.hexdigest()
+
+
+def clip_record(path, kind: str, frames: np.ndarray, size=None, fps: float | None = None) -> dict:
+    """What a model file records of one input (``source_meta["clips"]`` items).
+
+    ``kind`` is ``"video"`` or ``"images"``; ``size`` and ``fps`` are the read
+    options (None: not given), which decoding the stored stream again repeats.
+    """
+    path = Path(path)
+    size = parse_size(size)
+    video = kind == "video"
+    return {"kind": kind, "file": path.name, "path": str(path.resolve()),
+            "bytes": path.stat().st_size if video else None, "sha256": _file_sha256(path) if video else None,
+            "read_width": size[0] if size else None, "read_height": size[1] if size else None,
+            "read_fps": _check_fps(fps), "frames": int(len(frames)), "frames_sha256": _frames_sha256(frames),
+            "stored": "encoded" if video else "frames"}
+
+
 # -- adapter ---------------------------------------------------------------------------------
 _SIDE = number(int, 2, MAX_SIDE)
 _COUNT = number(int, 0)
 
-#: The video adapter's source payload (the uint8 frames) and ``source_meta``, checked when a model loads.
+_HEX64 = Rule("must be 64 hexadecimal digits",
+               lambda v, ctx: None if re.fullmatch(r"[0-9a-f]{64}", v) else "must be 64 hexadecimal digits",
+               lambda v, ctx: "z" * 64)
+_STORED = ("encoded", "frames", "reference")
+#: One input of a video model (:func:`clip_record`); ``stored`` says where its frames are:
+#: ``encoded`` (its file's bytes, in ``source/encoded``), ``frames`` (``source/frames``) or
+#: ``reference`` (read from ``path`` when the model loads).
+CLIP = MetaSpec("", type=dict, closed=True, fields=(
+    MetaSpec("kind", type=str, rule=one_of("video", "images")),
+    MetaSpec("file", type=str), MetaSpec("path", type=str),
+    MetaSpec("bytes", number=_COUNT, nullable=True), MetaSpec("sha256", type=str, rule=_HEX64, nullable=True),
+    MetaSpec("read_width", number=_SIDE, nullable=True), MetaSpec("read_height", number=_SIDE, nullable=True),
+    MetaSpec("read_fps", number=number(float, 0, 1000.0, low_open=True), nullable=True),
+    MetaSpec("frames", number=number(int, 1)), MetaSpec("frames_sha256", type=str, rule=_HEX64),
+    MetaSpec("stored", type=str, rule=one_of(*_STORED)),
+))
+
+
+def _stored_frames(clips) -> int:
+    return sum(c["frames"] for c in clips if c["stored"] == "frames")
+
+
+def _encoded_bytes(clips) -> int:
+    return sum(c["bytes"] or 0 for c in clips if c["stored"] == "encoded")
+
+
+def _clips_tile(ctx):
+    total = sum(c["frames"] for c in ctx.meta["clips"])
+    n = ctx.sizes["n_frames"]
+    return None if total == n else f"source_meta clips hold {total} frames but the model has {n}"
+
+
+def _clips_untile(ctx):
+    ctx.meta["clips"][0]["frames"] += 1
+
+
+def _stored_present(ctx):
+    clips = ctx.meta["clips"]
+    for key, need in (("frames", _stored_frames(clips)), ("encoded", _encoded_bytes(clips))):
+        if (key in ctx.arrays) != (need > 0):
+            return (f"source/{key} is stored but no clip is stored there" if key in ctx.arrays else
+                    f"the model file lacks the array 'source/{key}' (its clips are stored there)")
+    for c in clips:
+        if c["stored"] != "frames" and (c["kind"] != "video" or c["bytes"] is None or c["sha256"] is None):
+            return f"source_meta clip {c['file'][:60]!r} is stored as {c['stored']} but records no file size and hash"
+    return None
+
+
+def _stored_absent(ctx):
+    ctx.arrays.pop("frames", None) if "frames" in ctx.arrays else ctx.arrays.pop("encoded", None)
+
+
+def _unchanged_bytes(clip: dict) -> bytes | None:
+    """The video file of ``clip`` if it is still the one that was read (size and SHA-256), else None."""
+    path = Path(clip["path"])
+    try:
+        if path.stat().st_size != clip["bytes"]:
+            return None
+        data = path.read_bytes()
+    except OSError:
+        return None
+    return data if hashlib.sha256(data).hexdigest() == clip["sha256"] else None
+
+
+def _read_size(clip: dict):
+    return (clip["read_width"], clip["read_height"]) if clip["read_width"] is not None else None
+
+
+def _decode_bytes(data: bytes, clip: dict) -> np.ndarray:
+    """Decode a stored video file with the options it was read with."""
+    with tempfile.TemporaryDirectory(prefix="mimic-") as d:
+        tmp = Path(d) / ("clip" + Path(clip["file"]).suffix.lower()[:8])
+        tmp.write_bytes(data)
+        return read_video_frames(tmp, size=_read_size(clip), fps=clip["read_fps"])[0]
+
+
+def _decode_reference(clip: dict, model_path: Path) -> np.ndarray:
+    """Decode a referenced video: at its recorded path, else beside the model file; refused if it changed."""
+    path = Path(clip["path"])
+    if not path.is_file():
+        beside = model_path.parent / clip["file"]
+        if not beside.is_file():
+            raise MimicError(f"{model_path.name}: its source video {clip['file'][:60]} is missing (not at "
+                             f"{str(path)[:120]} nor beside the model)")
+        path = beside
+    size = path.stat().st_size
+    if size != clip["bytes"] or _file_sha256(path) != clip["sha256"]:
+        raise MimicError(f"{model_path.name}: its source video {str(path)[:120]} has changed since the fit "
+                         f"({'size' if size != clip['bytes'] else 'SHA-256'} differs); fit it again")
+    return read_video_frames(path, size=_read_size(clip), fps=clip["read_fps"])[0]
+
+
+#: The video adapter's stored source (see the module docstring) and ``source_meta``, checked when a model
+#: loads, before anything is decoded.
 SOURCE_SCHEMA = Schema(
-    arrays=(ArraySpec("frames", "", "u", ("n_frames", "height", "width", 3), high=255),),
+    arrays=(ArraySpec("frames", "", "u", ("n_stored_frames", "height", "width", 3), high=255, optional=True),
+            ArraySpec("encoded", "", "u", ("n_encoded_bytes",), high=255, optional=True)),
     meta=(
         MetaSpec("kind", type=str, rule=one_of("video", "images")),
         MetaSpec("file", type=str),
@@ -424,8 +566,14 @@ SOURCE_SCHEMA = Schema(
         MetaSpec("file_fps", number=number(float, 0, low_open=True), optional=True, nullable=True),
         MetaSpec("decoded", number=_COUNT, optional=True),
         MetaSpec("files", number=_COUNT, optional=True),
+        MetaSpec("lazy", type=bool, optional=True),
+        MetaSpec("clips", type=list, items=CLIP),
     ),
-    sizes={"height": ("meta", "height", "value"), "width": ("meta", "width", "value")},
+    sizes={"height": ("meta", "height", "value"), "width": ("meta", "width", "value"),
+           "n_stored_frames": ("meta", "clips", _stored_frames), "n_encoded_bytes": ("meta", "clips", _encoded_bytes)},
+    cross=(Cross("the clips tile the frames", ("clips", "n_frames"), _clips_tile, _clips_untile),
+           Cross("each clip's frames are where it says", ("clips", "frames", "encoded"), _stored_present,
+                 _stored_absent)),
     prefix="source/", meta_name="source_meta",
 )
 
@@ -469,7 +617,8 @@ class VideoAdapter(FormatAdapter):
             kind = "video"
         H, W = frames.shape[1:3]
         meta.update({"kind": kind, "file": path.name, "width": int(W), "height": int(H), "fps": float(out_fps),
-                     "auto_labels": auto_labels, "features": "RGB/255 float32, row-major (y, x, channel)"})
+                     "auto_labels": auto_labels, "features": "RGB/255 float32, row-major (y, x, channel)",
+                     "clips": [clip_record(path, kind, frames, size, fps)]})
         labels = names = None
         if auto_labels is not None:
             from ..inputs.quantise import auto_labels as quantise_labels
@@ -486,6 +635,75 @@ class VideoAdapter(FormatAdapter):
             return (f"{first['file']} is {first['width']}x{first['height']} but {other['file']} is "
                     f"{other['width']}x{other['height']}; give --size to read them at one size")
         return None
+
+    def pack_source(self, arrays: dict, meta: dict, reference: bool = False) -> tuple[dict, dict]:
+        """Each video clip as its file's bytes (or, with ``reference``, as nothing but its record); image
+        folders, and videos whose file changed since they were read, as their frames (module docstring)."""
+        clips = [dict(c) for c in meta["clips"]]
+        frames = arrays["frames"]
+        starts = np.concatenate([[0], np.cumsum([c["frames"] for c in clips])]).astype(np.int64)
+        if starts[-1] != len(frames):
+            raise MimicError(f"the video source holds {len(frames)} frames but its clips {int(starts[-1])}")
+        encoded, kept = [], []
+        for c, a, b in zip(clips, starts[:-1], starts[1:]):
+            data = None
+            if c["kind"] == "video":
+                data = _unchanged_bytes(c)
+                if data is None and (reference or isinstance(frames, LazyFrames)):
+                    raise MimicError(f"{c['path']}: the video changed or went away after it was read; "
+                                     "fit it again")
+            if data is not None and not reference and len(data) > (b - a) * int(np.prod(frames.shape[1:])):
+                data = None                      # read much smaller than it is coded: its frames are smaller
+            if data is None:
+                c["stored"] = "frames"
+                kept.append(np.asarray(frames[a:b]))
+            elif reference:
+                c["stored"] = "reference"
+            else:
+                c["stored"] = "encoded"
+                encoded.append(np.frombuffer(data, dtype=np.uint8))
+        stored = {}
+        if kept:
+            stored["frames"] = kept[0] if len(kept) == 1 else np.concatenate(kept)
+        if encoded:
+            stored["encoded"] = encoded[0] if len(encoded) == 1 else np.concatenate(encoded)
+        return stored, {**meta, "clips": clips}
+
+    def unpack_source(self, stored: dict, meta: dict, model_path: Path) -> dict:
+        """The uint8 frames of every clip, decoded again from the stored (or referenced) video files."""
+        clips = meta["clips"]
+        H, W, n = meta["height"], meta["width"], sum(c["frames"] for c in clips)
+        _require(n, W, H, model_path)
+        out = np.empty((n, H, W, 3), dtype=np.uint8)
+        at = kept = pos = 0
+        for i, c in enumerate(clips):
+            k = c["frames"]
+            if c["stored"] == "frames":
+                out[at:at + k] = stored["frames"][kept:kept + k]
+                kept += k
+            else:
+                if c["stored"] == "encoded":
+                    data = stored["encoded"][pos:pos + c["bytes"]].tobytes()
+                    pos += c["bytes"]
+                    if hashlib.sha256(data).hexdigest() != c["sha256"]:
+                        raise MimicError(f"{model_path.name}: the stored video of clip {i} ({c['file'][:60]}) is "
+                                         "corrupt (SHA-256 differs)")
+                    frames = _decode_bytes(data, c)
+                else:
+                    frames = _decode_reference(c, model_path)
+                if len(frames) != k:
+                    raise MimicError(f"{model_path.name}: {c['file'][:60]} decodes to {len(frames)} frames, not the "
+                                     f"{k} the model was fitted on")
+                if frames.shape[1:3] != (H, W):
+                    raise MimicError(f"{model_path.name}: {c['file'][:60]} decodes to {frames.shape[2]}x"
+                                     f"{frames.shape[1]} frames, not {W}x{H}")
+                if _frames_sha256(frames) != c["frames_sha256"]:
+                    warn(f"{model_path.name}: {c['file'][:60]} decodes to slightly different pixels here than "
+                         "when the model was fitted (another FFmpeg build?); renders may differ in the last bits")
+                out[at:at + k] = frames
+                del frames
+            at += k
+        return {"frames": out}
 
     def render(self, source: Source, timeline: Timeline, out: Path, frames_dir=None, crf: int = 18,
                preset: str = "ultrafast", threads: int | None = None, **options) -> None:
@@ -605,9 +823,11 @@ def read_video_lazily(path, size=None, fps: float | None = None) -> FrameSet:
     path = Path(path)
     frames, out_fps, meta = read_video_frames(path, size=size, fps=fps)
     n, H, W = frames.shape[:3]
+    record = clip_record(path, "video", frames, size, fps)
     del frames
     clip = VideoClip(path, size=size, fps=fps, n_frames=n)
     meta.update({"kind": "video", "file": path.name, "width": int(W), "height": int(H), "fps": float(out_fps),
-                 "auto_labels": None, "features": "RGB/255 float32, row-major (y, x, channel)", "lazy": True})
+                 "auto_labels": None, "features": "RGB/255 float32, row-major (y, x, channel)", "lazy": True,
+                 "clips": [record]})
     return FrameSet.single_clip(RowBlocks([clip], [n], H * W * 3), float(out_fps), path.stem, "video",
                                 {"frames": LazyFrames([clip], H, W)}, meta)
