@@ -54,6 +54,9 @@ __all__ = ["PoseDensity", "EXACT_NATS"]
 #: With tolerance 0, far kernels are dropped only below N e^-37 of the result: under float64 rounding.
 EXACT_NATS = 37.0
 _BLOCK_BYTES = 64 << 20            # working memory of one block of squared distances
+#: Queries are evaluated in subgroups of at most this radius (a fraction of the reach): the tighter the
+#: subgroup, the fewer kernels it needs, against one selection pass over its group's candidates each.
+SUBGROUP = 0.25
 
 
 class PoseDensity:
@@ -271,21 +274,18 @@ def _group_task(item, kernels, n_kernels: int, reach: float, tau: float, group, 
     ok = np.zeros(len(Qw), dtype=bool)
     if cands.size == 0:
         return values, ok
-    every = cands.size == n_kernels                  # nothing left out: the sum is exact as it is
     K, sqk = white[cands], sq[cands]
-    if cands.size >= n_kernels // 2:                 # hardly anything to prune within this group
-        subs, sub_cols = [np.arange(len(Qw))], [np.arange(cands.size)]
-    else:
-        subs = _tight_groups(Qw, np.zeros(len(Qw)), 0.25 * reach)
-        sub_cols = []
-        margin = 1e-9 * (1.0 + float(sqk.max()))
-        for s in subs:
-            c = Qw[s].mean(axis=0)
-            lim = _radius(Qw[s], c) + reach
-            sub_cols.append(np.flatnonzero(sqk - 2.0 * (K @ c) + float(c @ c) < lim * lim + margin))
+    subs = _tight_groups(Qw, np.zeros(len(Qw)), SUBGROUP * reach)
+    sub_cols = []
+    margin = 1e-9 * (1.0 + float(sqk.max()))
+    for s in subs:
+        c = Qw[s].mean(axis=0)
+        lim = _radius(Qw[s], c) + reach
+        sub_cols.append(np.flatnonzero(sqk - 2.0 * (K @ c) + float(c @ c) < lim * lim + margin))
     for rows_all, cols in zip(subs, sub_cols):
         if cols.size == 0:
             continue
+        every = cols.size == n_kernels               # nothing left out: the sum is exact as it is
         step = _rows(cols.size)
         Kc, sqc = K[cols], sqk[cols]
         for a in range(0, rows_all.size, step):
