@@ -306,3 +306,49 @@ def test_face_microphone_and_wav_file_drive_the_listener(browser, face_model, pa
         assert state(page)["protocolErrors"] == []
         ctx.close()
     assert page_errors == []
+
+
+# --------------------------------------------------------------------------- glTF export in three.js
+
+def test_threejs_loads_the_synthesized_glb(browser, demo, page_errors, tmp_path):
+    """three.js's GLTFLoader (vendored, r160) parses `mimic synth -o walk.glb` of the bundled walks: one
+    bone per joint, one animation of the synthesized length, and the root where the BVH puts it."""
+    import base64
+
+    from mimic.formats.bvh import forward_kinematics, read_bvh
+
+    tl = demo.synthesize(6.0, [(2.0, "joy")], seed=4)
+    demo.render(tl, tmp_path / "walk.glb")
+    demo.render(tl, tmp_path / "walk.bvh")
+    skel, ch, _ = read_bvh(tmp_path / "walk.bvh")
+    root = forward_kinematics(skel, ch)[:, 0]
+    b64 = base64.b64encode((tmp_path / "walk.glb").read_bytes()).decode()
+    frames = [0, 37, 101, len(tl) - 1]
+    with BackgroundServer(demo, seed=0) as srv:
+        ctx, page = open_page(browser, srv.url, page_errors)
+        got = page.evaluate("""async ([b64, frames, fps]) => {
+            const THREE = await import("three");
+            const { GLTFLoader } = await import("/static/vendor/loaders/GLTFLoader.js");
+            const bytes = Uint8Array.from(atob(b64), (c) => c.charCodeAt(0));
+            const gltf = await new GLTFLoader().parseAsync(bytes.buffer, "");
+            const bones = [];
+            gltf.scene.traverse((o) => { if (o.isBone) bones.push(o.name); });
+            const clip = gltf.animations[0];
+            const mixer = new THREE.AnimationMixer(gltf.scene);
+            mixer.clipAction(clip).play();
+            const hips = gltf.scene.getObjectByName("Hips");
+            const v = new THREE.Vector3();
+            const roots = frames.map((f) => {
+                mixer.setTime(f / fps);
+                gltf.scene.updateMatrixWorld(true);
+                return hips.getWorldPosition(v).toArray();
+            });
+            return { bones, duration: clip.duration, tracks: clip.tracks.length, roots,
+                     extras: gltf.animations.length };
+        }""", [b64, frames, demo.fps_])
+        ctx.close()
+    assert got["bones"] == skel.names
+    assert abs(got["duration"] - (len(tl) - 1) / demo.fps_) < 1e-4
+    assert got["tracks"] == skel.n_joints + 1                        # a rotation per joint + root translation
+    assert np.abs(np.array(got["roots"]) - root[frames]).max() < 1e-3   # BVH text has 6 decimals
+    assert page_errors == []

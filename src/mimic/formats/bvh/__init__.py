@@ -31,7 +31,7 @@ class BVHAdapter(FormatAdapter):
 
     name = "bvh"
     suffixes = (".bvh",)
-    output_suffixes = (".bvh",)
+    output_suffixes = (".bvh", ".glb", ".gltf")      # glTF 2.0: mimic.formats.gltf
 
     def read(self, path: Path, fps: float | None = None, up: str = "y", **options) -> FrameSet:
         """Read one BVH file into a single-clip FrameSet.
@@ -69,6 +69,14 @@ class BVHAdapter(FormatAdapter):
     def render(self, source: Source, timeline: Timeline, out: Path, **options) -> None:
         ch = render_channels(source, timeline)
         skel = Skeleton.from_meta(source.meta["skeleton"])
+        if Path(out).suffix.lower() in (".glb", ".gltf"):
+            from ..gltf import write_gltf
+
+            names = timeline.label_names
+            track = lambda ids: [names[i] if 0 <= i < len(names) else None for i in ids.tolist()]  # noqa: E731
+            write_gltf(out, skel, ch, timeline.fps, source.meta.get("up", "y"),
+                       extras={"labels": track(timeline.label), "commands": track(timeline.command)})
+            return
         write_bvh(out, skel, ch, frame_time_for(timeline.fps))
 
 
