@@ -43,3 +43,14 @@ def test_csv_header_is_the_column_list_and_slices_keep_every_field():
     back = Timeline.concat([tl.slice(0, 3), part, tl.slice(7, 10)])
     np.testing.assert_array_equal(back.pos, tl.pos)
     np.testing.assert_array_equal(back.command, tl.command)
+
+
+def test_csv_round_trip_of_a_half_frame_position(tmp_path):
+    """A time-warped position just under x.5 is written as x.500; reading it back is not an error."""
+    from fixture_models import make_timeline
+
+    tl = make_timeline([10.0, 11.4999996, 12.0, 13.4999999])
+    p = tmp_path / "t.csv"
+    p.write_text(tl.to_csv())
+    back = Timeline.from_csv(p, fps=30.0, label_names=["a", "b"], clip_names=["c0"], clip_starts=[0], clip_stops=[1000])
+    assert np.allclose(back.pos, tl.pos, atol=1e-3)

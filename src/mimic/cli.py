@@ -38,12 +38,15 @@ def _parse_commands(commands: list[str]) -> list[tuple[float, str]]:
 
 
 def _video_options(inputs, size, auto_labels, labels) -> dict:
-    """--size / --auto-labels for the video adapter (an error with any other input)."""
+    """--size (video) and --auto-labels (video, BVH) as read options; an error with other inputs."""
     opts = {k: v for k, v in (("size", size), ("auto_labels", auto_labels)) if v is not None}
     if opts:
         from .formats.registry import adapter_for_path
-        if any(adapter_for_path(p).name != "video" for p in inputs):
-            raise MimicError("--size and --auto-labels apply to video inputs only")
+        kinds = {adapter_for_path(p).name for p in inputs}
+        if size is not None and kinds != {"video"}:
+            raise MimicError("--size applies to video inputs only")
+        if auto_labels is not None and not kinds <= {"video", "bvh"}:
+            raise MimicError("--auto-labels applies to video and BVH inputs only")
         if auto_labels is not None and labels is not None:
             raise MimicError("--labels and --auto-labels both set the labels; give one of them")
     return opts
@@ -113,8 +116,11 @@ def fit(inputs: List[Path] = typer.Argument(..., help="Input files (BVH, C3D ...
         points: Optional[str] = typer.Option(None, help="Landmark points: contour44, all or a comma list of indices."),
         audio_classes: int = typer.Option(25, help="Audio classes Ns (k-means over the MFCC frames) with --audio."),
         size: Optional[str] = typer.Option(None, "--size", help="Video only: resize frames to WIDTHxHEIGHT (e.g. 185x140)."),
-        auto_labels: Optional[str] = typer.Option(None, "--auto-labels", help="Video only: label frames by lean, "
-                                                  "sector:N or brightness:N (mimic.inputs.quantise)."),
+        auto_labels: Optional[str] = typer.Option(None, "--auto-labels", help="Label frames from the data: video by "
+                                                  "lean, sector:N or brightness:N (mimic.inputs.quantise); BVH by "
+                                                  "heading:N, speed:N or heading:N,speed:M (mimic.inputs.steering)."),
+        mirror: bool = typer.Option(False, "--mirror", help="BVH only: also learn from every clip mirrored left-right "
+                                    "(turns both ways; mimic.ops.mirror)."),
         quiet: bool = typer.Option(False, "-q", "--quiet", help="Print nothing but errors.")):
     """Fit a motion model to recorded motion."""
     from .formats.registry import read_inputs
@@ -130,6 +136,11 @@ def fit(inputs: List[Path] = typer.Argument(..., help="Input files (BVH, C3D ...
     with _Progress(quiet) as prog:
         prog("reading inputs")
         vopts = _video_options(inputs, size, auto_labels, labels)
+        if mirror:
+            from .formats.registry import adapter_for_path
+            if any(adapter_for_path(p).name != "bvh" for p in inputs):
+                raise MimicError("--mirror applies to BVH inputs only")
+            vopts["mirror"] = True
         if audio:
             from .inputs.audio import read_with_audio
             if labels is not None:

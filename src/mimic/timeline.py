@@ -170,7 +170,7 @@ class Timeline:
             c = clip_ix[d["source_clip"]]
             if not (np.isfinite(pos[t]) and clip_starts[0] <= pos[t] <= clip_stops[-1] - 1):
                 raise MimicError(f"{where}: source_pos {d['source_pos']} is outside the model's frames")
-            if int(round(pos[t])) != clip_starts[c] + sf:
+            if abs(pos[t] - (clip_starts[c] + sf)) > 0.5 + 1e-6:    # source_pos has 3 decimals: x.500 rounds either way
                 raise MimicError(f"{where}: source_pos does not match source_clip/source_frame (wrong model?)")
             for key, arr in (("label", label), ("command", command)):
                 if d[key]:

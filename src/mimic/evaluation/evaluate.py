@@ -41,7 +41,8 @@ def evaluate(model, output_path: str | Path, timeline: Timeline | str | Path | N
     -------
     dict (JSON-able): ``format``, ``output``, ``frames``, ``seconds``, ``fps``,
     ``units``, ``quality`` (format-specific or None), and with a timeline
-    ``novelty``, ``responsiveness`` and ``stalls``.
+    ``novelty``, ``responsiveness`` and ``stalls``, and for a mocap model with turn-class labels
+    (``--auto-labels heading:N``) ``steering`` (:mod:`mimic.evaluation.heading`).
     """
     output_path = Path(output_path)
     if not output_path.is_file():
@@ -60,13 +61,21 @@ def evaluate(model, output_path: str | Path, timeline: Timeline | str | Path | N
             raise MimicError(f"{output_path}: its skeleton is not the model's")
         if abs(1.0 / ft - model.fps_) > 1e-3 * model.fps_:
             raise MimicError(f"{output_path}: frame rate {1 / ft:g} differs from the model's {model.fps_:g}")
-        P = forward_kinematics(oskel, ch)
+        P, G = forward_kinematics(oskel, ch, return_rotations=True)
         if tl is not None and len(tl) != P.shape[0]:
             raise MimicError(f"the timeline has {len(tl)} frames but {output_path} has {P.shape[0]}")
         rep["frames"] = int(P.shape[0])
         rep["units"] = "file units (as in the BVH; no unit is declared, none assumed)"
         rep["quality"] = evaluate_mocap(P, model.fps_, skel.names, S, model.clip_starts_, model.clip_stops_, tl,
                                         up=str(model.source_meta_.get("up", "y")), jump_factor=jump_factor)
+        if tl is not None:
+            from ..ops.skeleton import up_matrix
+            from .heading import heading_response, root_heading
+
+            steer = heading_response(root_heading(G[:, 0], up_matrix(model.source_meta_.get("up", "y"))),
+                                     tl.command, tl.label, model.label_names_, model.fps_)
+            if steer is not None:
+                rep["steering"] = steer
     elif model.format_ == "video":
         rep.update(_evaluate_video(model, output_path, tl))
     else:

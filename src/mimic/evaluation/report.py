@@ -49,6 +49,18 @@ def format_report(rep: dict) -> list[tuple[str, list[tuple[str, ...]]]]:
                      (f"jumps (> {r['jump_factor']:g} × source p99.9)", str(r["jumps"])),
                      ("jump frames", ", ".join(map(str, r["jump_frames"])) or "none")]
             sections.append(("root trajectory", rows))
+    st = rep.get("steering")
+    if st:
+        rows = [("metric", "value")]
+        share = lambda v: "—" if v is None else f"{v:.0%}"  # noqa: E731
+        rows += [("turn commands with the right heading sign", f"{share(st['right_sign_share'])} of "
+                                                               f"{st['turn_commands']}"),
+                 ("... counted from reaching the label", share(st["right_sign_after_reached_share"]))]
+        rows += [(f"mean turn rate under {k} (deg/s, + = left)", _f(v, 1)) for k, v in st["mean_turn_rate_deg_s"].items()]
+        for d in st["per_command"]:
+            rows.append((f"  {d['label']} @ {d['time_s']:.2f} s", f"{d['heading_change_deg']:+.0f} deg in "
+                                                                 f"{d['window_s']:.1f} s"))
+        sections.append(("steering (heading change from each command to the next)", rows))
     if "novelty" in rep:
         n = rep["novelty"]
         rows = [("metric", "value")]

@@ -81,12 +81,20 @@ def read_inputs(paths, fps: float | None = None, labels_csv=None, **options):
     if len({a.name for a in adapters}) > 1:
         raise MimicError("all inputs must be of one format: " + ", ".join(sorted({a.name for a in adapters})))
     ad = adapters[0]
+    # adapters with ``label_frames`` compute auto labels over all clips together (mocap: turn-rate
+    # and speed classes with one set of thresholds); the video adapter labels each file as it reads it
+    auto = options.pop("auto_labels", None) if hasattr(ad, "label_frames") else None
+    if auto is not None and labels_csv is not None:
+        raise MimicError("--labels and --auto-labels both set the labels; give one of them")
     parts = [ad.read(p, fps=fps, **options) for p in paths]
     ad.check_compatible(parts)
     fs = concat_clips(parts)
+    if auto is not None:
+        fs = ad.label_frames(fs, auto)
     names = [p.name for p in paths]
     if len(set(names)) != len(names):
         raise MimicError("two inputs share a file name; rename one so labels and clips stay unambiguous")
     if labels_csv is not None:
-        fs = apply_label_ranges(fs, read_label_ranges(labels_csv), names)
+        clip_files = [n for n, part in zip(names, parts) for _ in range(part.n_clips)]   # a file may give 2 clips
+        fs = apply_label_ranges(fs, read_label_ranges(labels_csv), clip_files)
     return fs

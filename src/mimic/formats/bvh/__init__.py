@@ -10,7 +10,10 @@ back into channels.  The skeleton and its kinematics are
 """
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
+
+import numpy as np
 
 from ...frames import FrameSet
 from ...ops.skeleton import Skeleton, forward_kinematics, up_matrix
@@ -33,7 +36,8 @@ class BVHAdapter(FormatAdapter):
     suffixes = (".bvh",)
     output_suffixes = (".bvh", ".glb", ".gltf")      # glTF 2.0: mimic.formats.gltf
 
-    def read(self, path: Path, fps: float | None = None, up: str = "y", **options) -> FrameSet:
+    def read(self, path: Path, fps: float | None = None, up: str = "y", mirror: bool = False,
+             **options) -> FrameSet:
         """Read one BVH file into a single-clip FrameSet.
 
         With ``fps`` different from the file's rate (1/Frame Time, compared
@@ -41,6 +45,10 @@ class BVHAdapter(FormatAdapter):
         frames: an integer ratio file_rate/fps >= 2 takes every k-th frame;
         otherwise each frame of the new timeline ``k/fps`` (up to the file's
         duration) takes the nearest source frame.  No interpolation.
+
+        With ``mirror`` the frame set has a second clip, ``<stem>~mirrored``: the
+        left-right mirror image of the motion on the same skeleton
+        (:func:`mimic.ops.mirror.mirror_channels`), labelled like the first.
         """
         path = Path(path)
         skel, ch, ft = read_bvh(path)
@@ -54,7 +62,29 @@ class BVHAdapter(FormatAdapter):
         feats, arrays, speed, layout = analyse(skel, ch, out_fps, up)
         meta = {"skeleton": skel.to_meta(), "frame_time": 1.0 / out_fps, "file_frame_time": ft,
                 "up": str(up).lower(), "file": path.name, "features": layout}
-        return FrameSet.single_clip(feats, out_fps, path.stem, self.name, arrays, meta, speed=speed)
+        fs = FrameSet.single_clip(feats, out_fps, path.stem, self.name, arrays, meta, speed=speed)
+        if not mirror:
+            return fs
+        from ...frames import concat_clips
+        from ...ops.mirror import mirror_channels
+
+        mf, ma, ms, _ = analyse(skel, mirror_channels(skel, ch, up), out_fps, up)
+        mirrored = FrameSet.single_clip(mf, out_fps, f"{path.stem}~mirrored", self.name, ma, meta, speed=ms,
+                                        labels=np.zeros(len(mf), dtype=np.int32), label_names=[path.stem])
+        return concat_clips([fs, mirrored])
+
+    def label_frames(self, fs: FrameSet, spec: str) -> FrameSet:
+        """Label every frame by turn rate and/or root speed (``heading:N``, ``speed:N``; :mod:`mimic.inputs.steering`).
+
+        The thresholds come from all clips together; they and the class names are kept in
+        ``source_meta["steering"]``.
+        """
+        from ...inputs.steering import steering_labels
+
+        labels, names, info = steering_labels(fs.source["heading"], fs.speed, fs.fps, fs.clip_starts,
+                                              fs.clip_stops, spec)
+        return dataclasses.replace(fs, labels=labels, label_names=names,
+                                   source_meta={**fs.source_meta, "steering": info})
 
     def incompatibility(self, first: dict, other: dict) -> str | None:
         k0 = Skeleton.from_meta(first["skeleton"]).layout_key()
