@@ -169,6 +169,8 @@ def synth(model_path: Path = typer.Argument(..., metavar="MODEL", help="Model fi
           lookahead: Optional[int] = typer.Option(None, help="Trellis lookahead m (default: the model's)."),
           timeline: Optional[Path] = typer.Option(None, help="Also write the timeline as CSV."),
           frames: Optional[Path] = typer.Option(None, "--frames", help="Video only: also write every frame as PNG into this new folder."),
+          loop: bool = typer.Option(False, "--loop", help="Video and face models: a seamless loop of about --seconds "
+                                    "(the last frame leads to the first through a real transition)."),
           quiet: bool = typer.Option(False, "-q", "--quiet")):
     """Synthesize new motion from a model, optionally steered by commands."""
     from .formats.base import atomic_output
@@ -180,6 +182,8 @@ def synth(model_path: Path = typer.Argument(..., metavar="MODEL", help="Model fi
     model = MotionModel.load(model_path)
     if frames is not None and model.format_ != "video":
         raise MimicError("--frames writes the PNG frames of a video model only")
+    if loop and audio is not None:
+        raise MimicError("--loop and --audio: a loop plays on its own, without a driving sound")
     if audio is not None:
         from .inputs.audio import audio_commands
         if cmds:
@@ -191,7 +195,7 @@ def synth(model_path: Path = typer.Argument(..., metavar="MODEL", help="Model fi
     else:
         if seconds is None:
             raise MimicError("give --seconds (or --audio to follow a driving sound file)")
-        tl = model.synthesize(seconds, cmds, seed=seed, lookahead=lookahead)
+        tl = model.synthesize(seconds, cmds, seed=seed, lookahead=lookahead, **({"loop": True} if loop else {}))
         model.render(tl, output, **({"frames_dir": frames} if frames is not None else {}))
     if timeline is not None:
         with atomic_output(timeline) as tmp:

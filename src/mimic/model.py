@@ -19,7 +19,7 @@ from .control import symbol_cluster_probs
 from .cutgraph import subsequences
 from .density import PoseDensity
 from .dynamics import augment_with_velocity
-from .errors import MimicError
+from .errors import MimicError, warn
 from .formats.base import Source
 from .frames import FrameSet
 from .params import PARAMS, defaults, validate
@@ -179,12 +179,18 @@ class MotionModel:
         return i
 
     def synthesize(self, seconds: float, commands: list[tuple[float, str]] | None = None, seed: int = 0,
-                   lookahead: int | None = None, planner: Planner | None = None, strict: bool = True) -> Timeline:
+                   lookahead: int | None = None, planner: Planner | None = None, strict: bool = True,
+                   loop: bool = False) -> Timeline:
         """Synthesize ``seconds`` of motion; ``commands`` are ``(time_s, label)`` pairs.
 
         With ``strict=False`` a command whose label is unknown or has no cut
         point becomes "no command" (-1) instead of an error (audio classes
         that never fell on a cut point during training).
+
+        With ``loop=True`` the result is a seamless loop (:meth:`~mimic.planner.Planner.loop`): its last
+        frame leads to its first through a real transition.  Its length is the nearest one the
+        cut-point graph allows (a warning says so when it differs); no commands; not for motion
+        capture, whose root travels on and would jump at the wrap.
         """
         self._check()
         if not (seconds > 0 and math.isfinite(seconds)):
@@ -203,7 +209,18 @@ class MotionModel:
                 lid = lid if lid >= 0 and np.any(self.symbol_probs_[lid] > 0) else -1
             cmds.append((int(round(t * self.fps_)), lid))
         pl = planner or self.planner(lookahead=lookahead)
-        out = pl.synthesize(n, cmds, seed=seed)
+        if loop:
+            if cmds:
+                raise MimicError("a loop plays on its own: give no commands with it")
+            if self.format_ == "bvh":
+                raise MimicError("loops are for video and face models: motion capture walks on, so its "
+                                 "root would jump back at the wrap")
+            out = pl.loop(n, seed=seed, lookahead=lookahead)
+            if len(out["pos"]) != n:
+                warn(f"no loop of exactly {n} frames exists in this model; the loop has {len(out['pos'])} "
+                     f"frames ({len(out['pos']) / self.fps_:.2f} s)")
+        else:
+            out = pl.synthesize(n, cmds, seed=seed)
         return Timeline(fps=self.fps_, label_names=self.label_names_, clip_names=self.clip_names_,
                         clip_starts=self.clip_starts_, clip_stops=self.clip_stops_, **out)
 

@@ -270,6 +270,102 @@ class Planner:
                 "cluster": cluster.astype(np.int32), "label": label.astype(np.int32), "command": cmd}
 
 
+    # -- loops -------------------------------------------------------------------------
+    #: Largest (frames + 1) x clusters x clusters table of :meth:`walk_table`, in entries (bytes).
+    MAX_WALK_TABLE = 400_000_000
+
+    def walk_table(self, max_frames: int) -> np.ndarray:
+        """``R[r, i, j]``: a walk of exactly ``r`` frames from cluster ``i`` (whole playable subsequences,
+        no waypoint exits) ends at a cut point of cluster ``j``.
+
+        Dynamic programming over the frames left: ``R[r, i] = OR over triplets t from i with
+        duration d_t <= r of R[r - d_t, to_t]``; O(max_frames · triplets · clusters).
+        """
+        K, N = self.n_clusters, int(max_frames)
+        if (N + 1) * K * K > self.MAX_WALK_TABLE:
+            raise MimicError(f"a loop of {N} frames over {K} clusters is too long to plan; ask for fewer seconds")
+        dur = (self.cut_frames[self.t_end] - self.cut_frames[self.t_start]).astype(np.int64)
+        R = np.zeros((N + 1, K, K), dtype=bool)
+        R[0] = np.eye(K, dtype=bool)
+        for r in range(1, N + 1):
+            ok = np.flatnonzero(dur <= r)
+            if ok.size:
+                np.logical_or.at(R[r], self.t_from[ok], R[r - dur[ok], self.t_to[ok]])
+        return R
+
+    def loop(self, n_frames: int, seed: int = 0, lookahead: int | None = None,
+             max_shift: int | None = None) -> dict[str, np.ndarray]:
+        """A seamless loop of ``n_frames`` output frames (or the nearest length that exists).
+
+        The walk is the planner's own (eq. 6 over the lookahead weights, no command) restricted at
+        every choice to the triplets from which a walk of exactly the remaining length can still
+        return to the start cluster (:meth:`walk_table`); so the final segment ends at a cut
+        point of the cluster the loop starts from, and played again the loop's first segment is one
+        of the planner's candidates there: the wrap from the last frame to the first is a real,
+        blended transition.  The first segment is rendered as that transition (blended from the
+        frames after the final cut point), so the loop is seamless from its first frame.
+
+        ``max_shift`` (default: 10 % of ``n_frames``, at least 30) bounds how far the length may
+        move when exactly ``n_frames`` is impossible.  Waypoint exits and velocity interpolation
+        are not used (every segment is a whole subsequence at rate 1).  Returns the arrays of
+        :meth:`synthesize`.
+        """
+        n = int(n_frames)
+        if n < 2:
+            raise MimicError(f"a loop needs at least 2 frames, got {n}")
+        shift = max(30, n // 10) if max_shift is None else int(max_shift)
+        R = self.walk_table(n + shift)
+        live = np.flatnonzero(self.live)
+        F = R[:, live, live]                                   # F[m, i]: a closed walk of m frames from live[i]
+        lengths = [m for d in range(shift + 1) for m in ((n - d, n + d) if d else (n,)) if m >= 1]
+        length = next((m for m in lengths if m <= n + shift and F[m].any()), None)
+        if length is None:
+            raise MimicError(f"no loop of about {n} frames exists in this model's cut-point graph "
+                             f"(none within {shift} frames); try other --seconds")
+        rng = np.random.default_rng(seed)
+        k0 = int(live[rng.choice(np.flatnonzero(F[length]))])
+        G = R[:, :, k0]
+        _, w = self.tables(-1, lookahead)
+        dur = (self.cut_frames[self.t_end] - self.cut_frames[self.t_start]).astype(np.int64)
+        path, k, left = [], k0, length
+        while left > 0:
+            a, b = self.offsets[k], self.offsets[k + 1]
+            t = np.arange(a, b)
+            ok = dur[t] <= left
+            ok[ok] = G[left - dur[t[ok]], self.t_to[t[ok]]]
+            ww = np.where(ok, w[a:b], 0.0)
+            if ww.sum() <= 0:                       # allowed triplets all have weight 0: choose among them evenly
+                ww = ok.astype(np.float64)
+            j = int(t[np.searchsorted(np.cumsum(ww) / ww.sum(), rng.random(), side="right").clip(0, b - a - 1)])
+            path.append(j)
+            left -= int(dur[j])
+            k = int(self.t_to[j])
+        parts = []
+        prev_end = int(self.cut_frames[self.t_end[path[-1]]])
+        for j in path:
+            parts.append(self._whole_segment(j, prev_end))
+            prev_end = int(self.cut_frames[self.t_end[j]])
+        pos, prev, blend, cluster = (np.concatenate([q[i] for q in parts]) for i in range(4))
+        return {"pos": pos, "prev_pos": prev, "blend": blend.astype(np.float32), "cluster": cluster.astype(np.int32),
+                "label": self.frame_labels[np.rint(pos).astype(np.int64)].astype(np.int32),
+                "command": np.full(len(pos), -1, dtype=np.int32)}
+
+    def _whole_segment(self, t: int, a: int) -> tuple[np.ndarray, ...]:
+        """Frames of triplet ``t`` played whole at rate 1, entered from source frame ``a`` (blended if a jump)."""
+        y = int(self.cut_frames[self.t_start[t]])
+        z = int(self.cut_frames[self.t_end[t]])
+        n = z - y
+        pos = np.arange(y + 1, z + 1, dtype=np.float64)
+        prev = np.full(n, np.nan)
+        blend = np.zeros(n)
+        if y != a and self.blend_frames > 0:
+            L = min(self.blend_frames, n - 1)
+            last = int(self.clip_stops[np.searchsorted(self.clip_starts, a, side="right") - 1]) - 1
+            prev[:L] = np.minimum(a + 1 + np.arange(L), last)
+            blend[:L] = 1.0 - np.arange(1, L + 1) / (L + 1)
+        return pos, prev, blend, np.full(n, int(self.t_from[t]))
+
+
 class PlannerStream:
     """One synthesis stream: current position, command, seeded RNG.
 

@@ -352,3 +352,67 @@ def test_threejs_loads_the_synthesized_glb(browser, demo, page_errors, tmp_path)
     assert got["tracks"] == skel.n_joints + 1                        # a rotation per joint + root translation
     assert np.abs(np.array(got["roots"]) - root[frames]).max() < 1e-3   # BVH text has 6 decimals
     assert page_errors == []
+
+
+# --------------------------------------------------------------------------- GIF and WebM outputs play
+
+def test_gif_and_webm_loops_play_in_chromium(browser, tmp_path):
+    """`mimic synth --loop -o loop.webm / loop.gif` of the bundled fire: Chromium decodes every GIF frame
+    (WebCodecs ImageDecoder) and plays the VP9 WebM (its clock advances, frames are drawn)."""
+    from runner import run_cli
+
+    r = run_cli("fit", DATA / "video" / "fire_front.mp4", "-o", tmp_path / "m.npz", "--size", "64x62",
+                "--energy", "0.8", "--theta", "0.7", "-q")
+    assert r.returncode == 0, r.stderr
+    for suffix in (".gif", ".webm"):
+        r = run_cli("synth", tmp_path / "m.npz", "--loop", "--seconds", "3", "-o", tmp_path / f"loop{suffix}", "-q")
+        assert r.returncode == 0, r.stderr
+    files = {"/loop.gif": ("image/gif", (tmp_path / "loop.gif").read_bytes()),
+             "/loop.webm": ("video/webm", (tmp_path / "loop.webm").read_bytes()),
+             "/": ("text/html", b"<!doctype html><img id=g src=/loop.gif>"
+                                b"<video id=v src=/loop.webm muted loop autoplay playsinline></video>")}
+    context = browser.new_context()
+    page = context.new_page()
+    errors = []
+    page.on("pageerror", lambda e: errors.append(str(e)))
+
+    def serve(route):
+        from urllib.parse import urlparse
+
+        ctype, body = files[urlparse(route.request.url).path]
+        route.fulfill(status=200, content_type=ctype, body=body)
+
+    page.route("http://localhost/**", serve)
+    page.goto("http://localhost/")
+    page.wait_for_function("document.getElementById('g').complete && document.getElementById('g').naturalWidth > 0",
+                           timeout=10000)
+    gif = page.evaluate("""async () => {
+        const data = await (await fetch('/loop.gif')).arrayBuffer();
+        const dec = new ImageDecoder({ data, type: 'image/gif' });
+        await dec.tracks.ready;
+        const t = dec.tracks.selectedTrack;
+        const last = await dec.decode({ frameIndex: t.frameCount - 1 });
+        return { frames: t.frameCount, animated: t.animated, w: last.image.displayWidth, h: last.image.displayHeight,
+                 repetitions: t.repetitionCount };
+    }""")
+    assert gif["frames"] == 90 and gif["animated"] and (gif["w"], gif["h"]) == (64, 62)
+    assert gif["repetitions"] == float("inf")                                  # loops forever
+    page.wait_for_function("document.getElementById('v').readyState >= 2", timeout=10000)
+    page.wait_for_function("document.getElementById('v').currentTime > 1.0", timeout=10000)
+    vid = page.evaluate("""() => {
+        const v = document.getElementById('v');
+        const c = document.createElement('canvas');
+        c.width = v.videoWidth; c.height = v.videoHeight;
+        const g = c.getContext('2d');
+        g.drawImage(v, 0, 0);
+        const px = g.getImageData(0, 0, c.width, c.height).data;
+        let s = 0, s2 = 0;
+        for (let i = 0; i < px.length; i += 4) { s += px[i]; s2 += px[i] * px[i]; }
+        const n = px.length / 4;
+        return { w: v.videoWidth, h: v.videoHeight, duration: v.duration, variance: s2 / n - (s / n) ** 2,
+                 error: v.error && v.error.code };
+    }""")
+    context.close()
+    assert (vid["w"], vid["h"]) == (64, 62) and vid["error"] is None
+    assert abs(vid["duration"] - 3.0) < 0.1 and vid["variance"] > 20
+    assert errors == []

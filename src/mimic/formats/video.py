@@ -45,14 +45,16 @@ and it embeds the whole video uncompressed: ``H * W * 3`` bytes per frame
 Rendering
 ---------
 A :class:`~mimic.timeline.Timeline` is written as H.264 in MP4 (yuv420p,
-``+faststart``: plays in browsers) at ``timeline.fps``.  Outside
+``+faststart``: plays in browsers), as VP9 in WebM (``.webm``) or as an
+animated GIF (``.gif``, one palette for the clip) at ``timeline.fps``
+(:mod:`mimic.formats.mp4`).  Outside
 transitions each output frame is an exact copy of a source frame; a
 fractional position ``pos`` interpolates linearly between its floor and
 ceiling frames, and inside a transition the two streams cross-dissolve
 linearly: ``(1 - blend) * frame[pos] + blend * frame[prev_pos]``.  (H.264
 itself is lossy: ``crf`` sets its quality, 0 is lossless in YUV.)  H.264 in
 yuv420p needs even frame sizes: an odd width or height is **cropped by one
-pixel** (the last column / row) for the MP4 only; analysis, the model and the
+pixel** (the last column / row) for the MP4 and WebM only (a GIF keeps it); analysis, the model and the
 optional PNG frames (``frames_dir``) keep the full size.
 
 PyAV is imported only when a video is read or written, so mocap users never
@@ -74,7 +76,7 @@ from ..errors import MimicError
 from ..frames import FrameSet
 from ..timeline import Timeline
 from .base import FormatAdapter, Source, atomic_output
-from .mp4 import reason, write_mp4
+from .mp4 import reason, write_gif, write_mp4, write_webm
 
 __all__ = [
     "VideoAdapter", "VIDEO_SUFFIXES", "IMAGE_SUFFIXES", "FOLDER_FPS", "parse_size", "read_video_frames",
@@ -421,7 +423,7 @@ class VideoAdapter(FormatAdapter):
 
     name = "video"
     suffixes = VIDEO_SUFFIXES
-    output_suffixes = (".mp4",)
+    output_suffixes = (".mp4", ".webm", ".gif")
     #: Image folders are inputs of this adapter.
     reads_folders = True
 
@@ -468,9 +470,9 @@ class VideoAdapter(FormatAdapter):
                     f"{other['width']}x{other['height']}; give --size to read them at one size")
         return None
 
-    def render(self, source: Source, timeline: Timeline, out: Path, frames_dir=None, crf: int = 18,
+    def render(self, source: Source, timeline: Timeline, out: Path, frames_dir=None, crf: int | None = None,
                preset: str = "ultrafast", threads: int | None = None, **options) -> None:
-        """Write ``timeline`` as H.264 MP4 (and optionally PNG frames), atomically.
+        """Write ``timeline`` as H.264 MP4, VP9 WebM or GIF (by ``out``'s suffix), and optionally PNG frames, atomically.
 
         Parameters
         ----------
@@ -478,12 +480,14 @@ class VideoAdapter(FormatAdapter):
             ``arrays["frames"]`` of shape (n, H, W, 3), uint8.
         timeline : Timeline
         out : Path
-            The ``.mp4`` to write.
+            The ``.mp4``, ``.webm`` or ``.gif`` to write (:mod:`mimic.formats.mp4`).
         frames_dir : Path or None
             Also write every output frame, full size, as
             ``frame_000000.png`` … into this new (or empty) folder.
-        crf, preset, threads
-            Encoder settings (see :func:`mimic.formats.mp4.write_mp4`).
+        crf : int or None
+            Quality: H.264 crf (default 18) or VP9 crf (default 32); not used for GIF.
+        preset, threads
+            Encoder settings (see :func:`mimic.formats.mp4.write_mp4`; ``preset`` is H.264's only).
         """
         if options:
             raise MimicError(f"unknown video render option(s): {', '.join(sorted(options))}")
@@ -498,8 +502,20 @@ class VideoAdapter(FormatAdapter):
         p = timeline.pos
         if np.any(~np.isfinite(p)) or p.min() < -0.5 or p.max() > n - 0.5:
             raise MimicError("the timeline refers to frames the model does not have")
-        We, He = W - W % 2, H - H % 2
         out = Path(out)
+        suffix = out.suffix.lower()
+        if suffix not in self.output_suffixes:
+            raise MimicError(f"{out}: video renders to {', '.join(self.output_suffixes)}")
+        if suffix == ".gif":                     # any size; one palette for the clip
+            write = lambda tmp, fr, on_frame: write_gif(tmp, fr, timeline.fps, W, H, on_frame=on_frame)  # noqa: E731
+        elif suffix == ".webm":                  # yuv420p: even sizes, an odd last row / column is cropped
+            write = lambda tmp, fr, on_frame: write_webm(tmp, fr, timeline.fps, W - W % 2, H - H % 2,  # noqa: E731
+                                                         crf=32 if crf is None else crf, threads=threads,
+                                                         on_frame=on_frame)
+        else:
+            write = lambda tmp, fr, on_frame: write_mp4(tmp, fr, timeline.fps, W - W % 2, H - H % 2,  # noqa: E731
+                                                        crf=18 if crf is None else crf, preset=preset,
+                                                        threads=threads, on_frame=on_frame)
         with _frames_folder(frames_dir) as (png_dir, commit):
             on_frame = None
             if png_dir is not None:
@@ -509,6 +525,5 @@ class VideoAdapter(FormatAdapter):
                     Image.fromarray(img).save(png_dir / f"frame_{i:06d}.png", compress_level=1)
 
             with atomic_output(out) as tmp:
-                write_mp4(tmp, compose_frames(frames, timeline), timeline.fps, We, He, crf=crf, preset=preset,
-                           threads=threads, on_frame=on_frame)
+                write(tmp, compose_frames(frames, timeline), on_frame)
                 commit()
