@@ -121,6 +121,8 @@ def fit(inputs: List[Path] = typer.Argument(..., help="Input files (BVH, C3D ...
                                                   "heading:N, speed:N or heading:N,speed:M (mimic.inputs.steering)."),
         mirror: bool = typer.Option(False, "--mirror", help="BVH only: also learn from every clip mirrored left-right "
                                     "(turns both ways; mimic.ops.mirror)."),
+        reverse: bool = typer.Option(False, "--reverse", help="Video only: also learn from every clip played backwards "
+                                     "(a time-lapse that opens can then close)."),
         quiet: bool = typer.Option(False, "-q", "--quiet", help="Print nothing but errors.")):
     """Fit a motion model to recorded motion."""
     from .formats.registry import read_inputs
@@ -141,6 +143,11 @@ def fit(inputs: List[Path] = typer.Argument(..., help="Input files (BVH, C3D ...
             if any(adapter_for_path(p).name != "bvh" for p in inputs):
                 raise MimicError("--mirror applies to BVH inputs only")
             vopts["mirror"] = True
+        if reverse:
+            from .formats.registry import adapter_for_path
+            if any(adapter_for_path(p).name != "video" for p in inputs):
+                raise MimicError("--reverse applies to video inputs only")
+            vopts["reverse"] = True
         if audio:
             from .inputs.audio import read_with_audio
             if labels is not None:

@@ -490,3 +490,54 @@ def test_cli_auto_labels_and_commands(cli, tmp_path):
     assert want, "no level has a cut point"
     r = cli("synth", m, "-o", tmp_path / "o.mp4", "--seconds", 8, "--command", f"{want[-1]}@0.5", "-q")
     assert r.returncode == 0, r.stderr
+
+
+# --------------------------------------------------------------------------- --reverse and the bundled CC0 clips
+
+def test_reverse_adds_every_clip_backwards_with_its_labels(tmp_path, short):
+    write_video(tmp_path / "a.mp4", short[:40])
+    write_video(tmp_path / "b.mp4", short[40:70])
+    labels = tmp_path / "l.csv"
+    labels.write_text("file,start_s,end_s,label\na.mp4,0,0.5,early\na.mp4,0.5,9,late\n")
+    fs = read_inputs([tmp_path / "a.mp4", tmp_path / "b.mp4"], labels_csv=labels, reverse=True)
+    assert fs.clip_names == ["a", "b", "a~reversed", "b~reversed"]
+    assert fs.clip_stops.tolist() == [40, 70, 110, 140]
+    f = fs.source["frames"]
+    assert np.array_equal(f[70:110], f[0:40][::-1]) and np.array_equal(f[110:140], f[40:70][::-1])
+    assert np.array_equal(fs.features[70:110], fs.features[0:40][::-1])
+    names = [fs.label_names[i] for i in fs.labels]
+    assert names[:15] == ["early"] * 15 and names[15:40] == ["late"] * 25
+    assert names[70:110] == names[0:40][::-1]                 # the reversed clip ends early
+    from fixture_models import walk_bvh
+    (tmp_path / "w.bvh").write_text(walk_bvh(60, 1.0, 20.0, 5.0))
+    with pytest.raises(MimicError, match="video inputs only"):
+        read_inputs([tmp_path / "w.bvh"], reverse=True)
+
+
+def test_bundled_cc0_clips_and_their_provenance():
+    root = BUNDLED.parent
+    for name, sha in (("water_stream_mdn_cc0.webm", "01d2998c4aadbf5db322694b9e79367cfde88028af24ba2f1753dc39b65ec000"),
+                      ("flower_bloom_mdn_cc0.webm", "c6f8a348953395598a9a73b9bab1676436410797bce9f398f4be1531d6e76dda")):
+        assert hashlib.sha256((root / name).read_bytes()).hexdigest() == sha       # byte for byte
+        src = (root / name.replace(".webm", ".SOURCE.txt")).read_text()
+        assert sha in src and "CC0" in src
+    assert (root / "mdn_interactive-examples.LICENSE.txt").read_text().startswith("CC0 1.0 Universal")
+
+
+@pytest.mark.slow
+def test_flower_steers_open_and_closed(cli, tmp_path):
+    """The bundled flower read with --reverse and its labels: open and bud are reached both ways."""
+    import json
+
+    root = BUNDLED.parent
+    m = tmp_path / "flower.npz"
+    r = cli("fit", root / "flower_bloom_mdn_cc0.webm", "--size", "192x108", "--reverse",
+            "--labels", root / "flower_bloom.labels.csv", "-o", m, "-q")
+    assert r.returncode == 0, r.stderr
+    cmds = [a for c in ("open@0", "bud@5", "open@10", "bud@15") for a in ("--command", c)]
+    r = cli("synth", m, "-o", tmp_path / "f.mp4", "--seconds", "20", "--timeline", tmp_path / "f.csv", *cmds, "-q")
+    assert r.returncode == 0, r.stderr
+    rep = json.loads(cli("evaluate", m, tmp_path / "f.mp4", "--timeline", tmp_path / "f.csv", "--json").stdout)
+    lat = [d["latency_s"] for d in rep["responsiveness"]["per_command"]]
+    assert all(x is not None and x <= 3.0 for x in lat), lat
+    assert rep["responsiveness"]["on_label_share"] > 0.7

@@ -84,6 +84,9 @@ def read_inputs(paths, fps: float | None = None, labels_csv=None, **options):
     # adapters with ``label_frames`` compute auto labels over all clips together (mocap: turn-rate
     # and speed classes with one set of thresholds); the video adapter labels each file as it reads it
     auto = options.pop("auto_labels", None) if hasattr(ad, "label_frames") else None
+    reverse = bool(options.pop("reverse", False))       # video: add every clip played backwards (after labels)
+    if reverse and not hasattr(ad, "with_reversed_clips"):
+        raise MimicError(f"--reverse applies to video inputs only, not {ad.name}")
     if auto is not None and labels_csv is not None:
         raise MimicError("--labels and --auto-labels both set the labels; give one of them")
     parts = [ad.read(p, fps=fps, **options) for p in paths]
@@ -97,4 +100,6 @@ def read_inputs(paths, fps: float | None = None, labels_csv=None, **options):
     if labels_csv is not None:
         clip_files = [n for n, part in zip(names, parts) for _ in range(part.n_clips)]   # a file may give 2 clips
         fs = apply_label_ranges(fs, read_label_ranges(labels_csv), clip_files)
+    if reverse:
+        fs = ad.with_reversed_clips(fs)
     return fs

@@ -464,6 +464,25 @@ class VideoAdapter(FormatAdapter):
         return FrameSet.single_clip(frames_to_features(frames), float(out_fps), path.stem, self.name,
                                     {"frames": frames}, meta, labels=labels, label_names=names)
 
+    def with_reversed_clips(self, fs: FrameSet) -> FrameSet:
+        """``fs`` followed by every clip played backwards (``<clip>~reversed``, labels reversed with the frames).
+
+        A time-lapse that only ever opens then also closes, so the model can go both ways (``mimic fit
+        --reverse``); the frames themselves are the original ones.
+        """
+        from ..frames import concat_clips
+
+        parts = [fs]
+        frames = fs.source["frames"]
+        for a, b, name in zip(fs.clip_starts, fs.clip_stops, fs.clip_names):
+            a, b = int(a), int(b)
+            parts.append(FrameSet(features=fs.features[a:b][::-1], fps=fs.fps, clip_starts=[0], clip_stops=[b - a],
+                                  clip_names=[f"{name}~reversed"], labels=fs.labels[a:b][::-1],
+                                  label_names=list(fs.label_names), format=fs.format,
+                                  source={"frames": np.ascontiguousarray(frames[a:b][::-1])},
+                                  source_meta=fs.source_meta))
+        return concat_clips(parts)
+
     def incompatibility(self, first: dict, other: dict) -> str | None:
         if (other["width"], other["height"]) != (first["width"], first["height"]):
             return (f"{first['file']} is {first['width']}x{first['height']} but {other['file']} is "
