@@ -177,10 +177,34 @@ def test_video_pointer_and_touch_change_the_sector(browser, fire_model, page_err
             f"window.mimic.state.symbols.some(s => s.kind === 'sector' && s.value === {want})", timeout=3000)
         seen.append(want)
         assert len(set(seen)) >= 3
-        # the fake webcam feeds the wave-gesture detector on the server
-        page.click("#camera")
+        # no left / right labels: the webcam could never steer this model, so it is not offered
+        assert page.locator("#camera").count() == 0
+        s = state(page)
+        assert s["protocolErrors"] == [] and [e for e in s["errors"] if e["code"] != "not_requestable"] == []
+        ctx.close()
+    assert page_errors == []
+
+
+@pytest.fixture(scope="module")
+def lean_model():
+    from mimic.formats import read_inputs
+
+    fs = read_inputs([DATA / "video" / "fire_front.mp4"], size=(46, 44), fps=10, auto_labels="lean")
+    assert {"left", "right"} <= set(fs.label_names)
+    return MotionModel(energy=0.9, seed=0).fit(fs)
+
+
+def test_video_webcam_gestures_where_left_and_right_exist(browser, lean_model, page_errors):
+    """A lean model (left / centre / right): the webcam is offered and its frames reach the detector; the
+    pointer, which has no sectors to map to here, is not attached (no pointer errors)."""
+    with BackgroundServer(lean_model) as srv:
+        ctx, page = open_page(browser, srv.url, page_errors)
+        hello = state(page, "window.mimic.state.hello")
+        assert hello["inputs"]["gesture"] is True and hello["inputs"]["pointer"] in (None, "scrub")
+        page.click("#camera")                      # the fake webcam feeds the wave-gesture detector
         page.wait_for_function("window.mimic.state.status && window.mimic.state.status.camera_frames >= 10",
                                timeout=8000)
+        assert "webcam" in page.locator("#hud-help").inner_text()
         s = state(page)
         assert s["protocolErrors"] == [] and [e for e in s["errors"] if e["code"] != "not_requestable"] == []
         ctx.close()
@@ -416,3 +440,167 @@ def test_gif_and_webm_loops_play_in_chromium(browser, tmp_path):
     assert (vid["w"], vid["h"]) == (64, 62) and vid["error"] is None
     assert abs(vid["duration"] - 3.0) < 0.1 and vid["variance"] > 20
     assert errors == []
+
+
+# --------------------------------------------------------------------------- the viewer on a phone, and explaining itself
+
+def test_phone_viewport_hud_collapses_and_the_character_is_not_covered(browser, demo, page_errors):
+    """390 x 780 (a phone): the HUD is a collapsed bar across the top, the canvas starts below it and every
+    joint of the character is drawn inside the canvas, outside the HUD; the panel opens and closes."""
+    with BackgroundServer(demo, seed=0) as srv:
+        context = browser.new_context(viewport={"width": 390, "height": 780}, has_touch=True, is_mobile=True)
+        page = context.new_page()
+        page.on("pageerror", lambda e: page_errors.append(str(e)))
+        page.goto(srv.url)
+        page.wait_for_function("window.mimic && window.mimic.state.frames > 5 && window.mimic.view", timeout=20000)
+        page.wait_for_function("window.mimic.view.rendered > 10", timeout=15000)
+        hud = page.locator("#hud")
+        assert "collapsed" in hud.get_attribute("class")
+        assert page.locator("#hud-toggle").get_attribute("aria-expanded") == "false"
+        hb = hud.bounding_box()
+        cb = page.locator("#mocap-canvas").bounding_box()
+        assert hb["height"] <= 48 and hb["width"] == 390
+        assert cb["y"] >= hb["y"] + hb["height"] - 0.5, (hb, cb)           # the picture starts below the bar
+        for _ in range(3):                                                  # a few moments of walking
+            pts = page.evaluate("window.mimic.view.screenPoints()")
+            assert len(pts) == len(demo.source_meta_["skeleton"]["names"]) + len(demo.source_meta_["skeleton"]["end_sites"])
+            for x, y, z in pts:
+                assert cb["x"] <= x <= cb["x"] + cb["width"] and cb["y"] <= y <= cb["y"] + cb["height"], (x, y, cb)
+                assert not (hb["x"] <= x <= hb["x"] + hb["width"] and hb["y"] <= y <= hb["y"] + hb["height"])
+                assert -1 < z < 1                                           # in front of the camera
+            page.wait_for_timeout(700)
+        page.click("#hud-toggle")                                           # open the panel ...
+        assert page.locator("#hud-toggle").get_attribute("aria-expanded") == "true"
+        assert page.locator("#hud-controls button").first.is_visible()
+        page.click("#hud-toggle")                                           # ... and close it again
+        assert not page.locator("#hud-controls button").first.is_visible()
+        context.close()
+    assert page_errors == []
+
+
+def test_camera_stays_above_the_floor(browser, demo, page_errors):
+    """Dragging the orbit camera downwards as far as it goes leaves it above the floor, looking down."""
+    import math
+
+    with BackgroundServer(demo, seed=0) as srv:
+        ctx, page = open_page(browser, srv.url, page_errors)
+        page.wait_for_function("window.mimic.view.rendered > 5", timeout=15000)
+        box = page.locator("#mocap-canvas").bounding_box()
+        x, y = box["x"] + box["width"] * 0.7, box["y"] + box["height"] * 0.3
+        for _ in range(4):                                # drag up: the camera orbits down under the target
+            page.mouse.move(x, y)
+            page.mouse.down()
+            page.mouse.move(x, y - 400, steps=12)
+            page.mouse.up()
+        page.wait_for_timeout(400)
+        d = page.evaluate("window.mimic.view.debug()")
+        cam, tgt = d["cam"], d["target"]
+        assert cam[1] > 0.05, d
+        dx, dy, dz = cam[0] - tgt[0], cam[1] - tgt[1], cam[2] - tgt[2]
+        polar = math.acos(dy / math.sqrt(dx * dx + dy * dy + dz * dz))
+        assert polar <= math.pi / 2 - 0.07, polar                           # at or above ~5 degrees up
+        assert polar > math.pi / 2 - 0.3                                    # and the drag did move it down
+        ctx.close()
+    assert page_errors == []
+
+
+def test_hud_names_sectors_greys_out_what_cannot_be_asked_for_and_is_no_live_region(browser, spot_model,
+                                                                                    page_errors):
+    """Sector labels get screen-direction names; a sector without cut points is a disabled button whose
+    tooltip says why; the fast figures are not announced, a request is."""
+    import copy
+
+    m = copy.copy(spot_model)
+    m.symbol_probs_ = spot_model.symbol_probs_.copy()
+    m.symbol_probs_[1] = 0.0                          # sector1 (upper left): no cut point carries it any more
+    m._planner = None
+    with BackgroundServer(m) as srv:
+        ctx, page = open_page(browser, srv.url, page_errors)
+        hello = state(page, "window.mimic.state.hello")
+        assert hello["inputs"]["titles"] == {"sector0": "up-right", "sector1": "up-left", "sector2": "down-left",
+                                             "sector3": "down-right"}
+        assert "sector1" not in hello["requestable"] and "sector1" in hello["inputs"]["unavailable"]
+        b1 = page.locator('#hud-controls button[data-label="sector1"]')
+        assert b1.is_disabled() and "up-left" in b1.inner_text() and "no cut point" in b1.get_attribute("title")
+        b0 = page.locator('#hud-controls button[data-label="sector0"]')
+        assert not b0.is_disabled() and b0.inner_text() == "1 up-right"
+        assert page.locator("#hud").get_attribute("aria-live") is None
+        assert page.locator("#hud-figures").get_attribute("aria-live") is None
+        assert page.locator("#hud-announce").get_attribute("aria-live") == "polite"
+        b0.click()
+        page.wait_for_function("document.getElementById('hud-announce').textContent.includes('up-right')",
+                               timeout=3000)
+        assert "direction from its centre" in page.locator("#hud-help").inner_text()
+        ctx.close()
+    assert page_errors == []
+
+
+def test_wav_file_end_returns_to_free(browser, face_model, page_errors, tmp_path):
+    """A WAV file drives the listener while it plays; when it ends the request goes back to free."""
+    import soundfile as sf
+
+    x, rate = sf.read(SPEECH[0], dtype="float32")
+    short = tmp_path / "short.wav"
+    sf.write(short, x[: int(1.5 * rate)], rate)                      # 1.5 s of the bundled speech
+    with BackgroundServer(face_model) as srv:
+        ctx, page = open_page(browser, srv.url, page_errors)
+        assert page.locator("label.file-button #wav-file").count() == 1   # the styled picker wraps the input
+        page.set_input_files("#wav-file", str(short))
+        page.wait_for_function("window.mimic.state.symbols.some(s => s.kind === 'audio' && s.label !== null)",
+                               timeout=10000)
+        page.wait_for_function("window.mimic.state.status.requested !== null", timeout=5000)
+        page.wait_for_function("window.mimic.view.audioEndings >= 1", timeout=10000)
+        page.wait_for_function("window.mimic.state.status.requested === null", timeout=5000)
+        s = state(page)
+        assert s["requested"] is None and s["protocolErrors"] == []
+        ctx.close()
+    assert page_errors == []
+
+
+# --------------------------------------------------------------------------- steering by direction
+
+@pytest.fixture(scope="module")
+def steer_model():
+    from mimic.demo import demo_paths
+    from mimic.formats import read_inputs
+
+    paths, _ = demo_paths()
+    fs = read_inputs(paths, auto_labels="heading:3", mirror=True)
+    return MotionModel(seed=0, theta=0.4).fit(fs)
+
+
+def _facing(poses, names):
+    """Unwrapped facing angle (rad, + = turned left) of drawn poses, from the hips: the character's left
+    is LeftUpLeg - RightUpLeg, its forward that crossed with up (Y)."""
+    P = np.asarray(poses, dtype=np.float64).reshape(len(poses), -1, 3)
+    left = P[:, names.index("LeftUpLeg")] - P[:, names.index("RightUpLeg")]
+    return np.unwrap(np.arctan2(-left[:, 2], left[:, 0]))
+
+
+def test_holding_arrow_keys_turns_the_walker(browser, steer_model, page_errors):
+    """Hold ArrowLeft: the character's path turns left (counter-clockwise seen from above); then hold D
+    (right): it turns right; the requests are the model's turn labels."""
+    with BackgroundServer(steer_model, seed=0) as srv:
+        ctx, page = open_page(browser, srv.url + "?seed=1", page_errors)
+        hello = state(page, "window.mimic.state.hello")
+        assert hello["inputs"]["steering"] is not None
+        assert {e["label"]: e["turn"] for e in hello["inputs"]["steering"]["labels"]} == \
+            {"left": 1, "straight": 0, "right": -1}
+        page.locator("#mocap-canvas").click()
+        turns = {}
+        for key, label in (("ArrowLeft", "left"), ("KeyD", "right")):
+            page.keyboard.down(key)
+            page.wait_for_function(f"window.mimic.state.requested === {label!r}", timeout=2000)
+            page.wait_for_function(f"window.mimic.state.reached === {label!r}", timeout=6000)
+            n0 = page.evaluate("window.mimic.view.poses.length")
+            page.wait_for_timeout(4000)
+            poses = page.evaluate(f"window.mimic.view.poses.slice({n0})")
+            page.keyboard.up(key)
+            page.wait_for_function("window.mimic.state.requested === 'straight'", timeout=2000)
+            h = _facing(poses, hello["setup"]["names"])
+            turns[label] = float(np.degrees(h[-1] - h[0]))
+        assert turns["left"] > 30 and turns["right"] < -30, turns
+        s = state(page)
+        assert s["protocolErrors"] == [] and s["errors"] == []
+        ctx.close()
+    assert page_errors == []

@@ -16,7 +16,8 @@ import numpy as np
 
 from ..errors import MimicError
 
-__all__ = ["ModelInputs", "SymbolChange", "PointerSymboliser", "GestureSymboliser", "AudioSymboliser"]
+__all__ = ["ModelInputs", "SymbolChange", "PointerSymboliser", "ScrubSymboliser", "GestureSymboliser",
+           "AudioSymboliser"]
 
 #: Label names a model may use for "no motion": a gesture's end requests the first of them it has.
 REST_LABELS = ("centre", "center", "still", "stationary")
@@ -45,6 +46,47 @@ class ModelInputs:
         self.frame_size = None                # (width, height) of video frames, for pointer sectors
         if model.format_ == "video" and "width" in meta and "height" in meta:
             self.frame_size = (float(meta["width"]), float(meta["height"]))
+        self._describe(model)
+
+    def _describe(self, model) -> None:
+        """What the viewer shows: titles, labels that cannot be asked for (and why), usable inputs."""
+        from .quantise import sector_title
+        from .steering import speed_rank, turn_level
+
+        pl = model.planner()
+        #: label → human name (sector labels by their screen direction)
+        self.titles: dict[str, str] = {}
+        #: label → why it cannot be asked for (the page greys it out)
+        self.unavailable: dict[str, str] = {}
+        #: label → why it may not come (reachable from some states only)
+        self.partial: dict[str, str] = {}
+        for i, n in enumerate(self.names):
+            m = re.fullmatch(r"sector(\d+)", n)
+            self.titles[n] = sector_title(int(m.group(1)), self.sectors) if m and self.sectors else n
+            if n not in self.requestable:
+                self.unavailable[n] = "no cut point carries this label, so nothing can steer towards it"
+                continue
+            g = pl.goal_time(i)
+            if not np.any(np.isfinite(g)):
+                self.unavailable[n] = "no subsequence the model plays shows this label, so it is never reached"
+            elif not np.all(np.isfinite(g)):
+                self.partial[n] = "reached only from some states: from others the stream cannot get there"
+        usable = [n for n in self.requestable if n not in self.unavailable]
+        video = model.format_ == "video"
+        #: "sectors" (pointer angle), "scrub" (pointer x across ordered states) or None
+        self.pointer = "sectors" if self.sectors else ("scrub" if video and len(usable) >= 2 else None)
+        self.scrub = usable if self.pointer == "scrub" else []
+        #: the webcam's wave gestures request "left" / "right": offered only where they can
+        self.gesture = video and any(n in usable for n in ("left", "right"))
+        steer = [{"label": n, "turn": turn_level(n), "speed": speed_rank(n)} for n in usable
+                 if model.format_ == "bvh" and (turn_level(n) is not None or speed_rank(n) is not None)]
+        #: direction / speed classes (mocap --auto-labels heading:N, speed:N) for keys and gamepads
+        self.steering = {"labels": steer} if steer else None
+
+    def describe(self) -> dict:
+        """The ``hello.inputs`` record (docs/protocol.md)."""
+        return {"titles": self.titles, "unavailable": self.unavailable, "partial": self.partial,
+                "pointer": self.pointer, "scrub": self.scrub, "gesture": self.gesture, "steering": self.steering}
 
     def label_id(self, name: str) -> int:
         return self.names.index(name)
@@ -80,6 +122,25 @@ class PointerSymboliser:
             return None
         self.sector = k
         return SymbolChange(k, self.inputs.requestable_or_none(f"sector{k}"))
+
+
+class ScrubSymboliser:
+    """Pointer positions across the view → ordered state labels: the left edge asks for the first, the right edge
+    for the last (a flower scrubbed from bud to open)."""
+
+    def __init__(self, inputs: ModelInputs):
+        if not inputs.scrub:
+            raise MimicError("this model has no ordered states to scrub through")
+        self.inputs = inputs
+        self.index: int | None = None
+
+    def update(self, x: float, y: float, width: float, height: float) -> SymbolChange | None:
+        n = len(self.inputs.scrub)
+        k = int(np.clip(np.floor(float(x) / float(width) * n), 0, n - 1))
+        if k == self.index:
+            return None
+        self.index = k
+        return SymbolChange(k, self.inputs.scrub[k])
 
 
 class GestureSymboliser:

@@ -41,7 +41,7 @@ from ..errors import MimicError
 
 __all__ = [
     "LEAN_NAMES", "luminance", "brightest_point", "brightness_sector", "brightness_levels", "flame_lean",
-    "pointer_sector", "WaveGestureDetector", "parse_auto_labels", "auto_labels",
+    "pointer_sector", "sector_title", "WaveGestureDetector", "parse_auto_labels", "auto_labels",
 ]
 
 #: Symbol names of :func:`flame_lean` codes 0, 1, 2.
@@ -226,6 +226,34 @@ def pointer_sector(x, y, width: float, height: float, n_sectors: int, *, centre=
     cx, cy = ((width - 1) / 2.0, (height - 1) / 2.0) if centre is None else (float(centre[0]), float(centre[1]))
     k = _sector_of(x, y, cx, cy, n_sectors)
     return int(k) if k.ndim == 0 else k
+
+
+_COMPASS = ("right", "up-right", "up", "up-left", "left", "down-left", "down", "down-right")
+
+
+def sector_title(k: int, n_sectors: int) -> str:
+    """A human name for sector ``k`` of ``n_sectors``: the screen direction of its middle, e.g. "up-right".
+
+    The sector's middle angle (the module's convention: counter-clockwise on screen from 3 o'clock)
+    is named by the compass direction within 11.25° of it, or else by the two it lies between
+    ("right / up-right"); if two sectors would still share a name, the angle in degrees is added.
+    """
+    n_sectors = _check_n(n_sectors, "n_sectors")
+    if n_sectors == 1:
+        return "anywhere"
+
+    def name(j: int) -> str:
+        deg = ((j + 0.5) * 360.0 / n_sectors) % 360.0
+        near = deg / 45.0
+        if abs(near - round(near)) <= 0.25:
+            return _COMPASS[int(round(near)) % 8]
+        lo = int(np.floor(near))
+        return f"{_COMPASS[lo % 8]} / {_COMPASS[(lo + 1) % 8]}"
+
+    base = name(int(k))
+    if sum(name(j) == base for j in range(n_sectors)) > 1:
+        return f"{base} {round((int(k) + 0.5) * 360.0 / n_sectors):d}°"
+    return base
 
 
 # -- brightness levels ---------------------------------------------------------------

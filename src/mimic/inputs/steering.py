@@ -44,7 +44,7 @@ import numpy as np
 from ..errors import MimicError
 
 __all__ = ["WINDOW_S", "parse_steering_spec", "is_steering_spec", "turn_rate", "window_mean", "turn_classes",
-           "speed_classes", "window_mode", "turn_names", "speed_names", "steering_labels", "turn_sign", "speed_rank"]
+           "speed_classes", "window_mode", "turn_names", "speed_names", "steering_labels", "turn_level", "turn_sign", "speed_rank"]
 
 #: Seconds of the centred window over which turn rate and speed are measured (about one gait cycle).
 WINDOW_S = 1.0
@@ -229,16 +229,21 @@ def steering_labels(heading, speed, fps: float, clip_starts, clip_stops, spec: s
     return lut[codes], [all_names[i] for i in used], info
 
 
+def turn_level(name: str) -> int | None:
+    """Signed turn class of a label: +1 "left", +2 "hard-left" (or "leftK": +K), 0 "straight", negative
+    for right; None for a label without a heading class (e.g. a style name)."""
+    head = str(name).split("+")[0]
+    m = re.fullmatch(r"(hard-)?(left|right)(\d*)", head)
+    if m:
+        level = int(m.group(3)) if m.group(3) else (2 if m.group(1) else 1)
+        return level if m.group(2) == "left" else -level
+    return 0 if head == "straight" else None
+
+
 def turn_sign(name: str) -> int | None:
     """+1 for a left-turn label, -1 for right, 0 for straight, None for a label without a heading class."""
-    head = str(name).split("+")[0]
-    if re.fullmatch(r"(hard-)?left\d*", head):
-        return 1
-    if re.fullmatch(r"(hard-)?right\d*", head):
-        return -1
-    if head == "straight":
-        return 0
-    return None
+    level = turn_level(name)
+    return None if level is None else int(np.sign(level))
 
 
 def speed_rank(name: str) -> int | None:

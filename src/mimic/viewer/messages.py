@@ -114,14 +114,14 @@ class Command(Message):
     type: ClassVar[str] = "command"
     direction: ClassVar[str] = "c2s"
     field_limits: ClassVar[dict] = {"label": {"max_length": 128},
-                              "source": {"enum": ["key", "button", "pointer", "gesture", "audio", "api"]}}
+                              "source": {"enum": ["key", "button", "pointer", "gesture", "audio", "gamepad", "api"]}}
     label: Optional[str]
     source: str
 
 
 @dataclass(frozen=True)
 class Pointer(Message):
-    """Mouse or touch position on the video canvas, in canvas pixels; mapped to a sector symbol."""
+    """Mouse or touch position on the video canvas, in canvas pixels; mapped to a sector or scrub symbol."""
 
     type: ClassVar[str] = "pointer"
     direction: ClassVar[str] = "c2s"
@@ -205,6 +205,7 @@ class Hello(Message):
     audio: bool               # whether audio input drives this model
     setup: dict               # view-specific: see docs/protocol.md
     limits: dict
+    inputs: dict              # label titles, unavailable labels and why, usable inputs (docs/protocol.md)
 
 
 @dataclass(frozen=True)
@@ -276,9 +277,9 @@ class Symbol(Message):
 
     type: ClassVar[str] = "symbol"
     direction: ClassVar[str] = "s2c"
-    field_limits: ClassVar[dict] = {"kind": {"enum": ["sector", "gesture", "audio"]}}
+    field_limits: ClassVar[dict] = {"kind": {"enum": ["sector", "scrub", "gesture", "audio"]}}
     kind: str
-    value: int                # sector index, gesture direction (-1 left, +1 right), audio class
+    value: int                # sector index, scrub state index, gesture direction (-1 left, +1 right), audio class
     label: Optional[str]      # the label requested as a result (null: none)
 
 

@@ -41,7 +41,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import MimicError
-from ..inputs.live import AudioSymboliser, GestureSymboliser, ModelInputs, PointerSymboliser
+from ..inputs.live import AudioSymboliser, GestureSymboliser, ModelInputs, PointerSymboliser, ScrubSymboliser
 from ..stream import ViewStream
 from . import messages as M
 from .views import view_for
@@ -137,7 +137,8 @@ class Session:
         vs, inp = self.vs, self.inputs
         return M.Hello(protocol=M.PROTOCOL_VERSION, session=self.sid, view=vs.view.kind, fps=float(self.model.fps_),
                        rate=float(vs.rate), labels=inp.names, requestable=inp.requestable, sectors=inp.sectors,
-                       audio=inp.codebook is not None, setup=vs.view.setup(), limits=M.limits())
+                       audio=inp.codebook is not None, setup=vs.view.setup(), limits=M.limits(),
+                       inputs=inp.describe())
 
     def status(self) -> M.Status:
         st = self.vs.stream
@@ -242,12 +243,13 @@ class Session:
         self._request(msg.label, msg.source, now)
 
     def on_pointer(self, msg: M.Pointer, now: float) -> None:
-        if self.inputs.sectors == 0:
+        if self.inputs.pointer is None:
             raise M.ProtocolError("no_sectors", "this model has no sector labels (fit it with --auto-labels sector:N)",
                                   "pointer")
         if self.pointer is None:
-            self.pointer = PointerSymboliser(self.inputs)
-        self._symbol("sector", self.pointer.update(msg.x, msg.y, msg.width, msg.height), "pointer", now)
+            self.pointer = (PointerSymboliser if self.inputs.pointer == "sectors" else ScrubSymboliser)(self.inputs)
+        kind = "sector" if self.inputs.pointer == "sectors" else "scrub"
+        self._symbol(kind, self.pointer.update(msg.x, msg.y, msg.width, msg.height), "pointer", now)
 
     def on_camera(self, msg: M.Camera, now: float) -> None:
         if len(msg.payload) != msg.width * msg.height:

@@ -7,11 +7,12 @@ const WORKLET_URL = new URL("./audio-capture.js", import.meta.url).href;
 
 /**
  * Add the microphone button and the WAV file picker to the HUD.  Returns the
- * capture state: `chunks` (audio messages sent) and `source` ("microphone" or
- * "file", the source of the audio being sent).
+ * capture state: `chunks` (audio messages sent), `source` ("microphone" or
+ * "file", the source of the audio being sent), `endings` (WAV files that played
+ * to their end: each one clears the request, so the listener goes back to free).
  */
 export function attachAudioInput(api) {
-  const audio = { chunks: 0, source: "microphone" };
+  const audio = { chunks: 0, source: "microphone", ended: false, endings: 0 };
 
   // one 16 kHz context, a capture worklet, mic or file as source
   let actx = null, node = null, source = null, micStream = null;
@@ -56,12 +57,19 @@ export function attachAudioInput(api) {
     await actx.resume();
   });
 
+  // the file picker: the native input (keyboard and screen-reader friendly) inside a label styled as a button
+  const picker = document.createElement("label");
+  picker.className = "file-button";
+  picker.title = "drive the listener from a WAV file";
+  const pickerText = document.createElement("span");
+  pickerText.textContent = "▶ WAV file…";
   const file = document.createElement("input");
   file.type = "file";
   file.id = "wav-file";
   file.accept = ".wav,audio/wav,audio/*";
-  file.title = "drive the listener from a WAV file";
-  api.hud.addControl(file);
+  file.setAttribute("aria-label", "drive the listener from a WAV file");
+  picker.append(pickerText, file);
+  api.hud.addControl(picker);
   file.addEventListener("change", async () => {
     if (!file.files.length) return;
     try {
@@ -70,11 +78,24 @@ export function attachAudioInput(api) {
       stopSource();
       api.send("audio_reset", {});
       audio.source = "file";
-      source = actx.createBufferSource();
-      source.buffer = buf;
-      source.connect(node);
-      source.connect(actx.destination);   // hear the file
-      source.start();
+      audio.ended = false;
+      pickerText.textContent = `▶ ${file.files[0].name}`;
+      const src = actx.createBufferSource();
+      source = src;
+      src.buffer = buf;
+      src.connect(node);
+      src.connect(actx.destination);   // hear the file
+      // when the file ends, its last audio class must not stay requested: back to free
+      src.onended = () => {
+        if (source !== src) return;        // replaced by another file or the microphone
+        source = null;
+        audio.ended = true;
+        audio.endings += 1;
+        pickerText.textContent = "▶ WAV file…";
+        api.send("audio_reset", {});
+        api.request(null, "audio");
+      };
+      src.start();
       await actx.resume();
     } catch (err) {
       api.hud.error(`audio file: ${err.message || err}`);

@@ -65,6 +65,7 @@ export function createView(stage, hello, api) {
     drawn: 0,
     get audioChunks() { return audio.chunks; },
     get audioSource() { return audio.source; },
+    get audioEndings() { return audio.endings; },
     canvas,
     frame(m, payload) { draw(new Float32Array(payload)); },
   };

@@ -1,11 +1,16 @@
 // Motion-capture view: 3D skeleton (cylinder bones, joint spheres) on a floor
-// grid, an orbit camera that follows the character, and the root's trail.
+// grid, an orbit camera that follows the character and never goes below the floor,
+// and the root's trail.  Models with direction / speed labels are steered with the
+// arrow keys, WASD or a gamepad (../inputs/steering.js).
 // Frame payload: float32 (P, 3) world positions, Y up (hello.setup).
 
 import * as THREE from "three";
 import { OrbitControls } from "three/addons/OrbitControls.js";
+import { attachSteering } from "../inputs/steering.js";
 
 const TRAIL = 600;   // root positions kept in the trail
+const TRACK = 3000;  // root positions kept for view.track (tests, curious users)
+const MAX_POLAR = Math.PI / 2 - 0.08;   // the camera stays above the floor: at least ~5 degrees up
 
 export function createView(stage, hello, api) {
   const setup = hello.setup;
@@ -27,6 +32,9 @@ export function createView(stage, hello, api) {
   const controls = new OrbitControls(camera, renderer.domElement);
   controls.target.set(0, 0.9, 0);
   controls.enableDamping = true;
+  controls.maxPolarAngle = MAX_POLAR;
+  controls.minDistance = 0.8;
+  controls.maxDistance = 40;
   controls.update();
 
   scene.add(new THREE.HemisphereLight(0xdde6ff, 0x30303a, 1.2));
@@ -130,7 +138,11 @@ export function createView(stage, hello, api) {
     }
     lastRoot.copy(root);
     grid.position.set(Math.round(root.x), 0, Math.round(root.z));   // whole cells: the pattern stays put
+    track.push([root.x, root.z]);
+    poses.push(Array.from(pts));
+    if (track.length > TRACK) { track.shift(); poses.shift(); }
   }
+  const track = [], poses = [];   // root (x, z) and every joint, per drawn pose
 
   function resize() {
     renderer.setSize(stage.clientWidth, stage.clientHeight);
@@ -142,6 +154,7 @@ export function createView(stage, hello, api) {
   function loop() {
     if (fresh) { applyPose(); fresh = false; }
     controls.update();
+    if (camera.position.y < 0.05) camera.position.y = 0.05;   // and never under the floor, whatever the target
     renderer.render(scene, camera);
     view.rendered += 1;
     requestAnimationFrame(loop);
@@ -150,6 +163,20 @@ export function createView(stage, hello, api) {
   const view = {
     rendered: 0,
     debug: () => ({ cam: camera.position.toArray(), target: controls.target.toArray(), root: root.toArray(), grid: grid.position.toArray(), floorY, scale }),
+    track,
+    poses,
+    steering: null,
+    /** Page coordinates (CSS px) of every joint as drawn now. */
+    screenPoints() {
+      const r = renderer.domElement.getBoundingClientRect();
+      const out = [], v = new THREE.Vector3();
+      camera.updateMatrixWorld();
+      for (let j = 0; j < P && pts; j++) {
+        point(j, v).project(camera);
+        out.push([r.left + (v.x + 1) / 2 * r.width, r.top + (1 - v.y) / 2 * r.height, v.z]);
+      }
+      return out;
+    },
     canvas: renderer.domElement,
     frame(m, payload) {
       pts = new Float32Array(payload);
@@ -162,6 +189,7 @@ export function createView(stage, hello, api) {
       fresh = true;
     },
   };
+  if (hello.inputs && hello.inputs.steering) view.steering = attachSteering(api, hello);
   requestAnimationFrame(loop);
   return view;
 }

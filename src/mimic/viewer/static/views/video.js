@@ -15,7 +15,7 @@ export function createView(stage, hello, api) {
   const ctx = canvas.getContext("2d");
   stage.classList.add("beside-hud");
   stage.appendChild(canvas);
-  let sector = null;
+  let sector = null, scrub = null;
   let pending = null;
   let decoding = false;
 
@@ -33,6 +33,19 @@ export function createView(stage, hello, api) {
   // sector k covers [2πk/N, 2π(k+1)/N).  The canvas has y down and measures
   // angles clockwise on screen, so a screen angle t is the canvas angle -t:
   // the point at screen angle t is (cx + r cos t, cy - r sin t).
+  // scrub models: the ordered states along the bottom edge, the current one highlighted
+  function drawScrub() {
+    const labels = (hello.inputs || {}).scrub || [];
+    if (!labels.length) return;
+    const n = labels.length, w = setup.width / n, h = Math.max(3, Math.round(setup.height * 0.04));
+    ctx.save();
+    for (let k = 0; k < n; k++) {
+      ctx.fillStyle = k === scrub ? "rgba(80,150,255,0.85)" : "rgba(255,255,255,0.28)";
+      ctx.fillRect(k * w + 1, setup.height - h, w - 2, h);
+    }
+    ctx.restore();
+  }
+
   function drawSectors() {
     const n = hello.sectors;
     if (!n) return;
@@ -69,6 +82,7 @@ export function createView(stage, hello, api) {
       ctx.drawImage(bmp, 0, 0, setup.width, setup.height);
       bmp.close();
       drawSectors();
+      drawScrub();
       view.drawn += 1;
     } catch (err) {
       console.error("frame decode:", err);
@@ -77,10 +91,11 @@ export function createView(stage, hello, api) {
     if (pending !== null) drawLatest();
   }
 
-  // pointer → sector (the server computes the sector symbol)
-  attachPointer(canvas, setup.width, setup.height, api);
-  // webcam → grey frames for the wave-gesture detector
-  attachCamera(api, () => { view.cameraFrames += 1; });
+  // pointer → sector or scrub state (the server computes the symbol), where the model has either
+  const inputs = hello.inputs || {};
+  if (inputs.pointer) attachPointer(canvas, setup.width, setup.height, api);
+  // webcam → grey frames for the wave-gesture detector, only where left / right can be requested
+  if (inputs.gesture) attachCamera(api, () => { view.cameraFrames += 1; });
 
   const view = {
     drawn: 0,
@@ -92,6 +107,7 @@ export function createView(stage, hello, api) {
     },
     symbol(m) {
       if (m.kind === "sector") sector = m.value;
+      if (m.kind === "scrub") scrub = m.value;
     },
   };
   return view;
