@@ -249,8 +249,11 @@ def evaluate(model_path: Path = typer.Argument(..., metavar="MODEL", help="Model
 
 @app.command()
 def plot(model_path: Path = typer.Argument(..., metavar="MODEL", help="Model file from 'mimic fit'."),
-         out: Path = typer.Option(..., "--out", help="Directory for the PNG files."),
-         timeline: Optional[Path] = typer.Option(None, help="A timeline CSV: adds the responsiveness histogram.")):
+         out: Path = typer.Option(..., "--out", help="Directory for the figures."),
+         timeline: Optional[Path] = typer.Option(None, help="A timeline CSV: adds the responsiveness histogram."),
+         fmt: str = typer.Option("png", "--format", help="File format: png, svg or pdf."),
+         dpi: Optional[int] = typer.Option(None, "--dpi", help="Resolution of PNG output, dots per inch "
+                                           "(default: mimic.evaluation.plot.DPI).")):
     """Diagnostic plots: pose space, distance to medoids, transition matrix."""
     from .evaluation.plot import plot_model
     from .model import MotionModel
@@ -261,7 +264,7 @@ def plot(model_path: Path = typer.Argument(..., metavar="MODEL", help="Model fil
     if timeline is not None:
         tl = Timeline.from_csv(timeline, fps=m.fps_, label_names=m.label_names_, clip_names=m.clip_names_,
                                clip_starts=m.clip_starts_, clip_stops=m.clip_stops_)
-    for p in plot_model(m, out, tl):
+    for p in plot_model(m, out, tl, fmt=fmt, **({"dpi": dpi} if dpi is not None else {})):
         print(f"wrote {p}")
 
 

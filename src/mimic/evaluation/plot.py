@@ -1,17 +1,20 @@
 """Diagnostic plots of a fitted model (the only module that imports matplotlib).
 
-``mimic plot MODEL --out DIR [--timeline FILE]`` writes PNG files:
+``mimic plot MODEL --out DIR [--timeline FILE] [--format png|svg|pdf] [--dpi N]`` writes one file per
+figure (PNG by default; SVG and PDF are vector).  As in a paper's figures, legends sit outside the
+axes (never on the data) and axes that count things (commands, cluster indices) have whole-number
+ticks.
 
-``pose_space.png``
+``pose_space.<format>``
     every frame on the first two PCA dimensions, coloured by label, with the
     cut points and the cluster medoids (paper Fig. 3 row A / Fig. 5);
-``distance_to_medoid.png``
+``distance_to_medoid.<format>``
     pose-space L2 distance of the frames of one clip to the medoids of the
     two clusters with most cut points in it, with θ and the cut points
     (paper Fig. 6);
-``transition_matrix.png``
+``transition_matrix.<format>``
     log10 of the Markov matrix P(C_t | C_t-1);
-``responsiveness.png`` (with a timeline)
+``responsiveness.<format>`` (with a timeline)
     histogram of the time from each command to the requested label.
 
 matplotlib is an optional dependency (``pip install 'mimic-motion[plot]'``).
@@ -37,18 +40,41 @@ def _mpl():
     return Figure, FigureCanvasAgg
 
 
+#: Output formats of :func:`plot_model` (matplotlib backends that need nothing else installed).
+FORMATS = ("png", "svg", "pdf")
+#: Default resolution of raster output, dots per inch.
+DPI = 110
+
+
 def _figure(w: float, h: float):
     Figure, Canvas = _mpl()
-    fig = Figure(figsize=(w, h), dpi=110, layout="constrained")
+    fig = Figure(figsize=(w, h), dpi=DPI, layout="constrained")
     Canvas(fig)
     return fig
 
 
-def _save(fig, path: Path) -> Path:
+def _legend_outside(fig, ax, **kw):
+    """The axes' legend to the right of the figure, outside the data (constrained layout makes room)."""
+    handles, labels = ax.get_legend_handles_labels()
+    if handles:
+        fig.legend(handles, labels, loc="outside right upper", fontsize=7, frameon=False, **kw)
+
+
+def _integer_ticks(axis):
+    from matplotlib.ticker import MaxNLocator
+
+    axis.set_major_locator(MaxNLocator(integer=True))
+
+
+def _save(fig, path: Path, fmt: str = "png", dpi: int = DPI) -> Path:
     from ..formats.base import atomic_output
 
-    with atomic_output(path) as tmp:
-        fig.savefig(tmp, format="png")
+    import matplotlib
+
+    # no dates, no random SVG ids: the same model gives the same bytes
+    metadata = {"png": {"Software": None}, "svg": {"Date": None}, "pdf": {"CreationDate": None}}[fmt]
+    with atomic_output(path) as tmp, matplotlib.rc_context({"svg.hashsalt": "mimic"}):
+        fig.savefig(tmp, format=fmt, dpi=dpi, metadata=metadata)
     return path
 
 
@@ -81,7 +107,7 @@ def pose_space_figure(model):
     ax.set_ylabel("pose-space dimension 2 (PCA)")
     ax.set_title(f"Pose space: {len(Z)} frames, {model.pose_space_.n_components_} PCA dims kept, θ = {model.segmentation_.theta:.3g} "
                  f"(rel.)", fontsize=10)
-    ax.legend(fontsize=7, markerscale=2, loc="best")
+    _legend_outside(fig, ax, markerscale=2)
     return fig
 
 
@@ -123,7 +149,7 @@ def medoid_distance_figure(model, clip: int | None = None):
     ax.set_ylabel("L2 distance in pose space")
     ax.set_ylim(bottom=0)
     ax.set_title("Distance to two medoids over time; one cut point per dip below θ", fontsize=10)
-    ax.legend(fontsize=7, loc="upper right")
+    _legend_outside(fig, ax)
     return fig
 
 
@@ -136,6 +162,8 @@ def transition_figure(model):
     fig.colorbar(im, ax=ax, label="log10 probability")
     ax.set_xlabel("next cluster C_t")
     ax.set_ylabel("current cluster C_t-1")
+    _integer_ticks(ax.xaxis)
+    _integer_ticks(ax.yaxis)
     ax.set_title(f"Transition matrix ({P.shape[0]} clusters, nominal {model.nominal:g})", fontsize=10)
     return fig
 
@@ -158,12 +186,14 @@ def responsiveness_figure(model, timeline):
     ax.set_title(f"{summ['commands']} commands, {summ['reached']} reached; median {med}, p95 {p95}", fontsize=10)
     ax.set_xlabel("command → requested label shown (s)")
     ax.set_ylabel("commands")
-    ax.legend(fontsize=8)
+    ax.set_xlim(left=0)
+    _integer_ticks(ax.yaxis)
+    _legend_outside(fig, ax)
     return fig
 
 
-def plot_model(model, out_dir: str | Path, timeline=None) -> list[Path]:
-    """Write the diagnostic PNGs of ``model`` into ``out_dir``; returns their paths.
+def plot_model(model, out_dir: str | Path, timeline=None, fmt: str = "png", dpi: int = DPI) -> list[Path]:
+    """Write the diagnostic figures of ``model`` into ``out_dir``; returns their paths.
 
     Parameters
     ----------
@@ -171,15 +201,22 @@ def plot_model(model, out_dir: str | Path, timeline=None) -> list[Path]:
     out_dir : str or Path
         Created if missing.
     timeline : Timeline or None
-        Adds ``responsiveness.png``.
+        Adds ``responsiveness.<fmt>``.
+    fmt : {"png", "svg", "pdf"}
+    dpi : int in 20 .. 1200
+        Resolution of PNG output (and of the raster parts of SVG / PDF).
     """
+    fmt = str(fmt).lower()
+    if fmt not in FORMATS:
+        raise MimicError(f"--format must be one of {', '.join(FORMATS)}, got {fmt!r}")
+    if isinstance(dpi, bool) or int(dpi) != dpi or not (20 <= int(dpi) <= 1200):
+        raise MimicError(f"--dpi must be a whole number from 20 to 1200, got {dpi!r}")
     _mpl()
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise MimicError(f"{out}: not a directory")
-    paths = [_save(pose_space_figure(model), out / "pose_space.png"),
-             _save(medoid_distance_figure(model), out / "distance_to_medoid.png"),
-             _save(transition_figure(model), out / "transition_matrix.png")]
+    figures = [(pose_space_figure(model), "pose_space"), (medoid_distance_figure(model), "distance_to_medoid"),
+               (transition_figure(model), "transition_matrix")]
     if timeline is not None:
-        paths.append(_save(responsiveness_figure(model, timeline), out / "responsiveness.png"))
-    return paths
+        figures.append((responsiveness_figure(model, timeline), "responsiveness"))
+    return [_save(fig, out / f"{name}.{fmt}", fmt, int(dpi)) for fig, name in figures]
