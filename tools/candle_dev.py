@@ -1,8 +1,8 @@
 """Controllable candle flame (paper §IX-B): steer a real flame left, right and back to rest.
 
-    python examples/candle.py                       # candle_tealight.mp4 from ../shared/data/video
-    python examples/candle.py --video candle_three_wick.mp4 --size 80x140 --theta 0.6
-    python examples/candle.py --video my_candle.mp4 --out /tmp/candle
+    python tools/candle_dev.py                      # candle_tealight.mp4 from ../shared/data/video (dev only)
+    python tools/candle_dev.py --video candle_three_wick.mp4 --size 80x140 --theta 0.6
+    python tools/candle_dev.py --video my_candle.mp4 --out /tmp/candle
 
 What it does
 ------------
@@ -98,7 +98,7 @@ def main(argv=None) -> int:
     if not video.is_file():
         video = SHARED / a.video
     if not video.is_file():
-        print(f"candle.py: {a.video} not found (looked in the current folder and {SHARED}).\n"
+        print(f"candle_dev.py: {a.video} not found (looked in the current folder and {SHARED}).\n"
               "The candle videos are development data kept outside the repository; give --video PATH "
               "to any video of a flame.", file=sys.stderr)
         return 2
@@ -117,7 +117,7 @@ def main(argv=None) -> int:
         model = MotionModel(medoids=med, theta=th, seed=a.seed).fit(fs)
         t_fit = time.perf_counter() - t0 - t_read
     except MimicError as exc:
-        print(f"candle.py: {exc}", file=sys.stderr)
+        print(f"candle_dev.py: {exc}", file=sys.stderr)
         return 2
     info = model.info()
     names = model.label_names_
