@@ -67,7 +67,7 @@ SHARED = Path(os.environ.get("MIMIC_SHARED_DATA", ROOT.parent / "shared" / "data
 BUNDLED = ROOT / "src" / "mimic" / "data" / "video" / "fire_front.mp4"
 PAPER = dict(medoids=90, theta=0.25)      # the paper's candle set-up (§IX-B)
 
-# clip, size, fit parameters (the same as docs/video.md and examples/candle.py)
+# clip, size, fit parameters (the same as docs/video.md and tools/candle_dev.py)
 QUALITY_SETS = [
     ("fire_front (bundled), defaults", BUNDLED, "128x122", dict()),
     ("fire_front (bundled)", BUNDLED, "128x122", dict(energy=0.8, theta=0.7)),

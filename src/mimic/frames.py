@@ -112,10 +112,12 @@ class FrameSet:
 
     @property
     def n_frames(self) -> int:
+        """Number of frames, all clips together."""
         return int(self.features.shape[0])
 
     @property
     def n_clips(self) -> int:
+        """Number of clips."""
         return int(len(self.clip_starts))
 
     def clip_of(self) -> np.ndarray:

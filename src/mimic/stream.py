@@ -146,6 +146,7 @@ class SynthesisStream:
     # -- state
     @property
     def command(self) -> int:
+        """The label id requested now (-1: none)."""
         return self._ps.command
 
     @property
@@ -343,6 +344,7 @@ class ViewStream:
 
     # -- clock
     def start(self, now: float) -> None:
+        """Start the stream's clock at ``now`` (seconds)."""
         self._t0 = float(now)
 
     def due(self, now: float) -> int:
@@ -428,9 +430,11 @@ class ViewStream:
     # -- recording
     @property
     def recording(self) -> bool:
+        """Whether frames are being recorded."""
         return self._recording is not None
 
     def start_recording(self) -> None:
+        """Start recording the frames shown from now on (:meth:`stop_recording` returns them)."""
         self._recording = []
         self._record_frames = 0
 

@@ -50,6 +50,7 @@ class Timeline:
 
     @property
     def n_frames(self) -> int:
+        """Number of output frames (``len(timeline)``)."""
         return len(self)
 
     def frame_index(self) -> np.ndarray:
@@ -197,6 +198,7 @@ class Timeline:
 
     @staticmethod
     def concat(parts: list["Timeline"]) -> "Timeline":
+        """The timelines one after the other (fps, labels and clips are the first one's)."""
         p0 = parts[0]
         cat = lambda k: np.concatenate([getattr(p, k) for p in parts])  # noqa: E731
         return Timeline(fps=p0.fps, pos=cat("pos"), prev_pos=cat("prev_pos"), blend=cat("blend"),

@@ -41,6 +41,7 @@ class Source:
 
     @classmethod
     def of(cls, fs: FrameSet) -> "Source":
+        """The source of a frame set (what the model keeps for rendering)."""
         return cls(fs.format, fs.fps, fs.source, fs.source_meta, fs.clip_starts, fs.clip_stops, fs.clip_names)
 
 

@@ -39,6 +39,7 @@ def _builtin() -> dict[str, type[FormatAdapter]]:
 
 
 def adapter_for_name(name: str) -> FormatAdapter:
+    """The adapter registered under ``name`` (``bvh``, ``c3d``, ``landmarks``, ``video`` …); MimicError if unknown."""
     reg = _builtin()
     if name not in reg:
         raise MimicError(f"unknown format {name!r} (known: {', '.join(sorted(reg))})")
@@ -46,6 +47,7 @@ def adapter_for_name(name: str) -> FormatAdapter:
 
 
 def adapter_for_path(path: str | Path, output: bool = False) -> FormatAdapter:
+    """The adapter that reads ``path`` (or, with ``output=True``, writes it), chosen by suffix; an image folder is video."""
     reg = _builtin()
     if not output and Path(path).is_dir():  # image folders (video adapter)
         for cls in reg.values():

@@ -93,11 +93,13 @@ class AudioCodebook:
 
     # persistence as plain arrays (stored in the model's source payload)
     def to_arrays(self) -> dict[str, np.ndarray]:
+        """The codebook as the model file's source arrays (``audio_*`` keys)."""
         return {"audio_centres": self.centres.astype(np.float64), "audio_mean": self.mean.astype(np.float64),
                 "audio_scale": self.scale.astype(np.float64)}
 
     @classmethod
     def from_arrays(cls, arrays: dict[str, np.ndarray]) -> "AudioCodebook":
+        """The codebook stored by :meth:`to_arrays` in a model's source arrays."""
         try:
             c, m, s = (np.asarray(arrays[k], dtype=np.float64) for k in ("audio_centres", "audio_mean", "audio_scale"))
         except KeyError:

@@ -89,9 +89,11 @@ class ModelInputs:
                 "pointer": self.pointer, "scrub": self.scrub, "gesture": self.gesture, "steering": self.steering}
 
     def label_id(self, name: str) -> int:
+        """The id (index into the model's labels) of label ``name``."""
         return self.names.index(name)
 
     def requestable_or_none(self, name: str | None) -> str | None:
+        """``name`` if the model can be asked for it, else None."""
         return name if name in self.requestable else None
 
 
@@ -135,6 +137,7 @@ class ScrubSymboliser:
         self.index: int | None = None
 
     def update(self, x: float, y: float, width: float, height: float) -> SymbolChange | None:
+        """A pointer at ``(x, y)`` of a ``width × height`` view: the state under it, when it changes."""
         n = len(self.inputs.scrub)
         k = int(np.clip(np.floor(float(x) / float(width) * n), 0, n - 1))
         if k == self.index:
@@ -154,6 +157,7 @@ class GestureSymboliser:
         self.state: str | None = None
 
     def update(self, frame: np.ndarray) -> SymbolChange | None:
+        """Add one webcam frame; the gesture change it makes (None: no change)."""
         state = self.detector.update(frame)
         if state == self.state:
             return None

@@ -93,10 +93,12 @@ class MfccOptions:
         return self.sample_rate / self.frame_shift
 
     def to_dict(self) -> dict:
+        """The options as a JSON-able dict (stored in the model file)."""
         return asdict(self)
 
     @classmethod
     def from_dict(cls, d: dict) -> "MfccOptions":
+        """Options from :meth:`to_dict` (missing keys keep their defaults)."""
         known = {k: d[k] for k in cls.__dataclass_fields__ if k in d}
         return cls(**known)
 

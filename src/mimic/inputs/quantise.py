@@ -440,6 +440,7 @@ class WaveGestureDetector:
 
     @property
     def state(self) -> str | None:
+        """The gesture of the last :meth:`update`: "left", "right" or None."""
         return self._name(self._side)
 
     def _name(self, side: int) -> str | None:

@@ -114,6 +114,7 @@ def euler_alternative(E) -> np.ndarray:
 
 
 def qnormalize(Q) -> np.ndarray:
+    """Quaternions scaled to unit length (last axis)."""
     Q = np.asarray(Q, dtype=np.float64)
     n = np.linalg.norm(Q, axis=-1, keepdims=True)
     return Q / np.where(n > 0, n, 1.0)

@@ -101,6 +101,7 @@ class Skeleton:
     # -- layout helpers
     @property
     def n_joints(self) -> int:
+        """Number of joints (End Sites not counted)."""
         return len(self.names)
 
     def rotation_order(self, j: int) -> str:
@@ -136,6 +137,7 @@ class Skeleton:
 
     # -- JSON-able form
     def to_meta(self) -> dict:
+        """The skeleton as a JSON-able dict (stored in model files)."""
         return {
             "names": list(self.names),
             "parents": list(self.parents),
@@ -146,6 +148,7 @@ class Skeleton:
 
     @classmethod
     def from_meta(cls, d: dict) -> "Skeleton":
+        """A skeleton from :meth:`to_meta`'s dict (MimicError if it is damaged)."""
         try:
             ends = d.get("end_sites", [])
             return cls(names=list(d["names"]), parents=list(d["parents"]), offsets=np.array(d["offsets"], dtype=np.float64),

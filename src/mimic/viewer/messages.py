@@ -70,9 +70,11 @@ class Message:
     # -- encoding
     @classmethod
     def is_binary(cls) -> bool:
+        """Whether the message travels as a binary frame (it has a ``payload`` field)."""
         return "payload" in {f.name for f in fields(cls)}
 
     def header(self) -> dict:
+        """The JSON fields of the message, ``type`` first (without the payload)."""
         d = {"type": self.type}
         for f in fields(self):
             if f.name != "payload":
@@ -89,6 +91,7 @@ class Message:
         return struct.pack("<I", len(h)) + h + bytes(self.payload)  # type: ignore[attr-defined]
 
     def encoded(self) -> str | bytes:
+        """The message as sent: JSON text, or the binary frame of header and payload."""
         return self.to_bytes() if self.is_binary() else self.to_json()
 
     @classmethod
@@ -460,6 +463,7 @@ def encode(msg: Message) -> str | bytes:
 
 
 def limits() -> dict:
+    """The size limits the page is told about (``hello.limits``)."""
     return {"max_text_bytes": MAX_TEXT_BYTES, "max_header_bytes": MAX_HEADER_BYTES,
             "max_binary_bytes": MAX_BINARY_BYTES, "max_string": MAX_STRING}
 
@@ -498,6 +502,7 @@ class Outbox:
     dropped_events: int = 0
 
     def put(self, item, key: str | None = None) -> None:
+        """Queue ``item``; an unsent one with the same collapse ``key`` is replaced by it."""
         if key is not None:
             if key in self._keyed:
                 self.collapsed += 1

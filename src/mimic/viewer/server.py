@@ -365,10 +365,12 @@ class ViewerServer:
         self.app = self._build_app()
 
     def close(self) -> None:
+        """Remove the rendered recordings."""
         shutil.rmtree(self._tmp, ignore_errors=True)
 
     # -- recordings
     def render_download(self, tl) -> tuple[str, str]:
+        """Render a recorded timeline in the model's format; returns its download URL and file name."""
         from ..formats import adapter_for_name
 
         ad = adapter_for_name(self.model.format_)

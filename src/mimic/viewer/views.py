@@ -33,9 +33,11 @@ class View:
     kind = ""
 
     def setup(self) -> dict:
+        """The static description of the view sent in ``hello.setup``."""
         return {}
 
     def render(self, chunk: Timeline) -> list:
+        """The raw frames of a timeline chunk, in order (keeping any rolling state)."""
         raise NotImplementedError
 
     def render_with_states(self, chunk: Timeline) -> tuple[list, list]:
@@ -46,6 +48,7 @@ class View:
         """Go back to a state from :meth:`render_with_states` (None: the state before any frame)."""
 
     def encode(self, raw) -> bytes:
+        """One raw frame as the payload bytes of a ``frame`` message."""
         raise NotImplementedError
 
 

@@ -402,6 +402,7 @@ def _fixed6_chunk(a: np.ndarray) -> str:
 
 
 def bvh_text(skeleton: Skeleton, channels: np.ndarray, frame_time: float) -> str:
+    """The BVH file text of a skeleton and its channel values (what :func:`write_bvh` writes)."""
     channels = np.asarray(channels, dtype=np.float64)
     if channels.ndim != 2 or channels.shape[1] != skeleton.n_channels:
         raise MimicError(f"channel array of shape {channels.shape} does not fit a skeleton with "
