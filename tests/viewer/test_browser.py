@@ -604,3 +604,20 @@ def test_holding_arrow_keys_turns_the_walker(browser, steer_model, page_errors):
         assert s["protocolErrors"] == [] and s["errors"] == []
         ctx.close()
     assert page_errors == []
+
+
+def test_gamepad_stick_requests_turn_labels(browser, steer_model, page_errors):
+    """A gamepad (the Gamepad API, faked in the page): stick right asks for "right", centred for "straight",
+    left for "left"."""
+    with BackgroundServer(steer_model, seed=0) as srv:
+        ctx, page = open_page(browser, srv.url, page_errors)
+        page.evaluate("""() => { window.__pad = { connected: true, id: 'test pad', axes: [0, 0], buttons: [] };
+                                 navigator.getGamepads = () => [window.__pad]; }""")
+        for x, label in ((0.9, "right"), (0.0, "straight"), (-0.8, "left"), (0.2, "straight")):
+            page.evaluate(f"window.__pad.axes = [{x}, 0]")
+            page.wait_for_function(f"window.mimic.state.requested === {label!r}", timeout=3000)
+        s = state(page)
+        assert s["errors"] == [] and s["protocolErrors"] == []
+        assert state(page, "window.mimic.view.steering.pad")["id"] == "test pad"
+        ctx.close()
+    assert page_errors == []
