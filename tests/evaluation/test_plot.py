@@ -1,5 +1,4 @@
 """Figures of mimic.evaluation.plot: legends outside the data, whole-number ticks on counts, formats and dpi."""
-import numpy as np
 import pytest
 
 pytest.importorskip("matplotlib")

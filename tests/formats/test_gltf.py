@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from mimic.errors import MimicError
-from mimic.formats.bvh import BVHAdapter, Skeleton, forward_kinematics, read_bvh, write_bvh
+from mimic.formats.bvh import BVHAdapter, Skeleton, forward_kinematics, read_bvh
 from mimic.formats.gltf import gltf_document, write_gltf
 from mimic.ops import rotations as rot
 from mimic.ops.skeleton import up_matrix

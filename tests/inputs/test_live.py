@@ -1,7 +1,6 @@
 """What the viewer is told about a model's inputs (mimic.inputs.live.ModelInputs.describe), scrubbing,
 and the sector names (mimic.inputs.quantise.sector_title)."""
 import numpy as np
-import pytest
 
 from fixture_models import styles_frameset
 from mimic import MotionModel

@@ -19,6 +19,7 @@ segment id, no row threading); the GIF palette comes from the frames themselves.
 """
 from __future__ import annotations
 
+import contextlib
 import os
 from fractions import Fraction
 
@@ -62,6 +63,29 @@ def frame_rate(fps: float) -> Fraction:
     return r
 
 
+@contextlib.contextmanager
+def _output(out, format: str, options: dict | None = None):
+    """An output container; FFmpeg errors become one-line MimicErrors, and it is closed in every case."""
+    import av
+
+    try:
+        oc = av.open(str(out), mode="w", format=format, options=options or {})
+    except av.FFmpegError as exc:
+        raise MimicError(f"{out}: cannot write video ({reason(exc)})") from None
+    try:
+        yield oc
+    except av.FFmpegError as exc:
+        raise MimicError(f"{out}: encoding failed ({reason(exc)})") from None
+    finally:
+        oc.close()
+
+
+def _encode(stream, oc, frame) -> None:
+    """Encode one frame (None: flush the encoder) and mux its packets."""
+    for pkt in stream.encode(frame):
+        oc.mux(pkt)
+
+
 def write_mp4(out, frames, fps: float, width: int, height: int, *, crf: int = 18, preset: str = "ultrafast",
               threads: int | None = None, on_frame=None, audio: np.ndarray | None = None) -> int:
     """Encode RGB frames as H.264 (yuv420p) MP4 at ``fps`` into ``out`` (not atomic).
@@ -103,11 +127,7 @@ def write_mp4(out, frames, fps: float, width: int, height: int, *, crf: int = 18
     name = encoder_name()
     rate = frame_rate(float(fps))
     n = 0
-    try:
-        oc = av.open(str(out), mode="w", format="mp4", options={"movflags": "+faststart"})
-    except av.FFmpegError as exc:
-        raise MimicError(f"{out}: cannot write video ({reason(exc)})") from None
-    try:
+    with _output(out, "mp4", {"movflags": "+faststart"}) as oc:
         st = oc.add_stream(name, rate=rate)
         st.width, st.height, st.pix_fmt = int(width), int(height), "yuv420p"
         if st.codec_context.codec.name == "libx264":
@@ -123,15 +143,12 @@ def write_mp4(out, frames, fps: float, width: int, height: int, *, crf: int = 18
         for img in frames:
             if on_frame is not None:
                 on_frame(n, img)
-            a = np.ascontiguousarray(img[:height, :width])
-            vf = av.VideoFrame.from_ndarray(a, format="rgb24").reformat(format="yuv420p")
+            vf = _rgb_frame(img, width, height).reformat(format="yuv420p")
             vf.pts = n
             vf.time_base = tb
-            for pkt in st.encode(vf):
-                oc.mux(pkt)
+            _encode(st, oc, vf)
             n += 1
-        for pkt in st.encode():
-            oc.mux(pkt)
+        _encode(st, oc, None)
         if ast is not None:
             snd = np.asarray(audio, dtype=np.float32)
             step = ast.codec_context.frame_size or 1024
@@ -140,14 +157,8 @@ def write_mp4(out, frames, fps: float, width: int, height: int, *, crf: int = 18
                 af.sample_rate = AUDIO_RATE
                 af.pts = s
                 af.time_base = Fraction(1, AUDIO_RATE)
-                for pkt in ast.encode(af):
-                    oc.mux(pkt)
-            for pkt in ast.encode():
-                oc.mux(pkt)
-    except av.FFmpegError as exc:
-        raise MimicError(f"{out}: encoding failed ({reason(exc)})") from None
-    finally:
-        oc.close()
+                _encode(ast, oc, af)
+            _encode(ast, oc, None)
     return n
 
 
@@ -181,19 +192,14 @@ def write_webm(out, frames, fps: float, width: int, height: int, *, crf: int = 3
     int
         Number of frames written.
     """
-    import av
 
     if width % 2 or height % 2:
         raise MimicError(f"VP9 (yuv420p) needs an even frame size, got {width}x{height}")
     if not (0 <= int(crf) <= 63):
         raise MimicError(f"crf must be between 0 and 63 for WebM, got {crf}")
     rate = frame_rate(float(fps))
-    try:
-        oc = av.open(str(out), mode="w", format="webm", options={"fflags": "+bitexact"})
-    except av.FFmpegError as exc:
-        raise MimicError(f"{out}: cannot write video ({reason(exc)})") from None
     n = 0
-    try:
+    with _output(out, "webm", {"fflags": "+bitexact"}) as oc:
         st = oc.add_stream("libvpx-vp9", rate=rate)
         st.width, st.height, st.pix_fmt = int(width), int(height), "yuv420p"
         st.options = {"crf": str(int(crf)), "b:v": "0", "deadline": "good", "cpu-used": str(int(speed)),
@@ -205,15 +211,9 @@ def write_webm(out, frames, fps: float, width: int, height: int, *, crf: int = 3
                 on_frame(n, img)
             vf = _rgb_frame(img, width, height).reformat(format="yuv420p")
             vf.pts, vf.time_base = n, tb
-            for pkt in st.encode(vf):
-                oc.mux(pkt)
+            _encode(st, oc, vf)
             n += 1
-        for pkt in st.encode():
-            oc.mux(pkt)
-    except av.FFmpegError as exc:
-        raise MimicError(f"{out}: encoding failed ({reason(exc)})") from None
-    finally:
-        oc.close()
+        _encode(st, oc, None)
     return n
 
 
@@ -242,12 +242,8 @@ def write_gif(out, frames, fps: float, width: int, height: int, *, dither: str =
     import av
 
     tb = Fraction(1, 100)
-    try:
-        oc = av.open(str(out), mode="w", format="gif")
-    except av.FFmpegError as exc:
-        raise MimicError(f"{out}: cannot write video ({reason(exc)})") from None
     n = 0
-    try:
+    with _output(out, "gif") as oc:
         st = oc.add_stream("gif", rate=frame_rate(float(fps)))
         st.width, st.height, st.pix_fmt = int(width), int(height), "pal8"
         g = av.filter.Graph()
@@ -277,14 +273,8 @@ def write_gif(out, frames, fps: float, width: int, height: int, *, dither: str =
                 pf = g.pull()
             except (av.BlockingIOError, av.EOFError):
                 break
-            for pkt in st.encode(pf):
-                oc.mux(pkt)
-        for pkt in st.encode():
-            oc.mux(pkt)
-    except av.FFmpegError as exc:
-        raise MimicError(f"{out}: encoding failed ({reason(exc)})") from None
-    finally:
-        oc.close()
+            _encode(st, oc, pf)
+        _encode(st, oc, None)
     return n
 
 

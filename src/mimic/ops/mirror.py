@@ -98,7 +98,7 @@ def mirror_channels(skeleton: Skeleton, channels: np.ndarray, up: str = "y") -> 
     pairs = mirror_pairs(skeleton.names)
     W = np.eye(3)
     W[lateral_axis(skeleton, pairs, up)] *= -1.0
-    n, J = ch.shape[0], skeleton.n_joints
+    J = skeleton.n_joints
     E, Pch = skeleton.padded(ch)
     out = ch.copy()
     for j in range(J):
