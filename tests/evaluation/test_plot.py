@@ -18,14 +18,17 @@ def timeline(model):
     return model.synthesize(30.0, [(2.0, "b"), (9.0, "c"), (17.0, "a"), (24.0, "b")], seed=2)
 
 
-def figures(model, timeline):
-    return {"pose": mp.pose_space_figure(model), "distance": mp.medoid_distance_figure(model),
-            "transition": mp.transition_figure(model), "responsiveness": mp.responsiveness_figure(model, timeline)}
-
-
-def test_legends_sit_outside_every_axes(model, timeline):
-    for name, fig in figures(model, timeline).items():
+@pytest.fixture(scope="module")
+def figs(model, timeline):
+    out = {"pose": mp.pose_space_figure(model), "distance": mp.medoid_distance_figure(model),
+           "transition": mp.transition_figure(model), "responsiveness": mp.responsiveness_figure(model, timeline)}
+    for fig in out.values():
         fig.canvas.draw()
+    return out
+
+
+def test_legends_sit_outside_every_axes(figs):
+    for name, fig in figs.items():
         r = fig.canvas.get_renderer()
         for ax in fig.axes:
             assert ax.get_legend() is None, name                       # no legend inside an axes
@@ -40,12 +43,9 @@ def test_legends_sit_outside_every_axes(model, timeline):
             assert fig.legends, name
 
 
-def test_count_axes_have_whole_number_ticks(model, timeline):
-    figs = figures(model, timeline)
+def test_count_axes_have_whole_number_ticks(figs):
     for name, axis in (("responsiveness", "y"), ("transition", "x"), ("transition", "y")):
-        fig = figs[name]
-        fig.canvas.draw()
-        ax = fig.axes[0]
+        ax = figs[name].axes[0]
         ticks = (ax.get_yticks() if axis == "y" else ax.get_xticks())
         lo, hi = (ax.get_ylim() if axis == "y" else ax.get_xlim())
         shown = [t for t in ticks if min(lo, hi) - 1e-9 <= t <= max(lo, hi) + 1e-9]
