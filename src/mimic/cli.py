@@ -56,12 +56,15 @@ def _transaction(*inputs):
 
 
 def _video_options(inputs, size, auto_labels, labels) -> dict:
-    """--size / --auto-labels for the video adapter (an error with any other input)."""
+    """--size (video) and --auto-labels (video, BVH) as read options; an error with other inputs."""
     opts = {k: v for k, v in (("size", size), ("auto_labels", auto_labels)) if v is not None}
     if opts:
         from .formats.registry import adapter_for_path
-        if any(adapter_for_path(p).name != "video" for p in inputs):
-            raise MimicError("--size and --auto-labels apply to video inputs only")
+        kinds = {adapter_for_path(p).name for p in inputs}
+        if size is not None and kinds != {"video"}:
+            raise MimicError("--size applies to video inputs only")
+        if auto_labels is not None and not kinds <= {"video", "bvh"}:
+            raise MimicError("--auto-labels applies to video and BVH inputs only")
         if auto_labels is not None and labels is not None:
             raise MimicError("--labels and --auto-labels both set the labels; give one of them")
     return opts
@@ -132,8 +135,13 @@ def fit(inputs: List[Path] = typer.Argument(..., help="Input files (BVH, C3D ...
         audio_classes: Optional[int] = typer.Option(None, help="Audio classes Ns (k-means over the MFCC frames) with "
                                                     f"--audio (default {OPTIONS['audio_classes'].default})."),
         size: Optional[str] = typer.Option(None, "--size", help="Video only: resize frames to WIDTHxHEIGHT (e.g. 185x140)."),
-        auto_labels: Optional[str] = typer.Option(None, "--auto-labels", help="Video only: label frames by lean, "
-                                                  "sector:N or brightness:N (mimic.inputs.quantise)."),
+        auto_labels: Optional[str] = typer.Option(None, "--auto-labels", help="Label frames from the data: video by "
+                                                  "lean, sector:N or brightness:N (mimic.inputs.quantise); BVH by "
+                                                  "heading:N, speed:N or heading:N,speed:M (mimic.inputs.steering)."),
+        mirror: bool = typer.Option(False, "--mirror", help="BVH only: also learn from every clip mirrored left-right "
+                                    "(turns both ways; mimic.ops.mirror)."),
+        reverse: bool = typer.Option(False, "--reverse", help="Video only: also learn from every clip played backwards "
+                                     "(a time-lapse that opens can then close)."),
         dask: Optional[str] = typer.Option(None, "--dask", help="Fit on a Dask cluster: local, local:N (N worker "
                                            "processes) or a scheduler address (tcp://host:8786); the workers read "
                                            "the inputs from shared storage (docs/scale.md)."),
@@ -156,6 +164,8 @@ def fit(inputs: List[Path] = typer.Argument(..., help="Input files (BVH, C3D ...
         audio_classes = check_option("audio_classes", audio_classes, cli=True)
     if dask is not None and audio:
         raise MimicError("--dask and --audio cannot be combined yet: fit face models on one machine")
+    if dask is not None and (mirror or reverse):
+        raise MimicError("--mirror and --reverse cannot be combined with --dask yet")
     if reference_sources:
         from .formats.registry import adapter_for_path
 
@@ -172,7 +182,7 @@ def fit(inputs: List[Path] = typer.Argument(..., help="Input files (BVH, C3D ...
             client = connect(dask)
         try:
             model = _fit(inputs, fps, labels, audio, points, audio_classes, size, auto_labels, seed, params, client,
-                         prog)
+                         prog, mirror=mirror, reverse=reverse)
         finally:
             if client is not None:
                 from .distributed import close
@@ -184,13 +194,22 @@ def fit(inputs: List[Path] = typer.Argument(..., help="Input files (BVH, C3D ...
         print(f"model written to {output}")
 
 
-def _fit(inputs, fps, labels, audio, points, audio_classes, size, auto_labels, seed, params, client, prog):
+def _fit(inputs, fps, labels, audio, points, audio_classes, size, auto_labels, seed, params, client, prog,
+         mirror=False, reverse=False):
     """Read the inputs (on the cluster's workers with a client) and fit the model."""
-    from .formats.registry import read_inputs
+    from .formats.registry import adapter_for_path, read_inputs
     from .model import MotionModel
 
     prog("reading inputs")
     vopts = _video_options(inputs, size, auto_labels, labels)
+    if mirror:
+        if any(adapter_for_path(p).name != "bvh" for p in inputs):
+            raise MimicError("--mirror applies to BVH inputs only")
+        vopts["mirror"] = True
+    if reverse:
+        if any(adapter_for_path(p).name != "video" for p in inputs):
+            raise MimicError("--reverse applies to video inputs only")
+        vopts["reverse"] = True
     if audio:
         from .inputs.audio import read_with_audio
         if labels is not None:
@@ -199,7 +218,6 @@ def _fit(inputs, fps, labels, audio, points, audio_classes, size, auto_labels, s
                              n_classes=audio_classes or OPTIONS["audio_classes"].default, seed=seed)
     else:
         if points is not None:
-            from .formats.registry import adapter_for_path
             if any(adapter_for_path(p).name != "landmarks" for p in inputs):
                 raise MimicError("--points applies to landmark inputs only")
         opts = dict(fps=fps, labels_csv=labels, **({"points": points} if points else {}), **vopts)
@@ -224,6 +242,8 @@ def synth(model_path: Path = typer.Argument(..., metavar="MODEL", help="Model fi
           lookahead: Optional[int] = typer.Option(None, help="Trellis lookahead m (default: the model's)."),
           timeline: Optional[Path] = typer.Option(None, help="Also write the timeline as CSV."),
           frames: Optional[Path] = typer.Option(None, "--frames", help="Video only: also write every frame as PNG into this new folder."),
+          loop: bool = typer.Option(False, "--loop", help="Video and face models: a seamless loop of about --seconds "
+                                    "(the last frame leads to the first through a real transition)."),
           quiet: bool = typer.Option(False, "-q", "--quiet")):
     """Synthesize new motion from a model, optionally steered by commands."""
     from .formats.base import atomic_output
@@ -244,6 +264,8 @@ def synth(model_path: Path = typer.Argument(..., metavar="MODEL", help="Model fi
         model.output_adapter(output)
         if frames is not None and model.format_ != "video":
             raise MimicError("--frames writes the PNG frames of a video model only")
+        if loop and audio is not None:
+            raise MimicError("--loop and --audio: a loop plays on its own, without a driving sound")
         if audio is not None:
             from .inputs.audio import audio_commands
             if cmds:
@@ -261,7 +283,8 @@ def synth(model_path: Path = typer.Argument(..., metavar="MODEL", help="Model fi
                 if int(round(t * model.fps_)) >= n:
                     raise MimicError(f"--command {label}@{t:g} comes after the end of the output "
                                      f"(--seconds {seconds:g})")
-            tl = model.synthesize(seconds, cmds, seed=seed, lookahead=lookahead, max_seconds=max_seconds)
+            tl = model.synthesize(seconds, cmds, seed=seed, lookahead=lookahead, max_seconds=max_seconds,
+                                  **({"loop": True} if loop else {}))
             model.render(tl, output, **({"frames_dir": frames} if frames is not None else {}))
         if timeline is not None:
             with atomic_output(timeline) as tmp:
@@ -308,8 +331,11 @@ def evaluate(model_path: Path = typer.Argument(..., metavar="MODEL", help="Model
 
 @app.command()
 def plot(model_path: Path = typer.Argument(..., metavar="MODEL", help="Model file from 'mimic fit'."),
-         out: Path = typer.Option(..., "--out", help="Folder for the PNG files (created if new; its parent must exist)."),
-         timeline: Optional[Path] = typer.Option(None, help="A timeline CSV: adds the responsiveness histogram.")):
+         out: Path = typer.Option(..., "--out", help="Folder for the figures (created if new; its parent must exist)."),
+         timeline: Optional[Path] = typer.Option(None, help="A timeline CSV: adds the responsiveness histogram."),
+         fmt: str = typer.Option("png", "--format", help="File format: png, svg or pdf."),
+         dpi: Optional[int] = typer.Option(None, "--dpi", help="Resolution of PNG output, dots per inch "
+                                           "(default: mimic.evaluation.plot.DPI).")):
     """Diagnostic plots: pose space, distance to medoids, transition matrix."""
     from .evaluation.plot import plot_model
     from .model import MotionModel
@@ -321,7 +347,7 @@ def plot(model_path: Path = typer.Argument(..., metavar="MODEL", help="Model fil
         if timeline is not None:
             tl = Timeline.from_csv(timeline, fps=m.fps_, label_names=m.label_names_, clip_names=m.clip_names_,
                                    clip_starts=m.clip_starts_, clip_stops=m.clip_stops_)
-        written = plot_model(m, out, tl)
+        written = plot_model(m, out, tl, fmt=fmt, **({"dpi": dpi} if dpi is not None else {}))
     for p in written:
         print(f"wrote {p}")
 

@@ -94,13 +94,16 @@ class DaskMapper:
         return 0 if type(x).__name__ == "Future" else int(sizeof(x))
 
     def share(self, x):
+        """``x`` sent to every worker once (a future the tasks receive in its place)."""
         self.traffic["sent"] += self._size(x) * max(1, len(self.client.scheduler_info()["workers"]))
         return self.client.scatter(x, broadcast=True, hash=False)
 
     def gather(self, x):
+        """The value of a future (or of a list of futures), fetched from the workers."""
         return self.client.gather(x)
 
     def blocks_of(self, X, starts=None) -> RowBlocks:
+        """Frames as row blocks held by the workers (an array is split and scattered; RowBlocks pass as they are)."""
         if isinstance(X, RowBlocks):
             return X
         local = RowBlocks.of(np.asarray(X), starts=starts)
@@ -109,6 +112,7 @@ class DaskMapper:
         return RowBlocks(futures, local.rows, local.n_features)
 
     def map(self, fn, items, **shared) -> list:
+        """``[fn(item, **shared) for item in items]`` as tasks on the workers, results in order."""
         items = list(items)
         if not items:
             return []
@@ -163,6 +167,9 @@ def read_inputs(paths, client, fps: float | None = None, labels_csv=None, **opti
     kinds = {adapter_for_path(p).name for p in paths}
     if len(kinds) > 1:
         raise MimicError("all inputs must be of one format: " + ", ".join(sorted(kinds)))
+    ad = adapter_for_path(paths[0])
+    if options.get("reverse") or options.get("mirror") or (options.get("auto_labels") and hasattr(ad, "label_frames")):
+        raise MimicError("--reverse, --mirror and --auto-labels of motion capture cannot be combined with --dask yet")
     opts = dict(options, fps=fps)
     parts = client.map(_read_task, [str(p) for p in paths], options=opts, pure=False)
     heads = client.gather(client.map(_strip_features, parts, pure=False))

@@ -119,6 +119,7 @@ class FrameSet:
 
     @property
     def n_frames(self) -> int:
+        """Number of frames, all clips together."""
         return self.features.n_rows if isinstance(self.features, RowBlocks) else int(self.features.shape[0])
 
     @property
@@ -133,6 +134,7 @@ class FrameSet:
 
     @property
     def n_clips(self) -> int:
+        """Number of clips."""
         return int(len(self.clip_starts))
 
     def clip_of(self) -> np.ndarray:

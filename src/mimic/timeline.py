@@ -50,6 +50,7 @@ class Timeline:
 
     @property
     def n_frames(self) -> int:
+        """Number of output frames (``len(timeline)``)."""
         return len(self)
 
     def frame_index(self) -> np.ndarray:
@@ -170,7 +171,7 @@ class Timeline:
             c = clip_ix[d["source_clip"]]
             if not (np.isfinite(pos[t]) and clip_starts[0] <= pos[t] <= clip_stops[-1] - 1):
                 raise MimicError(f"{where}: source_pos {d['source_pos']} is outside the model's frames")
-            if int(round(pos[t])) != clip_starts[c] + sf:
+            if abs(pos[t] - (clip_starts[c] + sf)) > 0.5 + 1e-6:    # source_pos has 3 decimals: x.500 rounds either way
                 raise MimicError(f"{where}: source_pos does not match source_clip/source_frame (wrong model?)")
             for key, arr in (("label", label), ("command", command)):
                 if d[key]:
@@ -197,6 +198,7 @@ class Timeline:
 
     @staticmethod
     def concat(parts: list["Timeline"]) -> "Timeline":
+        """The timelines one after the other (fps, labels and clips are the first one's)."""
         p0 = parts[0]
         cat = lambda k: np.concatenate([getattr(p, k) for p in parts])  # noqa: E731
         return Timeline(fps=p0.fps, pos=cat("pos"), prev_pos=cat("prev_pos"), blend=cat("blend"),

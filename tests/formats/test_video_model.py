@@ -210,3 +210,17 @@ def test_a_3000_frame_video_model_is_at_most_5x_the_video(tmp_path):
     m.save(tmp_path / "m.npz")
     ratio = (tmp_path / "m.npz").stat().st_size / video.stat().st_size
     assert ratio <= 5.0, ratio
+
+
+def test_reversed_clips_are_stored_once(short_copy, tmp_path):
+    """``--reverse`` adds each clip played backwards; the model stores the video once and rebuilds the rest."""
+    m = fit([short_copy], reverse=True)
+    assert m.clip_names_ == ["clip", "clip~reversed"]
+    before = synth_bytes(m, tmp_path / "a.mp4")
+    m.save(tmp_path / "m.npz")
+    with np.load(tmp_path / "m.npz") as f:
+        assert f["source/encoded"].tobytes() == short_copy.read_bytes() and "source/frames" not in f.files
+    back = MotionModel.load(tmp_path / "m.npz")
+    np.testing.assert_array_equal(back.source_["frames"], m.source_["frames"])
+    np.testing.assert_array_equal(back.source_["frames"][240:], m.source_["frames"][:240][::-1])
+    assert synth_bytes(back, tmp_path / "b.mp4") == before

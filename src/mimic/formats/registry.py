@@ -44,6 +44,7 @@ def known_formats() -> dict[str, type[FormatAdapter]]:
 
 
 def adapter_for_name(name: str) -> FormatAdapter:
+    """The adapter registered under ``name`` (``bvh``, ``c3d``, ``landmarks``, ``video`` …); MimicError if unknown."""
     reg = _builtin()
     if name not in reg:
         raise MimicError(f"unknown format {name!r} (known: {', '.join(sorted(reg))})")
@@ -51,6 +52,7 @@ def adapter_for_name(name: str) -> FormatAdapter:
 
 
 def adapter_for_path(path: str | Path, output: bool = False) -> FormatAdapter:
+    """The adapter that reads ``path`` (or, with ``output=True``, writes it), chosen by suffix; an image folder is video."""
     reg = _builtin()
     if not output and Path(path).is_dir():  # image folders (video adapter)
         for cls in reg.values():
@@ -86,15 +88,28 @@ def read_inputs(paths, fps: float | None = None, labels_csv=None, **options):
     if len({a.name for a in adapters}) > 1:
         raise MimicError("all inputs must be of one format: " + ", ".join(sorted({a.name for a in adapters})))
     ad = adapters[0]
+    # adapters with ``label_frames`` compute auto labels over all clips together (mocap: turn-rate
+    # and speed classes with one set of thresholds); the video adapter labels each file as it reads it
+    auto = options.pop("auto_labels", None) if hasattr(ad, "label_frames") else None
+    reverse = bool(options.pop("reverse", False))       # video: add every clip played backwards (after labels)
+    if reverse and not hasattr(ad, "with_reversed_clips"):
+        raise MimicError(f"--reverse applies to video inputs only, not {ad.name}")
+    if auto is not None and labels_csv is not None:
+        raise MimicError("--labels and --auto-labels both set the labels; give one of them")
     parts = []
     for p in paths:
         with numeric_input(p.name):
             parts.append(ad.read(p, fps=fps, **options))
     ad.check_compatible(parts)
     fs = concat_clips(parts)
+    if auto is not None:
+        fs = ad.label_frames(fs, auto)
     names = [p.name for p in paths]
     if len(set(names)) != len(names):
         raise MimicError("two inputs share a file name; rename one so labels and clips stay unambiguous")
     if labels_csv is not None:
-        fs = apply_label_ranges(fs, read_label_ranges(labels_csv), names)
+        clip_files = [n for n, part in zip(names, parts) for _ in range(part.n_clips)]   # a file may give 2 clips
+        fs = apply_label_ranges(fs, read_label_ranges(labels_csv), clip_files)
+    if reverse:
+        fs = ad.with_reversed_clips(fs)
     return fs

@@ -56,14 +56,16 @@ is missing or its size or SHA-256 changed.
 Rendering
 ---------
 A :class:`~mimic.timeline.Timeline` is written as H.264 in MP4 (yuv420p,
-``+faststart``: plays in browsers) at ``timeline.fps``.  Outside
+``+faststart``: plays in browsers), as VP9 in WebM (``.webm``) or as an
+animated GIF (``.gif``, one palette for the clip) at ``timeline.fps``
+(:mod:`mimic.formats.mp4`).  Outside
 transitions each output frame is an exact copy of a source frame; a
 fractional position ``pos`` interpolates linearly between its floor and
 ceiling frames, and inside a transition the two streams cross-dissolve
 linearly: ``(1 - blend) * frame[pos] + blend * frame[prev_pos]``.  (H.264
 itself is lossy: ``crf`` sets its quality, 0 is lossless in YUV.)  H.264 in
 yuv420p needs even frame sizes: an odd width or height is **cropped by one
-pixel** (the last column / row) for the MP4 only; analysis, the model and the
+pixel** (the last column / row) for the MP4 and WebM only (a GIF keeps it); analysis, the model and the
 optional PNG frames (``frames_dir``) keep the full size.
 
 PyAV is imported only when a video is read or written, so mocap users never
@@ -87,7 +89,7 @@ from ..timeline import Timeline
 from ..resources import require_memory
 from ..schema import ArraySpec, Cross, MetaSpec, Rule, Schema, number, one_of
 from .base import FormatAdapter, Source, atomic_output, output_folder
-from .mp4 import reason, write_mp4
+from .mp4 import reason, write_gif, write_mp4, write_webm
 
 __all__ = [
     "VideoAdapter", "VIDEO_SUFFIXES", "IMAGE_SUFFIXES", "FOLDER_FPS", "parse_size", "read_video_frames",
@@ -460,10 +462,11 @@ _COUNT = number(int, 0)
 _HEX64 = Rule("must be 64 hexadecimal digits",
                lambda v, ctx: None if re.fullmatch(r"[0-9a-f]{64}", v) else "must be 64 hexadecimal digits",
                lambda v, ctx: "z" * 64)
-_STORED = ("encoded", "frames", "reference")
+_STORED = ("encoded", "frames", "reference", "reversed")
 #: One input of a video model (:func:`clip_record`); ``stored`` says where its frames are:
-#: ``encoded`` (its file's bytes, in ``source/encoded``), ``frames`` (``source/frames``) or
-#: ``reference`` (read from ``path`` when the model loads).
+#: ``encoded`` (its file's bytes, in ``source/encoded``), ``frames`` (``source/frames``),
+#: ``reference`` (read from ``path`` when the model loads) or ``reversed`` (clip ``reverse_of``'s
+#: frames played backwards: ``mimic fit --reverse``).
 CLIP = MetaSpec("", type=dict, closed=True, fields=(
     MetaSpec("kind", type=str, rule=one_of("video", "images")),
     MetaSpec("file", type=str), MetaSpec("path", type=str),
@@ -472,6 +475,7 @@ CLIP = MetaSpec("", type=dict, closed=True, fields=(
     MetaSpec("read_fps", number=number(float, 0, 1000.0, low_open=True), nullable=True),
     MetaSpec("frames", number=number(int, 1)), MetaSpec("frames_sha256", type=str, rule=_HEX64),
     MetaSpec("stored", type=str, rule=one_of(*_STORED)),
+    MetaSpec("reverse_of", number=_COUNT, nullable=True, optional=True),
 ))
 
 
@@ -499,8 +503,15 @@ def _stored_present(ctx):
         if (key in ctx.arrays) != (need > 0):
             return (f"source/{key} is stored but no clip is stored there" if key in ctx.arrays else
                     f"the model file lacks the array 'source/{key}' (its clips are stored there)")
-    for c in clips:
-        if c["stored"] != "frames" and (c["kind"] != "video" or c["bytes"] is None or c["sha256"] is None):
+    for i, c in enumerate(clips):
+        j = c.get("reverse_of")
+        if (c["stored"] == "reversed") != (j is not None):
+            return f"source_meta clip {i} is stored as {c['stored']} but reverse_of is {j}"
+        if j is not None:
+            if j >= i or clips[j].get("reverse_of") is not None or clips[j]["frames"] != c["frames"]:
+                return (f"source_meta clip {i} reverses clip {j}, which is not an earlier clip of as many frames "
+                        "played forwards")
+        elif c["stored"] != "frames" and (c["kind"] != "video" or c["bytes"] is None or c["sha256"] is None):
             return f"source_meta clip {c['file'][:60]!r} is stored as {c['stored']} but records no file size and hash"
     return None
 
@@ -583,7 +594,7 @@ class VideoAdapter(FormatAdapter):
 
     name = "video"
     suffixes = VIDEO_SUFFIXES
-    output_suffixes = (".mp4",)
+    output_suffixes = (".mp4", ".webm", ".gif")
     source_schema = SOURCE_SCHEMA
     #: Image folders are inputs of this adapter.
     reads_folders = True
@@ -630,6 +641,27 @@ class VideoAdapter(FormatAdapter):
         """Frames are composed and encoded one at a time: only the timeline grows with the output."""
         return 256.0
 
+    def with_reversed_clips(self, fs: FrameSet) -> FrameSet:
+        """``fs`` followed by every clip played backwards (``<clip>~reversed``, labels reversed with the frames).
+
+        A time-lapse that only ever opens then also closes, so the model can go both ways (``mimic fit
+        --reverse``); the frames themselves are the original ones.
+        """
+        from ..frames import concat_clips
+
+        parts = [fs]
+        frames = fs.source["frames"]
+        records = fs.source_meta["clips"]
+        for i, (a, b, name) in enumerate(zip(fs.clip_starts, fs.clip_stops, fs.clip_names)):
+            a, b = int(a), int(b)
+            back = np.ascontiguousarray(frames[a:b][::-1])
+            record = {**records[i], "reverse_of": i, "frames_sha256": _frames_sha256(back)}
+            parts.append(FrameSet(features=fs.features[a:b][::-1], fps=fs.fps, clip_starts=[0], clip_stops=[b - a],
+                                  clip_names=[f"{name}~reversed"], labels=fs.labels[a:b][::-1],
+                                  label_names=list(fs.label_names), format=fs.format,
+                                  source={"frames": back}, source_meta={**fs.source_meta, "clips": [record]}))
+        return concat_clips(parts)
+
     def incompatibility(self, first: dict, other: dict) -> str | None:
         if (other["width"], other["height"]) != (first["width"], first["height"]):
             return (f"{first['file']} is {first['width']}x{first['height']} but {other['file']} is "
@@ -646,6 +678,9 @@ class VideoAdapter(FormatAdapter):
             raise MimicError(f"the video source holds {len(frames)} frames but its clips {int(starts[-1])}")
         encoded, kept = [], []
         for c, a, b in zip(clips, starts[:-1], starts[1:]):
+            if c.get("reverse_of") is not None:       # made from an earlier clip: nothing to store
+                c["stored"] = "reversed"
+                continue
             data = None
             if c["kind"] == "video":
                 data = _unchanged_bytes(c)
@@ -676,9 +711,13 @@ class VideoAdapter(FormatAdapter):
         _require(n, W, H, model_path)
         out = np.empty((n, H, W, 3), dtype=np.uint8)
         at = kept = pos = 0
+        starts = np.concatenate([[0], np.cumsum([c["frames"] for c in clips])]).astype(np.int64)
         for i, c in enumerate(clips):
             k = c["frames"]
-            if c["stored"] == "frames":
+            if c["stored"] == "reversed":            # an earlier clip, already in place (the schema checked)
+                j = int(starts[c["reverse_of"]])
+                out[at:at + k] = out[j:j + k][::-1]
+            elif c["stored"] == "frames":
                 out[at:at + k] = stored["frames"][kept:kept + k]
                 kept += k
             else:
@@ -705,9 +744,9 @@ class VideoAdapter(FormatAdapter):
             at += k
         return {"frames": out}
 
-    def render(self, source: Source, timeline: Timeline, out: Path, frames_dir=None, crf: int = 18,
+    def render(self, source: Source, timeline: Timeline, out: Path, frames_dir=None, crf: int | None = None,
                preset: str = "ultrafast", threads: int | None = None, **options) -> None:
-        """Write ``timeline`` as H.264 MP4 (and optionally PNG frames), atomically.
+        """Write ``timeline`` as H.264 MP4, VP9 WebM or GIF (by ``out``'s suffix), and optionally PNG frames, atomically.
 
         Parameters
         ----------
@@ -715,12 +754,14 @@ class VideoAdapter(FormatAdapter):
             ``arrays["frames"]`` of shape (n, H, W, 3), uint8.
         timeline : Timeline
         out : Path
-            The ``.mp4`` to write.
+            The ``.mp4``, ``.webm`` or ``.gif`` to write (:mod:`mimic.formats.mp4`).
         frames_dir : Path or None
             Also write every output frame, full size, as
             ``frame_000000.png`` … into this new (or empty) folder.
-        crf, preset, threads
-            Encoder settings (see :func:`mimic.formats.mp4.write_mp4`).
+        crf : int or None
+            Quality: H.264 crf (default 18) or VP9 crf (default 32); not used for GIF.
+        preset, threads
+            Encoder settings (see :func:`mimic.formats.mp4.write_mp4`; ``preset`` is H.264's only).
         """
         if options:
             raise MimicError(f"unknown video render option(s): {', '.join(sorted(options))}")
@@ -735,8 +776,20 @@ class VideoAdapter(FormatAdapter):
         p = timeline.pos
         if np.any(~np.isfinite(p)) or p.min() < -0.5 or p.max() > n - 0.5:
             raise MimicError("the timeline refers to frames the model does not have")
-        We, He = W - W % 2, H - H % 2
         out = Path(out)
+        suffix = out.suffix.lower()
+        if suffix not in self.output_suffixes:
+            raise MimicError(f"{out}: video renders to {', '.join(self.output_suffixes)}")
+        if suffix == ".gif":                     # any size; one palette for the clip
+            write = lambda tmp, fr, on_frame: write_gif(tmp, fr, timeline.fps, W, H, on_frame=on_frame)  # noqa: E731
+        elif suffix == ".webm":                  # yuv420p: even sizes, an odd last row / column is cropped
+            write = lambda tmp, fr, on_frame: write_webm(tmp, fr, timeline.fps, W - W % 2, H - H % 2,  # noqa: E731
+                                                         crf=32 if crf is None else crf, threads=threads,
+                                                         on_frame=on_frame)
+        else:
+            write = lambda tmp, fr, on_frame: write_mp4(tmp, fr, timeline.fps, W - W % 2, H - H % 2,  # noqa: E731
+                                                        crf=18 if crf is None else crf, preset=preset,
+                                                        threads=threads, on_frame=on_frame)
         with contextlib.ExitStack() as stack:
             on_frame = None
             if frames_dir is not None:          # a new folder, renamed into place with the mp4
@@ -748,8 +801,7 @@ class VideoAdapter(FormatAdapter):
                     Image.fromarray(img).save(png_dir / f"frame_{i:06d}.png", compress_level=1)
 
             tmp = stack.enter_context(atomic_output(out))
-            write_mp4(tmp, compose_frames(frames, timeline), timeline.fps, We, He, crf=crf, preset=preset,
-                      threads=threads, on_frame=on_frame)
+            write(tmp, compose_frames(frames, timeline), on_frame)
 
 
 # -- frames that stay on disk ----------------------------------------------------------------

@@ -50,6 +50,7 @@ class LocalMapper:
         self.n_jobs = max(1, int(n_jobs or default_jobs()))
 
     def share(self, x):
+        """A value every task of the next :meth:`map` will read (here, as it is: threads share memory)."""
         return x
 
     def blocks_of(self, X: np.ndarray, starts=None) -> "RowBlocks":
@@ -61,6 +62,7 @@ class LocalMapper:
         return x
 
     def map(self, fn, items, **shared) -> list:
+        """``[fn(item, **shared) for item in items]``, run on threads (single-threaded BLAS in each task)."""
         from threadpoolctl import threadpool_limits
 
         items = list(items)
@@ -86,6 +88,7 @@ class RowBlocks:
 
     @property
     def n_rows(self) -> int:
+        """Rows of all blocks together."""
         return int(sum(self.rows))
 
     @classmethod

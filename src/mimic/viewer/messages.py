@@ -70,9 +70,11 @@ class Message:
     # -- encoding
     @classmethod
     def is_binary(cls) -> bool:
+        """Whether the message travels as a binary frame (it has a ``payload`` field)."""
         return "payload" in {f.name for f in fields(cls)}
 
     def header(self) -> dict:
+        """The JSON fields of the message, ``type`` first (without the payload)."""
         d = {"type": self.type}
         for f in fields(self):
             if f.name != "payload":
@@ -89,6 +91,7 @@ class Message:
         return struct.pack("<I", len(h)) + h + bytes(self.payload)  # type: ignore[attr-defined]
 
     def encoded(self) -> str | bytes:
+        """The message as sent: JSON text, or the binary frame of header and payload."""
         return self.to_bytes() if self.is_binary() else self.to_json()
 
     @classmethod
@@ -114,14 +117,14 @@ class Command(Message):
     type: ClassVar[str] = "command"
     direction: ClassVar[str] = "c2s"
     field_limits: ClassVar[dict] = {"label": {"max_length": 128},
-                              "source": {"enum": ["key", "button", "pointer", "gesture", "audio", "api"]}}
+                              "source": {"enum": ["key", "button", "pointer", "gesture", "audio", "gamepad", "api"]}}
     label: Optional[str]
     source: str
 
 
 @dataclass(frozen=True)
 class Pointer(Message):
-    """Mouse or touch position on the video canvas, in canvas pixels; mapped to a sector symbol."""
+    """Mouse or touch position on the video canvas, in canvas pixels; mapped to a sector or scrub symbol."""
 
     type: ClassVar[str] = "pointer"
     direction: ClassVar[str] = "c2s"
@@ -205,6 +208,7 @@ class Hello(Message):
     audio: bool               # whether audio input drives this model
     setup: dict               # view-specific: see docs/protocol.md
     limits: dict
+    inputs: dict              # label titles, unavailable labels and why, usable inputs (docs/protocol.md)
 
 
 @dataclass(frozen=True)
@@ -276,9 +280,9 @@ class Symbol(Message):
 
     type: ClassVar[str] = "symbol"
     direction: ClassVar[str] = "s2c"
-    field_limits: ClassVar[dict] = {"kind": {"enum": ["sector", "gesture", "audio"]}}
+    field_limits: ClassVar[dict] = {"kind": {"enum": ["sector", "scrub", "gesture", "audio"]}}
     kind: str
-    value: int                # sector index, gesture direction (-1 left, +1 right), audio class
+    value: int                # sector index, scrub state index, gesture direction (-1 left, +1 right), audio class
     label: Optional[str]      # the label requested as a result (null: none)
 
 
@@ -462,6 +466,7 @@ def encode(msg: Message) -> str | bytes:
 
 
 def limits() -> dict:
+    """The size limits the page is told about (``hello.limits``)."""
     return {"max_text_bytes": MAX_TEXT_BYTES, "max_header_bytes": MAX_HEADER_BYTES,
             "max_binary_bytes": MAX_BINARY_BYTES, "max_string": MAX_STRING}
 
@@ -500,6 +505,7 @@ class Outbox:
     dropped_events: int = 0
 
     def put(self, item, key: str | None = None) -> None:
+        """Queue ``item``; an unsent one with the same collapse ``key`` is replaced by it."""
         if key is not None:
             if key in self._keyed:
                 self.collapsed += 1
