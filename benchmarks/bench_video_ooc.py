@@ -97,6 +97,10 @@ def child(paths: list[str], cap_gb: float, energy: float, dask: str | None) -> N
     for (ta, ma), (tb, _) in zip(marks[:-1], marks[1:]):
         key = ma.split(" for ")[0].split(",")[0]
         stages[key] = stages.get(key, 0.0) + tb - ta
+    t2 = time.perf_counter()
+    out = Path(paths[0]).parent / "ooc_model.npz"
+    model.save(out)                       # the clips are stored as their files: nothing is decoded
+    t_save = time.perf_counter() - t2
     i = model.info()
     H, W = fs.source_meta["height"], fs.source_meta["width"]
     print(json.dumps({"clips": fs.n_clips, "frames": fs.n_frames, "width": W, "height": H,
@@ -104,7 +108,8 @@ def child(paths: list[str], cap_gb: float, energy: float, dask: str | None) -> N
                       "uint8_frames_gb": fs.n_frames * H * W * 3 / 2 ** 30, "read_s": t_read, "fit_s": t_fit,
                       "stages": stages, "peak_rss_mb": _status_kb("VmHWM") / 1024, "cap_gb": cap_gb,
                       "dims_kept": i["dims_kept"], "cut_points": i["cut_points"], "clusters": i["clusters"],
-                      "solver": model.pose_space_.solver_}))
+                      "solver": model.pose_space_.solver_, "save_s": t_save, "model_mb": out.stat().st_size / 2 ** 20,
+                      "sources_mb": sum(Path(p).stat().st_size for p in paths) / 2 ** 20}))
 
 
 def main() -> None:
@@ -144,7 +149,8 @@ def main() -> None:
     print(f"read (decode once to count) {d['read_s']:.0f} s; fit {d['fit_s']:.0f} s; peak RSS {d['peak_rss_mb']:.0f} MB")
     print("stages (s): " + ", ".join(f"{k} {v:.0f}" for k, v in d["stages"].items()))
     print(f"model: PCA {d['solver']}, {d['dims_kept']} dims kept, {d['cut_points']} cut points, "
-          f"{d['clusters']} clusters")
+          f"{d['clusters']} clusters; saved in {d['save_s']:.1f} s: {d['model_mb']:.0f} MB for "
+          f"{d['sources_mb']:.0f} MB of source videos")
 
 
 if __name__ == "__main__":
