@@ -67,12 +67,13 @@ def canvas_pixels(page, selector) -> np.ndarray:
     return np.asarray(Image.open(io.BytesIO(png)).convert("RGB"), dtype=np.float64)
 
 
-def expected_response_s(model, label: int, trials: int = 8) -> float:
-    """Longest command-to-label time over seeded trials of the model's own stream."""
+def expected_response_s(model, label: int, trials: int = 32) -> float:
+    """Longest command-to-label time over seeded trials of the model's own stream, each asking at another
+    point of the stream (the browser's request arrives whenever it arrives)."""
     worst = 0.0
     for seed in range(trials):
         st = SynthesisStream(model, seed=100 + seed)
-        st.take(45, now=0.0)
+        st.take(45 + 7 * seed, now=0.0)
         req = st.request(label, now=0.0)
         while req.frame_reached is None and st.head < req.frame_requested + 30 * model.fps_:
             st.take(1, now=0.0)
