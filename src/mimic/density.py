@@ -57,6 +57,8 @@ _BLOCK_BYTES = 64 << 20            # working memory of one block of squared dist
 #: Queries are evaluated in subgroups of at most this radius (a fraction of the reach): the tighter the
 #: subgroup, the fewer kernels it needs, against one selection pass over its group's candidates each.
 SUBGROUP = 0.25
+#: Groups of queries are first split to this radius (a fraction of the reach) before their candidates are chosen.
+LEVEL1 = 1.0
 
 
 class PoseDensity:
@@ -144,7 +146,7 @@ class PoseDensity:
         kern = mapper.share((self.white_, self.sq_))
         reach = math.sqrt(2.0 * tau) * 1.25
         # wide groups are split first: their candidates are fewer, and the tasks more even
-        level1 = _tight_groups(Qw, groups, reach, min_size=64)
+        level1 = _tight_groups(Qw, groups, LEVEL1 * reach, min_size=64)
         while level1:
             centres = np.stack([Qw[m].mean(axis=0) for m in level1])
             rho = np.array([_radius(Qw[m], c) for m, c in zip(level1, centres)])
@@ -215,29 +217,28 @@ def _lse_block(Qw: np.ndarray, K: np.ndarray, sqk: np.ndarray, tau: float, index
                group=None, window: int = -1) -> tuple[np.ndarray, np.ndarray]:
     """``(log Σ_j exp(-‖q - k_j‖²/2), min_j ‖q - k_j‖²)`` for a block of whitened queries.
 
-    Squared distances by one float64 product (``‖q‖² + ‖k‖² − 2 q·k``); only
-    the terms within ``2τ`` of a row's smallest squared distance are
-    exponentiated (the rest would underflow towards subnormals, which costs
-    about 40× per term): a term left out is below ``e^-τ`` of the largest,
-    so all of them together below ``N e^-τ`` of the result (``τ`` as in the
-    module docstring).  Kernels of a query's own pass (``index``, ``cols``,
-    ``group``, ``window``) are left out.
+    Squared distances by one float64 product, ``‖k‖² − 2 q·k`` (the row's
+    ``‖q‖²`` is the same for every kernel, so it is added to the row's
+    minimum only); only the terms within ``2τ`` of a row's smallest squared
+    distance are exponentiated (the rest would underflow towards
+    subnormals, which costs about 40× per term): a term left out is below
+    ``e^-τ`` of the largest, so all of them together below ``N e^-τ`` of the
+    result (``τ`` as in the module docstring).  Kernels of a query's own pass
+    (``index``, ``cols``, ``group``, ``window``) are left out.
     """
-    d2 = Qw @ K.T
-    d2 *= -2.0
-    d2 += np.einsum("ij,ij->i", Qw, Qw)[:, None]
+    d2 = (-2.0 * Qw) @ K.T
     d2 += sqk[None, :]
     if index is not None:
         _exclude(d2, index, cols, group, window)
     m = d2.min(axis=1)
-    np.maximum(m, 0.0, out=m)
     thr = m + 2.0 * tau
-    thr[~np.isfinite(thr)] = -1.0                   # every kernel of the row was left out
+    thr[~np.isfinite(thr)] = -np.inf                 # every kernel of the row was left out
     rows, hit = np.nonzero(d2 <= thr[:, None])
-    w = np.exp(-0.5 * (np.maximum(d2[rows, hit], 0.0) - m[rows]))
+    w = np.exp(-0.5 * (d2[rows, hit] - m[rows]))
+    full = np.maximum(m + np.einsum("ij,ij->i", Qw, Qw), 0.0)     # the smallest squared distance itself
     with np.errstate(divide="ignore"):
-        lse = np.log(np.bincount(rows, weights=w, minlength=len(Qw))) - 0.5 * m
-    return lse, m
+        lse = np.log(np.bincount(rows, weights=w, minlength=len(Qw))) - 0.5 * full
+    return lse, full
 
 
 def _exact_task(item, kernels, group, window) -> np.ndarray:
