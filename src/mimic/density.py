@@ -24,13 +24,19 @@ subnormals, which costs about 40× per term).
 
 **Pruned** (:meth:`PoseDensity.log_pdf`, the default path): queries come in
 groups (for P′ at the cut points: the cut-point clusters, whose points lie
-near their medoid).  For a group with centre
-``c`` and radius ``ρ`` (every query within ``ρ`` of ``c``) only kernels
-within ``ρ + r`` of ``c`` can be within ``r`` of a query, so distances to
-the centre select the candidates once per group, and each query's result
-is certified when its ``R ≤ r``; the few queries whose nearest candidate is
-too far are redone with a larger ``r`` (at worst, against every kernel).
-The bound actually achieved is reported in ``last_bound_``.
+near their medoid).  For a group with centre ``c`` and radius ``ρ`` (every
+query within ``ρ`` of ``c``) only kernels within ``ρ + r`` of ``c`` can be
+within ``r`` of a query.  The reach is ``r = √(2τ + NEAR²)``: enough for
+every query whose nearest kernel is within ``NEAR`` kernel widths.  Groups
+are split (at the median of their widest axis) to radius ``r``; a task takes
+a batch of them and chooses each one's candidates with one product of the
+kernels with the batch's centres; each group is split again into subgroups
+of radius ``SUBGROUP · r``, whose candidates come from the group's by one
+more product, and each subgroup is evaluated against its own by BLAS.  A
+query's result is certified when its ``R ≤ r``; the few queries whose
+nearest candidate is too far are redone with twice the reach (at worst,
+against every kernel).  The bound actually achieved is reported in
+``last_bound_``.
 
 Excluding a point's own pass (:meth:`log_pdf_excluding`): kernels of the
 same clip within ``window`` frames of the query point are left out, so P′
@@ -59,6 +65,13 @@ _BLOCK_BYTES = 64 << 20            # working memory of one block of squared dist
 SUBGROUP = 0.25
 #: Groups of queries are first split to this radius (a fraction of the reach) before their candidates are chosen.
 LEVEL1 = 1.0
+#: Query groups per task (at least; at most MAX_TASKS tasks a round): one product of the kernels with a
+#: batch's centres chooses their candidates, so fewer, larger batches read the kernels fewer times.
+GROUPS_PER_TASK = 16
+MAX_TASKS = 32
+#: A query is certified in the first round when its nearest kernel (left in) lies within NEAR (whitened
+#: units: kernel widths); the few others are redone with twice the reach.
+NEAR = 2.0
 
 
 class PoseDensity:
@@ -144,21 +157,19 @@ class PoseDensity:
         tau = self._tau()
         out = np.full(len(Qw), np.nan)
         kern = mapper.share((self.white_, self.sq_))
-        reach = math.sqrt(2.0 * tau) * 1.25
+        reach = math.sqrt(2.0 * tau + NEAR * NEAR)
         # wide groups are split first: their candidates are fewer, and the tasks more even
         level1 = _tight_groups(Qw, groups, LEVEL1 * reach, min_size=64)
         while level1:
-            centres = np.stack([Qw[m].mean(axis=0) for m in level1])
-            rho = np.array([_radius(Qw[m], c) for m, c in zip(level1, centres)])
-            lim2 = (rho + reach) ** 2
-            blocks = mapper.map(_candidates_task, range(0, self.n_kernels_, _rows(len(centres))),
-                                kernels=kern, centres=centres, lim2=lim2, step=_rows(len(centres)))
-            items = [(m, Qw[m], None if index is None else index[m],
-                      np.concatenate([b[g] for b in blocks])) for g, m in enumerate(level1)]
-            results = mapper.map(_group_task, items, kernels=kern, n_kernels=self.n_kernels_, reach=reach,
+            # a task takes a batch of groups: it chooses their candidates (one product of the kernels
+            # with the batch's centres) and evaluates them, so only queries and values travel
+            per = max(GROUPS_PER_TASK, -(-len(level1) // MAX_TASKS))     # from the data alone: deterministic
+            batches = [level1[a:a + per] for a in range(0, len(level1), per)]
+            items = [[(Qw[m], None if index is None else index[m]) for m in b] for b in batches]
+            results = mapper.map(_batch_task, items, kernels=kern, n_kernels=self.n_kernels_, reach=reach,
                                  tau=tau, group=group, window=window)
             redo = []
-            for (m, _, _, _), (values, ok) in zip(items, results):
+            for m, (values, ok) in zip(level1, (r for rs in results for r in rs)):
                 out[m[ok]] = values[ok]
                 if not ok.all():
                     redo.append(m[~ok])
@@ -249,27 +260,40 @@ def _exact_task(item, kernels, group, window) -> np.ndarray:
     return _lse_block(Qw, white, sq, tau, index, np.arange(len(white)), group, window)[0]
 
 
-def _candidates_task(a: int, kernels, centres: np.ndarray, lim2: np.ndarray, step: int) -> list[np.ndarray]:
-    """For one block of kernels, the ones within ``sqrt(lim2[g])`` of each centre ``g``."""
+def _candidates(kernels, centres: np.ndarray, lim2: np.ndarray) -> list[np.ndarray]:
+    """The kernels within ``sqrt(lim2[g])`` of each centre ``g`` (sorted indices), block by block."""
     white, sq = kernels
-    W = white[a:a + step]
-    d2 = W @ centres.T
-    d2 *= -2.0
-    d2 += sq[a:a + step, None]
-    d2 += np.einsum("ij,ij->i", centres, centres)[None, :]
+    step = _rows(len(centres))
+    cc = np.einsum("ij,ij->i", centres, centres)
     margin = 1e-9 * (1.0 + float(sq.max()))
-    gs, rows = np.nonzero((d2 < lim2[None, :] + margin).T)        # by centre, then kernel
-    cuts = np.searchsorted(gs, np.arange(len(centres) + 1))
-    return [rows[cuts[g]:cuts[g + 1]] + a for g in range(len(centres))]
+    parts = [[] for _ in centres]
+    for a in range(0, len(white), step):
+        d2 = white[a:a + step] @ (-2.0 * centres.T)
+        d2 += sq[a:a + step, None]
+        d2 += cc[None, :]
+        gs, rows = np.nonzero((d2 < lim2[None, :] + margin).T)        # by centre, then kernel
+        cuts = np.searchsorted(gs, np.arange(len(centres) + 1))
+        for g in range(len(centres)):
+            parts[g].append(rows[cuts[g]:cuts[g + 1]] + a)
+    return [np.concatenate(p) for p in parts]
 
 
-def _group_task(item, kernels, n_kernels: int, reach: float, tau: float, group, window):
+def _batch_task(batch, kernels, n_kernels: int, reach: float, tau: float, group, window) -> list:
+    """A batch of query groups ``[(Qw, index), ...]``: each group's candidates (kernels within its radius
+    plus ``reach`` of its centre), then :func:`_group_values` per group."""
+    centres = np.stack([Qw.mean(axis=0) for Qw, _ in batch])
+    rho = np.array([_radius(Qw, c) for (Qw, _), c in zip(batch, centres)])
+    cands = _candidates(kernels, centres, (rho + reach) ** 2)
+    return [_group_values(Qw, index, c, kernels, n_kernels, reach, tau, group, window)
+            for (Qw, index), c in zip(batch, cands)]
+
+
+def _group_values(Qw, index, cands, kernels, n_kernels: int, reach: float, tau: float, group, window):
     """One group of queries: tight subgroups, each against its candidate kernels.
 
     Returns ``(values, ok)``: the log-sum-exp of each query, and whether it is
     certified (every kernel within ``√(d₁² + 2τ)`` was a candidate).
     """
-    _, Qw, index, cands = item
     white, sq = kernels
     values = np.full(len(Qw), np.nan)
     ok = np.zeros(len(Qw), dtype=bool)
@@ -277,12 +301,9 @@ def _group_task(item, kernels, n_kernels: int, reach: float, tau: float, group, 
         return values, ok
     K, sqk = white[cands], sq[cands]
     subs = _tight_groups(Qw, np.zeros(len(Qw)), SUBGROUP * reach)
-    sub_cols = []
-    margin = 1e-9 * (1.0 + float(sqk.max()))
-    for s in subs:
-        c = Qw[s].mean(axis=0)
-        lim = _radius(Qw[s], c) + reach
-        sub_cols.append(np.flatnonzero(sqk - 2.0 * (K @ c) + float(c @ c) < lim * lim + margin))
+    centres = np.stack([Qw[s].mean(axis=0) for s in subs])
+    lim = np.array([_radius(Qw[s], c) for s, c in zip(subs, centres)]) + reach
+    sub_cols = _candidates((K, sqk), centres, lim * lim)         # one product of K with every subgroup's centre
     for rows_all, cols in zip(subs, sub_cols):
         if cols.size == 0:
             continue
