@@ -114,8 +114,9 @@ def child(n: int, noise: float, dask: str | None) -> None:
     rss0 = _status_kb("VmRSS")
     marks = []
 
-    def progress(msg):
-        marks.append((time.perf_counter(), msg))
+    def progress(msg, done=None, total=None):
+        if done is None:                 # a stage starts (ticks within a stage are not timed)
+            marks.append((time.perf_counter(), msg))
 
     t1 = time.perf_counter()
     model = MotionModel().fit(fs, progress=progress, client=client)

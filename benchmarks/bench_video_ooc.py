@@ -89,8 +89,11 @@ def child(paths: list[str], cap_gb: float, energy: float, dask: str | None) -> N
         client = connect(dask)
     marks = []
     t1 = time.perf_counter()
-    model = MotionModel(energy=energy).fit(fs, progress=lambda m: marks.append((time.perf_counter(), m)),
-                                           client=client)
+    def stage(msg, done=None, total=None):            # stage starts only (not the ticks within one)
+        if done is None:
+            marks.append((time.perf_counter(), msg))
+
+    model = MotionModel(energy=energy).fit(fs, progress=stage, client=client)
     t_fit = time.perf_counter() - t1
     marks.append((time.perf_counter(), "end"))
     stages = {}

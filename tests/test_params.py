@@ -1,6 +1,5 @@
 """mimic.params: one table behind MotionModel's keywords, the CLI's options and the model file."""
 import inspect
-import math
 
 import pytest
 
@@ -54,19 +53,18 @@ def test_motion_model_keywords_are_the_table():
         MotionModel(energyy=0.9)
 
 
-def test_cli_fit_defaults_and_help_come_from_the_table():
+def test_every_fit_parameter_is_a_cli_option_with_the_tables_default_and_help():
     import typer.main
 
     from mimic.cli import app
 
     cmd = typer.main.get_command(app).commands["fit"]
     opts = {o: p for p in cmd.params for o in getattr(p, "opts", [])}
-    checked = 0
     for p in PARAMS.values():
-        if p.option in opts:
-            o = opts[p.option]
-            assert o.default == p.default or str(o.default) == str(p.default), p.name
-            assert o.help == p.help
-            checked += 1
-    assert checked >= 9
-    assert not math.isnan(checked)
+        assert p.option in opts, f"PARAMS[{p.name!r}] has no 'mimic fit' option"
+        o = opts[p.option]
+        assert o.name == p.name
+        assert o.default is None                # not given: --config's value or the table's default applies
+        shown = False if p.default is None else p.default if isinstance(p.default, str) else f"{p.default:g}"
+        assert o.show_default == shown, p.name
+        assert o.help == p.help

@@ -17,19 +17,20 @@ def demo_paths() -> tuple[list[Path], Path]:
     return [root / n for n in DEMO_FILES], root / "labels.csv"
 
 
-def demo_frames():
-    """The demo walks as one FrameSet, labelled by style."""
+def demo_frames(progress=None):
+    """The demo walks as one FrameSet, labelled by style (``progress`` as :func:`mimic.formats.read_inputs`')."""
     from .formats.registry import read_inputs
 
     paths, labels = demo_paths()
-    return read_inputs(paths, labels_csv=labels)
+    return read_inputs(paths, labels_csv=labels, progress=progress)
 
 
 def fit_demo(progress=None, **params):
-    """The model of ``mimic demo`` fitted afresh (default parameters unless given)."""
+    """The model of ``mimic demo`` fitted afresh (default parameters unless given; ``progress`` as
+    :meth:`mimic.MotionModel.fit`'s)."""
     from .model import MotionModel
 
-    return MotionModel(**params).fit(demo_frames(), progress=progress)
+    return MotionModel(**params).fit(demo_frames(progress), progress=progress)
 
 
 def demo_model(progress=None):

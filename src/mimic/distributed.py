@@ -81,12 +81,14 @@ class DaskMapper:
     ``traffic`` counts the bytes the client sends (shared arrays once per
     worker, task arguments) and receives (task results), by
     ``dask.sizeof``: what moves over the network besides the workers' own
-    reads of their files.
+    reads of their files.  ``on_task``: as :class:`~mimic.ops.parallel.LocalMapper`'s.
     """
 
-    def __init__(self, client):
+    def __init__(self, client, on_task=None):
         self.client = client
         self.traffic = {"sent": 0, "received": 0}
+        #: None or ``callable(done, total)``, told as each task of :meth:`map` completes
+        self.on_task = on_task
 
     def _size(self, x) -> int:
         from dask.sizeof import sizeof
@@ -121,6 +123,12 @@ class DaskMapper:
         shared = {k: (self.share(v) if isinstance(v, np.ndarray) and v.nbytes > 64 << 10 else v)
                   for k, v in shared.items()}
         futures = self.client.map(fn, items, pure=False, **shared)
+        if self.on_task is not None:
+            from distributed import as_completed
+
+            self.on_task(0, len(futures))
+            for done, _ in enumerate(as_completed(futures), 1):
+                self.on_task(done, len(futures))
         out = self.client.gather(futures)
         self.traffic["received"] += sum(self._size(r) for r in out)
         return out

@@ -90,11 +90,12 @@ class MotionModel:
     def fit(self, fs: FrameSet, progress=None, client=None) -> "MotionModel":
         """Fit the model to a frame set. Returns self.
 
-        ``progress(message)`` is told each stage.  With a Dask ``client``
-        (:mod:`mimic.distributed`) the independent tasks run on its workers
-        and the model is the same as a serial fit's.
+        ``progress(stage, done=None, total=None)`` is told each stage as it starts
+        (``progress(stage)``) and, in stages that run independent tasks, each time one
+        completes (``progress(stage, done, total)``); it never changes the result.
+        With a Dask ``client`` (:mod:`mimic.distributed`) the independent tasks run on
+        its workers and the model is the same as a serial fit's.
         """
-        say = progress or (lambda msg: None)
         if client is None:
             mapper, X = LocalMapper(), fs.features
         else:
@@ -102,6 +103,11 @@ class MotionModel:
 
             mapper = DaskMapper(client)
             X = mapper.blocks_of(fs.features, fs.clip_starts)
+
+        def say(stage: str) -> None:      # a stage starts: its tasks report to progress under its name
+            if progress is not None:
+                mapper.on_task = lambda done, total: progress(stage, done, total)
+                progress(stage)
         say("PCA pose space")
         pca = PoseSpace(energy=self.energy, random_state=self.seed).fit(X, mapper, fs.clip_starts)
         Y = pca.transform(X, mapper, fs.clip_starts)
@@ -144,6 +150,7 @@ class MotionModel:
         self.fit_traffic_ = getattr(mapper, "traffic", None)
         say("planner tables")
         self.planner()
+        mapper.on_task = None
         return self
 
     def _check(self) -> None:
@@ -257,13 +264,17 @@ class MotionModel:
         return Source(self.format_, self.fps_, self.source_, self.source_meta_, self.clip_starts_,
                       self.clip_stops_, self.clip_names_)
 
-    def render(self, timeline: Timeline, out: str | Path, **options) -> None:
-        """Write ``timeline`` with this model's format adapter (the suffix must be one it writes)."""
+    def render(self, timeline: Timeline, out: str | Path, progress=None, **options) -> None:
+        """Write ``timeline`` with this model's format adapter (the suffix must be one it writes).
+
+        ``progress(stage, done=None, total=None)`` is told the rendering and writing stages and
+        the frames (or parts) done so far; it never changes the bytes written.
+        """
         ad = self.output_adapter(out)
         src = self.source()
         require_memory(len(timeline) * ad.render_bytes_per_frame(src), f"rendering {len(timeline)} frames",
                        "ask for fewer seconds")
-        ad.render(src, timeline, Path(out), **options)
+        ad.render(src, timeline, Path(out), progress=progress, **options)
 
     def output_adapter(self, out: str | Path):
         """The adapter that renders this model to ``out`` (MimicError if it cannot write that suffix)."""

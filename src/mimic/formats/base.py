@@ -30,6 +30,10 @@ from ..timeline import Timeline
 VELOCITY_TAU_S = 0.1
 
 
+def no_progress(stage: str, done: int | None = None, total: int | None = None) -> None:
+    """The progress callable that reports nowhere (what an adapter uses when it is given none)."""
+
+
 @dataclass
 class Source:
     """What an adapter needs to render: the source payload plus clip layout."""
@@ -78,8 +82,12 @@ class FormatAdapter:
         """Why a clip with ``source_meta`` ``other`` cannot join one with ``first`` (None: it can)."""
         return None
 
-    def render(self, source: Source, timeline: Timeline, out: Path, **options) -> None:
-        """Write the timeline to ``out`` (atomically: no partial file on error)."""
+    def render(self, source: Source, timeline: Timeline, out: Path, progress=None, **options) -> None:
+        """Write the timeline to ``out`` (atomically: no partial file on error).
+
+        ``progress(stage, done=None, total=None)``, if given, is told each stage (rendering,
+        encoding, writing) and how far it is; it never changes the bytes written.
+        """
         raise NotImplementedError
 
     def pack_source(self, arrays: dict, meta: dict, reference: bool = False) -> tuple[dict, dict]:

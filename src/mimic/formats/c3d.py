@@ -40,7 +40,8 @@ from ..timeline import Timeline
 from ..ops.skeleton import up_matrix
 from ..schema import INCREASING, ArraySpec, Cross, MetaSpec, Schema, number, one_of
 from .base import VELOCITY_TAU_S as TAU
-from .base import FormatAdapter, Source, atomic_output, resample_indices, stream_rates, timeline_streams
+from .base import (FormatAdapter, Source, atomic_output, no_progress, resample_indices, stream_rates,
+                   timeline_streams)
 
 __all__ = ["C3DAdapter", "read_c3d_points"]
 
@@ -292,8 +293,11 @@ class C3DAdapter(FormatAdapter):
             return f"{first['file']} and {other['file']} were read with different up axes"
         return None
 
-    def render(self, source: Source, timeline: Timeline, out: Path, **options) -> None:
+    def render(self, source: Source, timeline: Timeline, out: Path, progress=None, **options) -> None:
+        progress = progress or no_progress
+        progress("rendering frames")
         pts = render_points(source, timeline)  # (T, M_all, 3) file coordinates, NaN = missing
+        progress("writing C3D")
         meta = source.meta
         import ezc3d
 

@@ -48,7 +48,7 @@ def _continuous(Q: np.ndarray) -> np.ndarray:
 
 
 def gltf_document(skeleton: Skeleton, channels: np.ndarray, fps: float, up: str = "y",
-                  extras: dict | None = None):
+                  extras: dict | None = None, progress=None):
     """The glTF document (a ``pygltflib.GLTF2`` with one binary blob) of BVH channel values.
 
     Parameters
@@ -61,6 +61,8 @@ def gltf_document(skeleton: Skeleton, channels: np.ndarray, fps: float, up: str 
         The BVH's up axis.
     extras : dict or None
         JSON-able per-animation extras (e.g. per-frame ``labels``).
+    progress : callable(stage, done=None, total=None) or None
+        Told "writing glTF" and the joints whose animation channels are done.
     """
     import pygltflib as g
 
@@ -135,6 +137,8 @@ def gltf_document(skeleton: Skeleton, channels: np.ndarray, fps: float, up: str 
         nodes[j].rotation = [float(v) for v in Q[0, j, [1, 2, 3, 0]]]
         if has_pos[j]:
             nodes[j].translation = [float(v) for v in trans[0, j]]
+        if progress is not None:
+            progress("writing glTF", j + 1, J)
     ex = {"fps": float(fps), "frames": int(T), **(extras or {})}
     doc = g.GLTF2(
         asset=g.Asset(version="2.0", generator="mimic (pygltflib)"),
@@ -147,15 +151,20 @@ def gltf_document(skeleton: Skeleton, channels: np.ndarray, fps: float, up: str 
 
 
 def write_gltf(out, skeleton: Skeleton, channels: np.ndarray, fps: float, up: str = "y",
-               extras: dict | None = None) -> None:
-    """Write BVH channel values as glTF 2.0, atomically: ``.glb`` binary or ``.gltf`` JSON (embedded buffer)."""
+               extras: dict | None = None, progress=None) -> None:
+    """Write BVH channel values as glTF 2.0, atomically: ``.glb`` binary or ``.gltf`` JSON (embedded buffer).
+
+    ``progress`` as :func:`gltf_document`'s.
+    """
     import pygltflib as g
 
     out = Path(out)
     suffix = out.suffix.lower()
     if suffix not in GLTF_SUFFIXES:
         raise MimicError(f"{out}: glTF files end in .glb or .gltf")
-    doc = gltf_document(skeleton, channels, fps, up, extras)
+    doc = gltf_document(skeleton, channels, fps, up, extras, progress)
+    if progress is not None:
+        progress("writing glTF file")
     with atomic_output(out) as tmp:
         if suffix == ".glb":
             doc.save_binary(str(tmp))

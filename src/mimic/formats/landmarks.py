@@ -69,7 +69,7 @@ from ..frames import FrameSet
 from ..timeline import Timeline
 from ..errors import warn
 from ..schema import UNIQUE_STRINGS, ArraySpec, Cross, MetaSpec, Schema, number, one_of
-from .base import FormatAdapter, Source, atomic_output
+from .base import FormatAdapter, Source, atomic_output, no_progress
 from .mp4 import AUDIO_RATE, write_mp4
 
 __all__ = ["LandmarkAdapter", "CONTOUR44", "CONTOUR44_GROUPS", "resolve_points", "read_landmark_file",
@@ -511,15 +511,18 @@ class LandmarkAdapter(FormatAdapter):
         parts[0].source_meta["clips"] = [c for p in parts for c in p.source_meta["clips"]]
 
     def render(self, source: Source, timeline: Timeline, out: Path, audio: str | Path | None = None,
-               **options) -> None:
+               progress=None, **options) -> None:
         """Write ``timeline`` as .npz, .csv or .mp4 (``audio``: sound file muxed into the mp4)."""
         out = Path(out)
+        progress = progress or no_progress
+        progress("rendering frames")
         L = landmarks_from_timeline(source, timeline)
         suffix = out.suffix.lower()
         size = np.asarray(source.arrays["frame_size"]).reshape(-1, 2).max(axis=0)
         fi = timeline.frame_index()
         ci = timeline.clip()
         if suffix == ".npz":
+            progress("writing landmarks")
             payload = {
                 "landmarks_px": L.astype(np.float32), "fps": np.float64(timeline.fps),
                 "frame_size": size.astype(np.int64),
@@ -540,11 +543,12 @@ class LandmarkAdapter(FormatAdapter):
             for t in range(L.shape[0]):
                 for p in range(L.shape[1]):
                     w.writerow([t, p] + [f"{v:.3f}" for v in L[t, p]])
+                progress("writing CSV", t + 1, L.shape[0])
             with atomic_output(out) as tmp:
                 tmp.write_text(buf.getvalue())
         elif suffix == ".mp4":
             write_face_video(out, L, timeline.fps, (int(size[0]), int(size[1])), source.meta.get("edges", []),
-                             audio=audio)
+                             audio=audio, progress=progress)
         else:
             raise MimicError(f"{out}: landmark models render to .npz, .csv or .mp4")
 
@@ -598,12 +602,13 @@ def _draw(img: np.ndarray, pts: np.ndarray, edges: list[list[int]], line=(90, 20
 
 
 def write_face_video(out: Path, L: np.ndarray, fps: float, size: tuple[int, int], edges: list[list[int]],
-                     audio: str | Path | None = None) -> None:
+                     audio: str | Path | None = None, progress=None) -> None:
     """Draw landmarks (T, P, C) as a face on a dark canvas and encode an mp4 (atomically).
 
     Sources smaller than 480 pixels are drawn at an integer zoom so the face
     is watchable (GRID is 360x288).  With ``audio``, the sound file is
     resampled to :data:`~mimic.formats.mp4.AUDIO_RATE` and muxed as AAC.
+    ``progress(stage, done=None, total=None)``, if given, is told the frames drawn and encoded.
     """
     from ..inputs.mfcc import read_wav, resample
 
@@ -622,5 +627,9 @@ def write_face_video(out: Path, L: np.ndarray, fps: float, size: tuple[int, int]
             _draw(img, L[t, :, :2] * zoom, edges, radius=zoom)
             yield img
 
+    on_frame = None
+    if progress is not None:
+        progress("drawing and encoding video")
+        on_frame = lambda i, img: progress("drawing and encoding video", i + 1, L.shape[0])  # noqa: E731
     with atomic_output(out) as tmp:
-        write_mp4(tmp, frames(), fps, W, H, crf=20, preset="veryfast", audio=snd)
+        write_mp4(tmp, frames(), fps, W, H, crf=20, preset="veryfast", audio=snd, on_frame=on_frame)

@@ -218,7 +218,7 @@ def write_webm(out, frames, fps: float, width: int, height: int, *, crf: int = 3
 
 
 def write_gif(out, frames, fps: float, width: int, height: int, *, dither: str = "sierra2_4a",
-              on_frame=None, max_bytes: int = GIF_MAX_BYTES) -> int:
+              on_frame=None, on_encoded=None, max_bytes: int = GIF_MAX_BYTES) -> int:
     """Encode RGB frames as an animated GIF with one palette made from all of them (not atomic).
 
     Parameters
@@ -231,6 +231,8 @@ def write_gif(out, frames, fps: float, width: int, height: int, *, dither: str =
     dither : str
         FFmpeg ``paletteuse`` dithering ("sierra2_4a", "bayer", "none", …).
     on_frame : callable(index, frame) or None
+    on_encoded : callable(count) or None
+        Called with the number of frames encoded so far (encoding starts once every frame is in).
     max_bytes : int
         Refuse clips whose RGB frames would exceed this many bytes (they are held until the palette is known).
 
@@ -268,12 +270,16 @@ def write_gif(out, frames, fps: float, width: int, height: int, *, dither: str =
             g.push(vf)
             n += 1
         g.push(None)
+        done = 0
         while True:
             try:
                 pf = g.pull()
             except (av.BlockingIOError, av.EOFError):
                 break
             _encode(st, oc, pf)
+            done += 1
+            if on_encoded is not None:
+                on_encoded(done)
         _encode(st, oc, None)
     return n
 

@@ -69,11 +69,12 @@ def adapter_for_path(path: str | Path, output: bool = False) -> FormatAdapter:
     raise MimicError(f"{path}: unsupported file type {suffix or '(none)'!r} (supported: {', '.join(known)})")
 
 
-def read_inputs(paths, fps: float | None = None, labels_csv=None, **options):
+def read_inputs(paths, fps: float | None = None, labels_csv=None, progress=None, **options):
     """Read input files of one format into one multi-clip FrameSet.
 
     Labels default to each file's stem; ``labels_csv`` (header
     ``file,start_s,end_s,label``) overrides them per time range.
+    ``progress(stage, done=None, total=None)``, if given, is told "reading inputs" and the files read.
     """
     from ..frames import concat_clips
     from .labels import apply_label_ranges, read_label_ranges
@@ -97,9 +98,13 @@ def read_inputs(paths, fps: float | None = None, labels_csv=None, **options):
     if auto is not None and labels_csv is not None:
         raise MimicError("--labels and --auto-labels both set the labels; give one of them")
     parts = []
+    if progress is not None:
+        progress("reading inputs", 0, len(paths))
     for p in paths:
         with numeric_input(p.name):
             parts.append(ad.read(p, fps=fps, **options))
+        if progress is not None:
+            progress("reading inputs", len(parts), len(paths))
     ad.check_compatible(parts)
     fs = concat_clips(parts)
     if auto is not None:

@@ -88,7 +88,7 @@ from ..params import OPTIONS, check_option
 from ..timeline import Timeline
 from ..resources import require_memory
 from ..schema import ArraySpec, Cross, MetaSpec, Rule, Schema, number, one_of
-from .base import FormatAdapter, Source, atomic_output, output_folder
+from .base import FormatAdapter, Source, atomic_output, no_progress, output_folder
 from .mp4 import reason, write_gif, write_mp4, write_webm
 
 __all__ = [
@@ -745,7 +745,7 @@ class VideoAdapter(FormatAdapter):
         return {"frames": out}
 
     def render(self, source: Source, timeline: Timeline, out: Path, frames_dir=None, crf: int | None = None,
-               preset: str = "ultrafast", threads: int | None = None, **options) -> None:
+               preset: str = "ultrafast", threads: int | None = None, progress=None, **options) -> None:
         """Write ``timeline`` as H.264 MP4, VP9 WebM or GIF (by ``out``'s suffix), and optionally PNG frames, atomically.
 
         Parameters
@@ -762,6 +762,8 @@ class VideoAdapter(FormatAdapter):
             Quality: H.264 crf (default 18) or VP9 crf (default 32); not used for GIF.
         preset, threads
             Encoder settings (see :func:`mimic.formats.mp4.write_mp4`; ``preset`` is H.264's only).
+        progress : callable(stage, done=None, total=None) or None
+            Told the frames composed and encoded so far.
         """
         if options:
             raise MimicError(f"unknown video render option(s): {', '.join(sorted(options))}")
@@ -780,8 +782,12 @@ class VideoAdapter(FormatAdapter):
         suffix = out.suffix.lower()
         if suffix not in self.output_suffixes:
             raise MimicError(f"{out}: video renders to {', '.join(self.output_suffixes)}")
+        progress = progress or no_progress
+        stage = "rendering GIF frames" if suffix == ".gif" else f"rendering and encoding {suffix[1:].upper()}"
         if suffix == ".gif":                     # any size; one palette for the clip
-            write = lambda tmp, fr, on_frame: write_gif(tmp, fr, timeline.fps, W, H, on_frame=on_frame)  # noqa: E731
+            write = lambda tmp, fr, on_frame: write_gif(  # noqa: E731
+                tmp, fr, timeline.fps, W, H, on_frame=on_frame,
+                on_encoded=lambda k: progress("encoding GIF", k, len(timeline)))
         elif suffix == ".webm":                  # yuv420p: even sizes, an odd last row / column is cropped
             write = lambda tmp, fr, on_frame: write_webm(tmp, fr, timeline.fps, W - W % 2, H - H % 2,  # noqa: E731
                                                          crf=32 if crf is None else crf, threads=threads,
@@ -790,15 +796,18 @@ class VideoAdapter(FormatAdapter):
             write = lambda tmp, fr, on_frame: write_mp4(tmp, fr, timeline.fps, W - W % 2, H - H % 2,  # noqa: E731
                                                         crf=18 if crf is None else crf, preset=preset,
                                                         threads=threads, on_frame=on_frame)
+        progress(stage)
         with contextlib.ExitStack() as stack:
-            on_frame = None
+            png_dir = None
             if frames_dir is not None:          # a new folder, renamed into place with the mp4
                 from PIL import Image
 
                 png_dir = stack.enter_context(output_folder(frames_dir))
 
-                def on_frame(i, img):
+            def on_frame(i, img):
+                if png_dir is not None:
                     Image.fromarray(img).save(png_dir / f"frame_{i:06d}.png", compress_level=1)
+                progress(stage, i + 1, len(timeline))
 
             tmp = stack.enter_context(atomic_output(out))
             write(tmp, compose_frames(frames, timeline), on_frame)

@@ -11,6 +11,10 @@ A *mapper* has two methods:
 ``blocks_of(X, starts) -> RowBlocks``
     Frames as row blocks of at most :data:`BLOCK_ROWS` rows that never
     cross a clip start (here: views; on a cluster: blocks on the workers).
+``on_task``
+    None, or ``callable(done, total)`` told as each task of a :meth:`map`
+    completes (the model sets it per stage to report progress; it never
+    changes what is computed).
 
 Stages take a mapper instead of a thread pool or a Dask client, so the
 same code runs on one machine and on many, and gives the same result: each
@@ -46,8 +50,10 @@ def default_jobs() -> int:
 class LocalMapper:
     """Tasks on ``n_jobs`` threads of this process, each with single-threaded BLAS."""
 
-    def __init__(self, n_jobs: int | None = None):
+    def __init__(self, n_jobs: int | None = None, on_task=None):
         self.n_jobs = max(1, int(n_jobs or default_jobs()))
+        #: None or ``callable(done, total)``, told as each task of :meth:`map` completes
+        self.on_task = on_task
 
     def share(self, x):
         """A value every task of the next :meth:`map` will read (here, as it is: threads share memory)."""
@@ -66,13 +72,25 @@ class LocalMapper:
         from threadpoolctl import threadpool_limits
 
         items = list(items)
-        if self.n_jobs == 1 or len(items) <= 1:
+        tick, n = self.on_task, len(items)
+        out = []
+        if tick is not None:
+            tick(0, n)
+        if self.n_jobs == 1 or n <= 1:
             with threadpool_limits(1):
-                return [fn(it, **shared) for it in items]
+                for it in items:
+                    out.append(fn(it, **shared))
+                    if tick is not None:
+                        tick(len(out), n)
+            return out
         pool = ThreadPoolExecutor(self.n_jobs)
         try:
             with threadpool_limits(1):
-                return list(pool.map(lambda it: fn(it, **shared), items))
+                for r in pool.map(lambda it: fn(it, **shared), items):     # in order, as each is ready
+                    out.append(r)
+                    if tick is not None:
+                        tick(len(out), n)
+            return out
         finally:          # on Ctrl-C: drop the tasks not started yet instead of waiting for them
             pool.shutdown(wait=False, cancel_futures=True)
 

@@ -505,7 +505,7 @@ def bind_socket(host: str, port: int, allow_remote: bool = False) -> socket.sock
 
 
 def serve(model, host: str = "127.0.0.1", port: int = 8765, open_browser: bool = True, allow_remote: bool = False,
-          ready=None, **options) -> None:
+          ready=None, verbose: bool = False, **options) -> None:
     """Run the viewer until interrupted.
 
     Parameters
@@ -516,6 +516,7 @@ def serve(model, host: str = "127.0.0.1", port: int = 8765, open_browser: bool =
     allow_remote : permit a non-loopback ``host``
     ready : callable(url) or None
         Called once the server listens (default: print the URL).
+    verbose : log every request (uvicorn's ``info`` log on stderr) instead of warnings only
     **options : :class:`ServerOptions` fields
     """
     import uvicorn
@@ -529,7 +530,8 @@ def serve(model, host: str = "127.0.0.1", port: int = 8765, open_browser: bool =
     except BaseException:
         sock.close()
         raise
-    config = uvicorn.Config(vs.app, log_level="warning", ws_max_size=1 << 20, ws_ping_interval=20.0,
+    config = uvicorn.Config(vs.app, log_level="info" if verbose else "warning", ws_max_size=1 << 20,
+                            ws_ping_interval=20.0,
                             lifespan="off")
     server = uvicorn.Server(config)
 

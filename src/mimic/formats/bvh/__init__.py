@@ -140,8 +140,8 @@ class BVHAdapter(FormatAdapter):
             return f"{first['file']} and {other['file']} were read with different up axes"
         return None
 
-    def render(self, source: Source, timeline: Timeline, out: Path, **options) -> None:
-        ch = render_channels(source, timeline)
+    def render(self, source: Source, timeline: Timeline, out: Path, progress=None, **options) -> None:
+        ch = render_channels(source, timeline, progress=progress)
         skel = Skeleton.from_meta(source.meta["skeleton"])
         if Path(out).suffix.lower() in (".glb", ".gltf"):
             from ..gltf import write_gltf
@@ -149,9 +149,10 @@ class BVHAdapter(FormatAdapter):
             names = timeline.label_names
             track = lambda ids: [names[i] if 0 <= i < len(names) else None for i in ids.tolist()]  # noqa: E731
             write_gltf(out, skel, ch, timeline.fps, source.meta.get("up", "y"),
-                       extras={"labels": track(timeline.label), "commands": track(timeline.command)})
+                       extras={"labels": track(timeline.label), "commands": track(timeline.command)},
+                       progress=progress)
             return
-        write_bvh(out, skel, ch, frame_time_for(timeline.fps))
+        write_bvh(out, skel, ch, frame_time_for(timeline.fps), progress=progress)
 
 
 def _layout_difference(a: tuple, b: tuple) -> str:

@@ -368,11 +368,12 @@ def hierarchy_text(skel: Skeleton) -> str:
 MAX_INDENT = 32
 
 
-def format_fixed6(a: np.ndarray) -> str:
+def format_fixed6(a: np.ndarray, on_rows=None) -> str:
     """Rows of ``a`` as text, values like ``'%.6f'`` separated by spaces, one row a line.
 
     Vectorised: digits are produced with integer arithmetic on whole arrays
     (several times faster than ``'%.6f'`` formatting value by value).
+    ``on_rows(done, total)``, if given, is told the rows formatted after each chunk.
     """
     a = np.asarray(a, dtype=np.float64)
     if a.ndim != 2:
@@ -388,7 +389,12 @@ def format_fixed6(a: np.ndarray) -> str:
         row = " ".join(["%.6f"] * C) + "\n"
         return (row * n) % tuple(a.ravel().tolist())
     rows = max(1, 100_000 // C)  # ~1 MB of text per chunk: cache friendly
-    return "".join(_fixed6_chunk(a[s:s + rows]) for s in range(0, n, rows))
+    parts = []
+    for s in range(0, n, rows):
+        parts.append(_fixed6_chunk(a[s:s + rows]))
+        if on_rows is not None:
+            on_rows(min(s + rows, n), n)
+    return "".join(parts)
 
 
 _POW10 = 10 ** np.arange(1, 19, dtype=np.int64)
@@ -430,8 +436,11 @@ def _fixed6_chunk(a: np.ndarray) -> str:
     return flat[flat != 0].tobytes().decode("ascii")
 
 
-def bvh_text(skeleton: Skeleton, channels: np.ndarray, frame_time: float) -> str:
-    """The BVH file text of a skeleton and its channel values (what :func:`write_bvh` writes)."""
+def bvh_text(skeleton: Skeleton, channels: np.ndarray, frame_time: float, progress=None) -> str:
+    """The BVH file text of a skeleton and its channel values (what :func:`write_bvh` writes).
+
+    ``progress(stage, done=None, total=None)``, if given, is told "writing BVH" and the frames formatted.
+    """
     channels = np.asarray(channels, dtype=np.float64)
     if channels.ndim != 2 or channels.shape[1] != skeleton.n_channels:
         raise MimicError(f"channel array of shape {channels.shape} does not fit a skeleton with "
@@ -441,12 +450,14 @@ def bvh_text(skeleton: Skeleton, channels: np.ndarray, frame_time: float) -> str
     if not (frame_time > 0 and math.isfinite(frame_time)):
         raise MimicError(f"Frame Time must be positive, got {frame_time}")
     return (hierarchy_text(skeleton) + "MOTION\n" + f"Frames: {channels.shape[0]}\n"
-            + f"Frame Time: {_fmt(frame_time)}\n" + format_fixed6(channels))
+            + f"Frame Time: {_fmt(frame_time)}\n"
+            + format_fixed6(channels, None if progress is None else lambda d, t: progress("writing BVH", d, t)))
 
 
-def write_bvh(path: str | Path, skeleton: Skeleton, channels: np.ndarray, frame_time: float) -> None:
-    """Write a BVH file atomically (values with 6 decimals)."""
-    text = bvh_text(skeleton, channels, frame_time)
+def write_bvh(path: str | Path, skeleton: Skeleton, channels: np.ndarray, frame_time: float,
+              progress=None) -> None:
+    """Write a BVH file atomically (values with 6 decimals; ``progress`` as :func:`bvh_text`'s)."""
+    text = bvh_text(skeleton, channels, frame_time, progress)
     with atomic_output(Path(path)) as tmp:
         tmp.write_bytes(text.encode("utf-8"))
 

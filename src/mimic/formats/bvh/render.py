@@ -16,7 +16,7 @@ from ...errors import MimicError
 from ...ops import rotations as rot
 from ...ops.skeleton import Skeleton, up_matrix
 from ...timeline import Timeline
-from ..base import Source, stream_rates, timeline_streams
+from ..base import Source, no_progress, stream_rates, timeline_streams
 
 __all__ = ["render_channels"]
 
@@ -40,8 +40,11 @@ def _lerp(a: np.ndarray, b: np.ndarray, t: np.ndarray) -> np.ndarray:
 
 
 
-def render_channels(source: Source, timeline: Timeline, chunk: int = 512) -> np.ndarray:
+def render_channels(source: Source, timeline: Timeline, chunk: int = 512, progress=None) -> np.ndarray:
     """Channel values (T, C) of a timeline rendered from a BVH source (no I/O).
+
+    ``progress(stage, done=None, total=None)``, if given, is told "rendering frames" and the
+    interpolated or blended frames done so far.
 
     * Every output frame shows ``timeline.interp("pos")``; fractional
       positions interpolate joint rotations by slerp and positions linearly.
@@ -73,6 +76,8 @@ def render_channels(source: Source, timeline: Timeline, chunk: int = 512) -> np.
     except KeyError as exc:
         raise MimicError(f"the model's BVH source data lacks {exc.args[0]!r}") from None
     n_src = ch.shape[0]
+    progress = progress or no_progress
+    progress("rendering frames")
     lo, hi, fr, plo, phi, pfr, w, has_prev = timeline_streams(timeline, n_src)
     T = len(timeline)
 
@@ -129,7 +134,8 @@ def render_channels(source: Source, timeline: Timeline, chunk: int = 512) -> np.
     # ---- other joints: slerp where a frame is interpolated or blended
     rows = np.flatnonzero(f | has_prev)
     if skel.n_joints > 1 and rows.size:
-        _render_joints(skel, ch, Q, out, rows, lo, hi, fr, plo, phi, pfr, w, has_prev, chunk)
+        _render_joints(skel, ch, Q, out, rows, lo, hi, fr, plo, phi, pfr, w, has_prev, chunk,
+                       lambda done: progress("rendering frames", done, rows.size))
     return out
 
 
@@ -152,8 +158,9 @@ def _closest_parts(e, ref):
     return [ref[k] + d[k] for k in range(3)]
 
 
-def _render_joints(skel, ch, Q, out, rows, lo, hi, fr, plo, phi, pfr, w, has_prev, chunk) -> None:
-    """Fill the non-root channels of output ``rows`` by quaternion interpolation/blending.
+def _render_joints(skel, ch, Q, out, rows, lo, hi, fr, plo, phi, pfr, w, has_prev, chunk, on_rows) -> None:
+    """Fill the non-root channels of output ``rows`` by quaternion interpolation/blending
+    (``on_rows(done)`` after each chunk).
 
     Works on chunks of rows with the quaternion components kept in separate
     (rows, joints) arrays, so that temporaries stay small (cache-resident).
@@ -218,4 +225,5 @@ def _render_joints(skel, ch, Q, out, rows, lo, hi, fr, plo, phi, pfr, w, has_pre
 
     for s0 in range(0, rows.size, chunk):
         work(rows[s0:s0 + chunk])
+        on_rows(min(s0 + chunk, rows.size))
 
