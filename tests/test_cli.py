@@ -1,8 +1,10 @@
 """The command line on the bundled CMU walks: fit, synth with commands, determinism, bad input."""
 import csv
+import json
 from importlib import resources
 from pathlib import Path
 
+import numpy as np
 import pytest
 from runner import run_cli
 
@@ -67,8 +69,6 @@ def test_same_seed_gives_byte_identical_bvh(model, tmp_path):
 
 
 def test_info_json(model):
-    import json
-
     info = json.loads(mimic("info", model, "--json").stdout)
     assert info["format"] == "bvh" and info["cut_points"] > 0 and set(info["labels"]) == {"clumsy", "happy", "joy",
                                                                                           "marching"}
@@ -176,3 +176,382 @@ def test_library_warnings_are_one_line_through_warn(monkeypatch, model, tmp_path
     r = run_cli("info", model)
     assert r.returncode == 0
     assert r.stderr == "mimic: warning: RuntimeWarning: something odd over two lines\n"
+
+
+# --------------------------------------------------------------------------- a CLI that feels finished
+
+COMMANDS = ["fit", "synth", "info", "evaluate", "plot", "serve", "demo"]
+ONE_WALK = WALKS[2]                                  # 142_08: 759 frames, happy
+
+
+def click_app():
+    import typer.main
+
+    from mimic.cli import app
+
+    return typer.main.get_command(app)
+
+
+def quick_fit(out, *extra):
+    """One walk with Nc and θ given (no search): well under a second."""
+    return mimic("fit", ONE_WALK, "-o", out, "--medoids", "12", "--theta", "0.5", *extra)
+
+
+def test_version():
+    from mimic import __version__
+
+    r = mimic("--version")
+    assert (r.stdout, r.stderr) == (f"mimic {__version__}\n", "")
+
+
+def test_no_arguments_prints_the_help_and_exits_0():
+    r = run_cli()
+    assert (r.returncode, r.stderr) == (0, "")
+    assert r.stdout == mimic("--help").stdout
+    assert r.stdout.startswith("Usage: mimic [OPTIONS] COMMAND [ARGS]...\n")
+    for c in COMMANDS:
+        assert f"\n  {c} " in r.stdout
+    assert "--version" in r.stdout and "MIMIC_PROGRESS" in r.stdout
+
+
+@pytest.mark.parametrize("command", ["", *COMMANDS], ids=["app", *COMMANDS])
+def test_help_is_clean_and_documents_every_parameter(command, monkeypatch):
+    import re
+
+    args = [command] if command else []
+    r = mimic(*args, "--help")
+    text = r.stdout
+    assert r.stderr == ""
+    for artefact in ("<", "{", "list[", "[required]\n  [", "Path]"):
+        assert artefact not in text, f"{artefact!r} in the help of {command or 'mimic'}"
+    cmd = click_app() if not command else click_app().commands[command]
+    assert text.startswith(f"Usage: mimic {command + ' ' if command else ''}[OPTIONS]")
+    for p in cmd.params:
+        assert " ".join((p.help or "").split()), f"{command} {p.name}: no help text"
+        if p.param_type_name == "argument":
+            assert f"\n  {p.metavar}" in text
+            continue
+        row = ", ".join(p.opts) + ("" if p.is_flag else " " + (p.metavar or p.name.upper()))
+        assert re.search(rf"^  {re.escape(row)}(  |\n)", text, re.M), f"{row!r} not in the help of {command}"
+    assert "--help  " in text or "--help\n" in text
+    monkeypatch.setenv("COLUMNS", "40")                  # the same text on any terminal
+    assert mimic(*args, "--help").stdout == text
+
+
+def test_help_reads_like_a_finished_tool():
+    fit = mimic("fit", "--help").stdout
+    assert fit.startswith("Usage: mimic fit [OPTIONS] INPUT...\n")
+    assert "\n  -o, --output PATH " in fit and "\n  --mirror  " in fit and "\n  -q, --quiet  " in fit
+    assert "\n  --medoids INTEGER|auto " in fit and "[default: 0.95]" in fit
+    assert mimic("synth", "--help").stdout.startswith("Usage: mimic synth [OPTIONS] MODEL\n")
+    assert mimic("evaluate", "--help").stdout.startswith("Usage: mimic evaluate [OPTIONS] MODEL SYNTH_OUTPUT\n")
+    assert "\n  --command LABEL@SECONDS  " in mimic("synth", "--help").stdout
+
+
+def test_every_command_has_quiet_and_verbose():
+    group = click_app()
+    for name in COMMANDS:
+        opts = {o: p for p in group.commands[name].params for o in p.opts}
+        assert opts["-q"] is opts["--quiet"] and opts["-v"] is opts["--verbose"], name
+        assert opts["-q"].is_flag and opts["-v"].is_flag
+
+
+def test_quiet_prints_nothing_and_verbose_adds_the_stage_times(model, tmp_path, monkeypatch):
+    import re
+
+    q = quick_fit(tmp_path / "q.npz", "-q")
+    assert (q.stdout, q.stderr) == ("", "") and (tmp_path / "q.npz").is_file()
+    v = quick_fit(tmp_path / "v.npz", "-v")
+    assert "Nc / theta search" in v.stdout and re.search(r"^\*\s+12\s", v.stdout, re.M)
+    stages = re.findall(r"^mimic: (.+): (\d+\.\d\d) s$", v.stderr, re.M)
+    names = [s for s, _ in stages]
+    assert names[:2] == ["reading inputs", "PCA pose space"] and names[-1] == "writing the model file", names
+    assert v.stderr.splitlines()[-1].endswith(" s, done")
+
+    out = tmp_path / "o.bvh"
+    r = mimic("synth", model, "-o", out, "--seconds", 8, "--command", "joy@2", "--command", "happy@5", "-q")
+    assert (r.stdout, r.stderr) == ("", "") and out.is_file()
+    r = mimic("synth", model, "-o", tmp_path / "v.bvh", "--seconds", 8, "--command", "joy@2", "--command", "happy@5",
+              "-v")
+    assert re.search(r"^\s+joy requested at\s+2\.00 s -> (reached after \d+\.\d\d s|not reached)$", r.stdout, re.M)
+    assert [s for s, _ in re.findall(r"^mimic: (.+): (\d+\.\d\d) s$", r.stderr, re.M)] == [
+        "loading the model", "planning", "rendering frames", "writing BVH"]
+
+    assert mimic("info", model, "-q").stdout == ""
+    assert "Nc / theta search" in mimic("info", model, "-v").stdout
+    assert mimic("evaluate", model, out, "-q").stdout == ""
+    assert "mimic: measuring the output: " in mimic("evaluate", model, out, "-v").stderr
+
+    seen = {}
+    monkeypatch.setattr("mimic.viewer.server.serve", lambda m, **kw: seen.update(kw))
+    mimic("serve", model, "--no-browser", "--port", 0, "-v")
+    assert seen["verbose"] is True and "ready" not in seen
+    mimic("serve", model, "--no-browser", "--port", 0, "-q")
+    assert seen["verbose"] is False and seen["ready"]("http://x/") is None        # no address printed
+
+
+PROGRESS_LINE = r"^mimic: (\d+\.\d) s, (.+)$"
+
+
+def progress_lines(stderr: str) -> list[tuple[float, str]]:
+    import re
+
+    return [(float(t), rest) for t, rest in re.findall(PROGRESS_LINE, stderr, re.M)]
+
+
+def test_plain_progress_lines_name_the_stage_and_count_frames(model, tmp_path, monkeypatch):
+    import re
+
+    monkeypatch.setenv("MIMIC_PROGRESS", "lines")
+    monkeypatch.setattr("mimic.cli.LINE_PERIOD_S", 0.0)          # a line at every beat
+    monkeypatch.setattr("mimic.cli.BEAT_S", 0.005)
+    r = mimic("synth", model, "-o", tmp_path / "o.bvh", "--seconds", 300)
+    lines = progress_lines(r.stderr)
+    assert len(lines) >= 3 and lines[-1][1] == "done", r.stderr
+    stamps = [t for t, _ in lines]
+    assert stamps == sorted(stamps)
+    counted = [m for _, rest in lines for m in [re.match(r"(.+): (\d+)/(\d+) \((\d+)%\)", rest)] if m]
+    assert counted, r.stderr
+    for m in counted:
+        assert m.group(1) in ("rendering frames", "writing BVH")
+        assert 0 <= int(m.group(2)) <= int(m.group(3))
+    order = ["loading the model", "planning", "rendering frames", "writing BVH"]
+    seen = [next(i for i, s in enumerate(order) if rest.startswith(s)) for _, rest in lines[:-1]]
+    assert seen == sorted(seen)
+    monkeypatch.setenv("MIMIC_PROGRESS", "lines")
+    q = mimic("synth", model, "-o", tmp_path / "q.bvh", "--seconds", 300, "-q")
+    assert q.stderr == ""
+
+
+def test_a_bar_with_eta_when_progress_is_a_bar(model, tmp_path, monkeypatch):
+    monkeypatch.setenv("MIMIC_PROGRESS", "bar")            # (tests/test_cli.py's slow tests: a real terminal)
+    r = mimic("synth", model, "-o", tmp_path / "o.bvh", "--seconds", 60)
+    assert "\x1b[" in r.stderr and "ETA" in r.stderr and "in all" in r.stderr
+    assert "written to" in r.stdout and "\x1b[" not in r.stdout
+
+
+def test_a_bad_progress_setting_is_one_line(model, tmp_path, monkeypatch):
+    monkeypatch.setenv("MIMIC_PROGRESS", "sideways")
+    r = mimic("synth", model, "-o", tmp_path / "o.bvh", "--seconds", 2, check=False)
+    assert r.returncode == 2 and r.stderr == ("mimic: error: MIMIC_PROGRESS must be auto, bar, lines or off, "
+                                              "got 'sideways'\n")
+    assert not (tmp_path / "o.bvh").exists()
+
+
+def test_fit_json_is_one_object_with_the_output_and_timings(tmp_path):
+    r = quick_fit(tmp_path / "m.npz", "--json")
+    assert r.stderr == ""
+    d = json.loads(r.stdout)
+    assert d["output"] == str(tmp_path / "m.npz") and d["format"] == "bvh" and d["medoids"] == 12
+    assert d["cut_points"] > 0 and d["elapsed_s"] > 0
+    names = [s["stage"] for s in d["stages"]]
+    assert names[0] == "reading inputs" and "pose-space PDF at cut points" in names
+    assert names[-1] == "writing the model file" and all(s["seconds"] >= 0 for s in d["stages"])
+    assert d["elapsed_s"] >= sum(s["seconds"] for s in d["stages"]) - 1e-3
+
+
+def test_synth_json_reports_files_frames_and_reach_times(model, tmp_path):
+    out, tl = tmp_path / "o.bvh", tmp_path / "t.csv"
+    r = mimic("synth", model, "-o", out, "--seconds", 12, "--command", "joy@2", "--command", "marching@7",
+              "--timeline", tl, "--json")
+    d = json.loads(r.stdout)
+    assert d["files"] == [str(out), str(tl)] and out.is_file() and tl.is_file()
+    assert (d["frames"], d["fps"], d["seconds"]) == (360, 30.0, 12.0)
+    rows = read_timeline(tl)
+    from mimic import MotionModel, Timeline
+
+    m = MotionModel.load(model)
+    back = Timeline.from_csv(tl, fps=m.fps_, label_names=m.label_names_, clip_names=m.clip_names_,
+                             clip_starts=m.clip_starts_, clip_stops=m.clip_stops_)
+    assert d["transitions"] == len(back.transitions()) > 0
+    assert [(c["label"], c["time_s"]) for c in d["commands"]] == [("joy", 2.0), ("marching", 7.0)]
+    for c in d["commands"]:                      # the reach time, checked against the timeline itself
+        f0, stop = int(c["time_s"] * 30), 360 if c["label"] == "marching" else 210
+        hit = next((i for i in range(f0, stop) if rows[i]["label"] == c["label"]), None)
+        assert c["reached_after_s"] == (None if hit is None else round((hit - f0) / 30, 3))
+    assert [s["stage"] for s in d["stages"]] == ["loading the model", "planning", "rendering frames", "writing BVH",
+                                                 "writing the timeline"]
+
+
+def _other_value(p):
+    """A valid value of a fit parameter other than its default."""
+    if p.auto:
+        return "12" if p.kind is int else "0.5"
+    if p.default is None:
+        return "1"
+    return str(p.default + 1) if p.kind is int else f"{(p.default or 0.125) * 0.8:g}"
+
+
+def test_every_fit_parameter_reaches_the_model_from_the_command_line(tmp_path):
+    from mimic import MotionModel
+    from mimic.params import PARAMS
+
+    args = [a for p in PARAMS.values() for a in (p.option, _other_value(p))]
+    mimic("fit", ONE_WALK, "-o", tmp_path / "m.npz", "-q", *args)
+    got = MotionModel.load(tmp_path / "m.npz").get_params()
+    assert got == {n: p.check(_other_value(p)) for n, p in PARAMS.items()}
+    assert all(got[n] != p.default for n, p in PARAMS.items())
+
+
+def test_config_file_sets_parameters_and_the_command_line_overrides_it(tmp_path):
+    from mimic import MotionModel
+    from mimic.params import defaults
+
+    cfg = tmp_path / "fit.toml"
+    cfg.write_text('# fit parameters\nalpha = 0.3\nmedoids = 12\ntheta = 0.5\nnominal = 0.02\nblend_s = 0.3\n'
+                   'min_cluster_size = 3\npdf_weight = 1.0\nseed = 4\n')
+    mimic("fit", ONE_WALK, "-o", tmp_path / "m.npz", "--config", cfg, "--alpha", "0.35", "--seed", "5", "-q")
+    got = MotionModel.load(tmp_path / "m.npz").get_params()
+    assert got == {**defaults(), "alpha": 0.35, "medoids": 12, "theta": 0.5, "nominal": 0.02, "blend_s": 0.3,
+                   "min_cluster_size": 3, "pdf_weight": 1.0, "seed": 5}
+    cfg.write_text('medoids = "auto"\ntheta = "AUTO"\n')
+    mimic("fit", ONE_WALK, "-o", tmp_path / "a.npz", "--config", cfg, "-q")
+    assert MotionModel.load(tmp_path / "a.npz").get_params() == defaults()
+
+
+BAD_CONFIG = {
+    "unknown-key": ("alpha = 0.3\nalfa = 0.2\n", "unknown key 'alfa'"),
+    "string-for-a-number": ('alpha = "0.3"\n', "alpha must be a number > 0, got the string '0.3'"),
+    "bool": ("lookahead = true\n", "lookahead must be a whole number in [1, 12]"),
+    "out-of-range": ("energy = 1.5\n", "energy must be a number in (0, 1], got 1.5"),
+    "not-whole": ("seed = 2.5\n", "seed must be a whole number"),
+    "array": ("alpha = [0.3]\n", "alpha must be a number > 0, got list"),
+    "table": ("[fit]\nalpha = 0.3\n", "unknown key 'fit'"),
+    "not-toml": ("alpha = \n", "not valid TOML"),
+    "not-utf8": (b"alpha = 0.3 # \xff\n", "must be UTF-8 text"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_CONFIG))
+def test_a_bad_config_file_is_one_line_and_exit_2(case, tmp_path):
+    text, message = BAD_CONFIG[case]
+    cfg = tmp_path / "fit.toml"
+    (cfg.write_bytes if isinstance(text, bytes) else cfg.write_text)(text)
+    r = mimic("fit", ONE_WALK, "-o", tmp_path / "out.npz", "--config", cfg, check=False)
+    assert r.returncode == 2 and len(r.stderr.splitlines()) == 1, r.stderr
+    assert r.stderr.startswith(f"mimic: error: {cfg}: ") and message in r.stderr, r.stderr
+    assert not (tmp_path / "out.npz").exists() and r.stdout == ""
+
+
+def test_the_demo_headline_is_the_measured_switches_and_the_worst_case_comes_second():
+    from mimic.cli import _switch_headline, _worst_case
+
+    lat = [{"label": s, "time_s": t, "reached_after_s": r}
+           for s, t, r in [("a", 8, 1.2), ("b", 16, 0.4), ("c", 24, 3.1), ("d", 32, 2.0), ("e", 40, 0.9)]]
+    assert _switch_headline(lat, 48) == "style switches took 0.4–3.1 s, median 1.2 s over 5 requests in a 48 s run"
+    lat.append({"label": "f", "time_s": 46, "reached_after_s": None})
+    assert _switch_headline(lat, 48).endswith("; 1 not reached before the next request")
+    assert _worst_case({"a": 8.5, "b": 18.1, "c": None}) == (
+        "worst case from the model's graph: up to 18.1 s (b) from the least favourable subsequence along the "
+        "shortest route; c not reachable from every subsequence")
+
+
+@pytest.mark.slow
+def test_demo_summary_leads_with_the_measured_switches(tmp_path, monkeypatch):
+    import re
+
+    monkeypatch.setenv("MIMIC_CACHE", str(tmp_path / "cache"))
+    r = mimic("demo", "--out", tmp_path / "d", "--seconds", 30)
+    lines = r.stdout.splitlines()
+    took = sorted(float(x) for x in re.findall(r"reached after (\d+\.\d\d) s", r.stdout))
+    m = re.match(r"style switches took (\d+\.\d)–(\d+\.\d) s, median (\d+\.\d) s over (\d+) requests in a 30 s run$",
+                 lines[0])
+    assert m, lines[0]
+    assert (float(m.group(1)), float(m.group(2)), int(m.group(4))) == (round(took[0], 1), round(took[-1], 1),
+                                                                       len(took))
+    assert abs(float(m.group(3)) - float(np.median(took))) <= 0.05 + 1e-9
+    assert lines[1].startswith("worst case from the model's graph: up to ")
+    q = mimic("demo", "--out", tmp_path / "q", "--seconds", 30, "-q")
+    assert (q.stdout, q.stderr) == ("", "") and (tmp_path / "q" / "demo.bvh").is_file()
+    assert (tmp_path / "q" / "demo.bvh").read_bytes() == (tmp_path / "d" / "demo.bvh").read_bytes()
+
+
+# --------------------------------------------------------------------------- real processes
+
+def start_mimic(*args, tmp, stderr, env=None):
+    import os
+    import subprocess
+    import sys
+
+    root = Path(__file__).resolve().parents[1]
+    env = dict(os.environ, PYTHONPATH=str(root / "src"), MIMIC_CACHE=str(tmp / "cache"), **(env or {}))
+    return subprocess.Popen([sys.executable, "-m", "mimic", *map(str, args)], stdout=subprocess.PIPE, stderr=stderr,
+                            env=env, cwd=tmp, text=True)
+
+
+@pytest.mark.slow
+def test_a_long_fit_without_a_terminal_prints_a_progress_line_at_least_every_5_s(tmp_path):
+    """150 copies of the five walks (~100k frames): lines every 2 s through reading, k-medoids, the PDF and saving."""
+    import subprocess
+
+    src = tmp_path / "walks"
+    src.mkdir()
+    rows = read_timeline(DATA / "labels.csv")
+    with open(src / "labels.csv", "w") as fh:
+        fh.write("file,start_s,end_s,label\n")
+        for r in range(30):
+            for w in WALKS:
+                (src / f"r{r}_{w.name}").symlink_to(w)
+            for row in rows:
+                fh.write(f"r{r}_{row['file']},{row['start_s']},{row['end_s']},{row['label']}\n")
+    inputs = sorted(src.glob("r*.bvh"))
+    proc = start_mimic("fit", *inputs, "--labels", src / "labels.csv", "-o", tmp_path / "big.npz", tmp=tmp_path,
+                       stderr=subprocess.PIPE, env={"MIMIC_PROGRESS": "auto"})
+    out, err = proc.communicate(timeout=900)
+    assert proc.returncode == 0, err
+    lines = progress_lines(err)
+    assert len(err.splitlines()) == len(lines), err              # nothing but progress lines on stderr
+    assert len(lines) >= 4 and lines[-1][1] == "done", err
+    stamps = [t for t, _ in lines]
+    assert stamps[0] <= 5.0
+    gaps = [b - a for a, b in zip(stamps, stamps[1:])]
+    assert all(0 < g <= 5.0 for g in gaps), (max(gaps), err)
+    order = ["reading inputs", "PCA pose space", "k-medoids", "assignment", "θ search", "waypoints",
+             "pose-space PDF", "transition matrix", "planner tables", "writing the model file"]
+    seen = [next(i for i, s in enumerate(order) if rest.startswith(s)) for _, rest in lines[:-1]]
+    assert seen == sorted(seen), err
+    assert any(rest.startswith("reading inputs: ") and "/150 (" in rest for _, rest in lines), err
+    assert "model written to" in out
+
+
+@pytest.mark.slow
+def test_on_a_terminal_progress_is_a_bar_and_stdout_stays_clean(model, tmp_path):
+    import os
+    import pty
+    import select
+
+    master, slave = pty.openpty()
+    proc = start_mimic("synth", model, "-o", tmp_path / "o.bvh", "--seconds", 3600, tmp=tmp_path, stderr=slave,
+                       env={"MIMIC_PROGRESS": "auto", "COLUMNS": "120"})
+    os.close(slave)
+    seen = b""
+    while True:
+        ready, _, _ = select.select([master], [], [], 1.0)
+        if ready:
+            try:
+                chunk = os.read(master, 65536)
+            except OSError:                    # the child closed the terminal
+                break
+            if not chunk:
+                break
+            seen += chunk
+        elif proc.poll() is not None:
+            break
+    os.close(master)
+    out = proc.stdout.read()
+    assert proc.wait(timeout=60) == 0
+    text = seen.decode("utf-8", "replace")
+    assert "\x1b[" in text and "ETA" in text and "%" in text and "in all" in text
+    assert "rendering frames" in text and "writing BVH" in text
+    assert "mimic: " not in text                           # no plain lines on a terminal
+    assert out.startswith("108000 frames (3600.00 s)") and "\x1b" not in out
+
+
+@pytest.mark.slow
+def test_a_closed_pipe_is_quiet(tmp_path):
+    import subprocess
+
+    proc = start_mimic("--help", tmp=tmp_path, stderr=subprocess.PIPE)
+    proc.stdout.close()                                    # the reader leaves before mimic writes
+    _, err = proc.communicate(timeout=60)
+    assert (proc.returncode, err) == (141, "")

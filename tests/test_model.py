@@ -97,3 +97,42 @@ def test_pickled_object_arrays_are_refused(tmp_path):
     np.savez(p, meta_json=np.array([{"library": "mimic"}], dtype=object))
     with pytest.raises(MimicError):
         MotionModel.load(p)
+
+
+# --------------------------------------------------------------------------- progress callbacks
+
+class Recorder:
+    """A progress callable that keeps every call."""
+
+    def __init__(self):
+        self.calls = []
+
+    def __call__(self, stage, done=None, total=None):
+        self.calls.append((stage, done, total))
+
+    def stages(self):
+        out = []
+        for s, _, _ in self.calls:
+            if not out or out[-1] != s:
+                out.append(s)
+        return out
+
+
+def test_fit_progress_names_the_stages_in_order_and_counts_tasks_without_changing_the_model(model):
+    rec = Recorder()
+    m = MotionModel(seed=1).fit(styles_frameset(), progress=rec)
+    stages = rec.stages()
+    order = ["PCA pose space", "k-medoids sample", "k-medoids for Nc", "assignment to medoids", "θ search",
+             "waypoints", "pose-space PDF at cut points", "transition matrix", "planner tables"]
+    firsts = [next(i for i, s in enumerate(stages) if s.startswith(o)) for o in order]
+    assert firsts == sorted(firsts), stages
+    ticks = [(s, d, t) for s, d, t in rec.calls if d is not None]
+    assert ticks and all(0 <= d <= t for _, d, t in ticks)
+    assert any(s.startswith("k-medoids for Nc") and d == t for s, d, t in ticks)    # the FasterPAM tasks finish
+    for a, b in zip(ticks, ticks[1:]):                                                # counts only grow in a pass
+        if a[0] == b[0] and a[2] == b[2] and b[1] != 0:
+            assert b[1] >= a[1]
+    np.testing.assert_array_equal(m.Z_, model.Z_)
+    np.testing.assert_array_equal(m.cut_logp_, model.cut_logp_)
+    np.testing.assert_array_equal(m.transition_, model.transition_)
+    assert m.info() == model.info()

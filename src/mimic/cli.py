@@ -47,6 +47,8 @@ from .params import OPTIONS, PARAMS, Param, check_option
 PROGRESS_MODES = ("auto", "bar", "lines", "off")
 #: Seconds between plain progress lines (stderr not a terminal).
 LINE_PERIOD_S = 2.0
+#: Seconds between two looks of the heartbeat thread at the clock.
+BEAT_S = 0.1
 #: Width of the help text (fixed, so the help reads the same everywhere).
 HELP_WIDTH = 80
 #: Largest ``--config`` file read (bytes).
@@ -296,11 +298,12 @@ class _Report:
         if total:
             text += f": {done or 0}/{total} ({(done or 0) / total:.0%})"
             if done and done < total:
-                text += f", ~{_duration((now - self.stage_t0) * (total - done) / done)} left"
+                left = _duration((now - self.stage_t0) * (total - done) / done)
+                text += f", {left if left.startswith('<') else '~' + left} left"
         return text
 
     def _beat(self) -> None:
-        while not self._stop.wait(0.1):
+        while not self._stop.wait(BEAT_S):
             with self._lock:
                 now = time.perf_counter()
                 if now - self._last >= LINE_PERIOD_S:

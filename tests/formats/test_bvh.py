@@ -502,3 +502,30 @@ def test_render_at_scale_reproduces_unblended_source_frames(walk):
     src = fs.source["channels"][pos[plain]]
     np.testing.assert_allclose(ch[plain][:, 6:], src[:, 6:], atol=1e-9)     # joints below the root, exactly
     assert np.any(np.abs(ch[~plain][:, 6:] - fs.source["channels"][pos[~plain]][:, 6:]) > 1e-3)   # blends differ
+
+
+@pytest.mark.parametrize("suffix", [".bvh", ".glb"])
+def test_render_progress_reaches_every_frame_and_changes_no_byte(walk, suffix, tmp_path):
+    """Rendering tells progress its stages and how far each is; the file is the one written without it."""
+    fs = walk
+    n = fs.n_frames
+    T = 3000                                              # several render chunks of 512 rows and text chunks
+    pos = (np.arange(T) * 0.75) % (n - 1)                 # time-warped: every row is interpolated
+    k = np.arange(T) % 60
+    blend = np.where(k < 8, 1 - (k + 1) / 9, 0.0)
+    tl = timeline(fs, pos, np.where(k < 8, (pos + 50) % (n - 1), np.nan), blend)
+    calls = []
+    ad = BVHAdapter()
+    ad.render(Source.of(fs), tl, tmp_path / f"a{suffix}")
+    ad.render(Source.of(fs), tl, tmp_path / f"b{suffix}", progress=lambda s, d=None, t=None: calls.append((s, d, t)))
+    assert (tmp_path / f"a{suffix}").read_bytes() == (tmp_path / f"b{suffix}").read_bytes()
+    stages = list(dict.fromkeys(s for s, _, _ in calls))
+    assert stages == (["rendering frames", "writing BVH"] if suffix == ".bvh"
+                      else ["rendering frames", "writing glTF", "writing glTF file"])
+    for stage in stages[:2]:
+        ticks = [(d, t) for s, d, t in calls if s == stage and d is not None]
+        assert len(ticks) >= 3 and ticks[-1][0] == ticks[-1][1]          # counts up to its total
+        assert [d for d, _ in ticks] == sorted(d for d, _ in ticks)
+    rows = [t for s, d, t in calls if s == "rendering frames" and d is not None]
+    assert 0 < rows[-1] <= T                              # the frames that are interpolated or blended
+    assert [t for s, d, t in calls if s == "writing BVH" and d is not None][-1:] in ([T], [])

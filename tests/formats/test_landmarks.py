@@ -288,3 +288,19 @@ def test_cli_synth_bad_audio_exit_2_and_leaves_no_file(face_model, tmp_path, cli
     r = cli("synth", face_model, "--audio", tmp_path / "silent.wav", "-o", tmp_path / "s.npz")
     assert r.returncode == 0 and "warning" in r.stderr and "silent" in r.stderr
     assert not list(tmp_path.glob(".o.mp4*"))
+
+
+def test_face_video_progress_counts_every_frame_and_changes_no_byte(tmp_path):
+    src, fs = small_source()
+    T = 40
+    tl = Timeline(fps=25.0, pos=np.arange(T, dtype=np.float64), prev_pos=np.full(T, np.nan),
+                  blend=np.zeros(T, np.float32), cluster=np.zeros(T, np.int32), label=np.zeros(T, np.int32),
+                  command=np.full(T, -1, np.int32), label_names=["x"], clip_names=["bbaf2n"],
+                  clip_starts=np.array([0]), clip_stops=np.array([75]))
+    ad = adapter_for_name("landmarks")
+    calls = []
+    ad.render(src, tl, tmp_path / "a.mp4")
+    ad.render(src, tl, tmp_path / "b.mp4", progress=lambda s, d=None, t=None: calls.append((s, d, t)))
+    assert (tmp_path / "a.mp4").read_bytes() == (tmp_path / "b.mp4").read_bytes()
+    assert list(dict.fromkeys(s for s, _, _ in calls)) == ["rendering frames", "drawing and encoding video"]
+    assert [(d, t) for s, d, t in calls if d is not None] == [(k, T) for k in range(1, T + 1)]

@@ -224,3 +224,18 @@ def test_reversed_clips_are_stored_once(short_copy, tmp_path):
     np.testing.assert_array_equal(back.source_["frames"], m.source_["frames"])
     np.testing.assert_array_equal(back.source_["frames"][240:], m.source_["frames"][:240][::-1])
     assert synth_bytes(back, tmp_path / "b.mp4") == before
+
+
+@pytest.mark.parametrize("suffix, stages", [(".mp4", ["rendering and encoding MP4"]),
+                                            (".gif", ["rendering GIF frames", "encoding GIF"])])
+def test_render_progress_counts_every_frame_and_changes_no_byte(short_copy, tmp_path, suffix, stages):
+    m = fit([short_copy], size=(16, 14))
+    tl = m.synthesize(seconds=3, seed=1)
+    calls = []
+    m.render(tl, tmp_path / f"a{suffix}")
+    m.render(tl, tmp_path / f"b{suffix}", progress=lambda s, d=None, t=None: calls.append((s, d, t)))
+    assert sha(tmp_path / f"a{suffix}") == sha(tmp_path / f"b{suffix}")
+    assert list(dict.fromkeys(s for s, _, _ in calls)) == stages
+    for stage in stages:
+        assert [d for s, d, _ in calls if s == stage and d is not None] == list(range(1, len(tl) + 1))
+        assert {t for s, d, t in calls if s == stage and d is not None} == {len(tl)}
