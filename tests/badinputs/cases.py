@@ -559,6 +559,13 @@ def _option_cases():
                       "--lookahead": ("0",), "--seed": ("-1",)}.items():
         for v in vals:
             case("options", f"fit{opt}-{v}", fit_bvh(bvh_text(), extra=(opt, v)))
+    for name, toml in {"unknown-key": "alpha = 0.3\nalfa = 1\n", "not-toml": "alpha = = 1\n",
+                       "string-number": 'energy = "0.9"\n', "out-of-range": "lookahead = 99\n",
+                       "nan": "alpha = nan\n", "bool": "seed = true\n"}.items():
+        case("options", f"fit-config-{name}", lambda env, toml=toml: [
+            "fit", env.write("w.bvh", bvh_text()), "-o", env.out / "m.npz", "--config", env.write("fit.toml", toml)])
+    case("options", "fit-config-missing", lambda env: ["fit", env.write("w.bvh", bvh_text()), "-o", env.out / "m.npz",
+                                                        "--config", env.d / "none.toml"])
     case("options", "fit-output-is-input", lambda env: ["fit", env.write("w.bvh", bvh_text()), env.model("none"), "-o",
                                                         env.model("none")])
     case("options", "fit-output-missing-folder", lambda env: ["fit", env.write("w.bvh", bvh_text()), "-o",
