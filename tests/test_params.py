@@ -1,6 +1,5 @@
 """mimic.params: one table behind MotionModel's keywords, the CLI's options and the model file."""
 import inspect
-import math
 
 import pytest
 
@@ -34,7 +33,7 @@ def test_rules_in_words_and_normalisation():
     assert PARAMS["medoids"].check(" AUTO ") == "auto" and PARAMS["medoids"].check("12") == 12
     assert PARAMS["theta"].check("0.25") == 0.25 and PARAMS["energy"].check(1) == 1.0
     with pytest.raises(MimicError, match="whole number"):
-        PARAMS["neighbours"].check(2.5)
+        PARAMS["min_cluster_size"].check(2.5)
     with pytest.raises(MimicError, match=r"\(0, 1\], got 0"):
         PARAMS["energy"].check(0)
     assert PARAMS["pdf_weight"].check(None) is None
@@ -54,19 +53,18 @@ def test_motion_model_keywords_are_the_table():
         MotionModel(energyy=0.9)
 
 
-def test_cli_fit_defaults_and_help_come_from_the_table():
+def test_every_fit_parameter_is_a_cli_option_with_the_tables_default_and_help():
     import typer.main
 
     from mimic.cli import app
 
     cmd = typer.main.get_command(app).commands["fit"]
     opts = {o: p for p in cmd.params for o in getattr(p, "opts", [])}
-    checked = 0
     for p in PARAMS.values():
-        if p.option in opts:
-            o = opts[p.option]
-            assert o.default == p.default or str(o.default) == str(p.default), p.name
-            assert o.help == p.help
-            checked += 1
-    assert checked >= 9
-    assert not math.isnan(checked)
+        assert p.option in opts, f"PARAMS[{p.name!r}] has no 'mimic fit' option"
+        o = opts[p.option]
+        assert o.name == p.name
+        assert o.default is None                # not given: --config's value or the table's default applies
+        shown = False if p.default is None else p.default if isinstance(p.default, str) else f"{p.default:g}"
+        assert o.show_default == shown, p.name
+        assert o.help == p.help

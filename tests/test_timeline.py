@@ -78,3 +78,10 @@ def test_contacts_follow_the_dominant_stream_and_round_trip(tmp_path):
     with pytest.raises(MimicError, match="contacts must be 3 characters"):
         Timeline.from_csv(f, fps=FPS, label_names=["a", "b"], clip_names=["c0"], clip_starts=[0], clip_stops=[200],
                           contact_names=["L", "R", "X"])
+def test_csv_round_trip_of_a_half_frame_position(tmp_path):
+    """A time-warped position just under x.5 is written as x.500; reading it back is not an error."""
+    tl = make_timeline([10.0, 11.4999996, 12.0, 13.4999999])
+    p = tmp_path / "t.csv"
+    p.write_text(tl.to_csv())
+    back = Timeline.from_csv(p, fps=30.0, label_names=["a", "b"], clip_names=["c0"], clip_starts=[0], clip_stops=[1000])
+    assert np.allclose(back.pos, tl.pos, atol=1e-3)

@@ -9,7 +9,6 @@ original frames.  ``save`` / ``load``: :mod:`mimic.modelfile`.
 from __future__ import annotations
 
 import inspect
-import math
 from pathlib import Path
 
 import numpy as np
@@ -19,17 +18,22 @@ from .control import symbol_cluster_probs
 from .cutgraph import subsequences
 from .density import PoseDensity
 from .dynamics import augment_with_velocity
-from .errors import MimicError
+from .errors import MimicError, warn
 from .formats.base import Source
 from .frames import FrameSet
-from .params import PARAMS, defaults, validate
+from .ops.parallel import LocalMapper
+from .params import PARAMS, check_option, defaults, output_frames, validate
 from .planner import Planner
 from .posespace import PoseSpace
+from .resources import require_memory
 from .segmentation import Segmentation, segment, smoothness_budget
 from .timeline import Timeline
 from .transitions import transition_matrix
 
 __all__ = ["MotionModel"]
+
+#: Bytes a timeline and the planner's buffers take per output frame (an upper bound; for the memory guard).
+TIMELINE_BYTES_PER_FRAME = 160
 
 
 class MotionModel:
@@ -45,7 +49,9 @@ class MotionModel:
     Attributes (after :meth:`fit` or :meth:`load`)
     ----------------------------------------------
     pose_space_ : PoseSpace
-        The fitted PCA (eq. 1).
+        The fitted PCA (eq. 1).  After loading a model of wide frames (video)
+        its ``components_`` is None: the basis is not stored (a refit
+        recomputes it) since synthesis and rendering never use it.
     segmentation_ : Segmentation
         Medoids, cut points and clusters (§VII-A).
     density_ : PoseDensity
@@ -82,22 +88,41 @@ class MotionModel:
         return "MotionModel(" + ", ".join(f"{k}={v!r}" for k, v in changed.items()) + ")"
 
     # -- fitting -----------------------------------------------------------------
-    def fit(self, fs: FrameSet, progress=None) -> "MotionModel":
-        """Fit the model to a frame set; ``progress(message)`` is told each stage. Returns self."""
-        say = progress or (lambda msg: None)
+    def fit(self, fs: FrameSet, progress=None, client=None) -> "MotionModel":
+        """Fit the model to a frame set. Returns self.
+
+        ``progress(stage, done=None, total=None)`` is told each stage as it starts
+        (``progress(stage)``) and, in stages that run independent tasks, each time one
+        completes (``progress(stage, done, total)``); it never changes the result.
+        With a Dask ``client`` (:mod:`mimic.distributed`) the independent tasks run on
+        its workers and the model is the same as a serial fit's.
+        """
+        if client is None:
+            mapper, X = LocalMapper(), fs.features
+        else:
+            from .distributed import DaskMapper
+
+            mapper = DaskMapper(client)
+            X = mapper.blocks_of(fs.features, fs.clip_starts)
+
+        def say(stage: str) -> None:      # a stage starts: its tasks report to progress under its name
+            if progress is not None:
+                mapper.on_task = lambda done, total: progress(stage, done, total)
+                progress(stage)
         say("PCA pose space")
-        pca = PoseSpace(energy=self.energy, random_state=self.seed).fit(fs.features)
-        Y = pca.transform(fs.features)
+        pca = PoseSpace(energy=self.energy, random_state=self.seed).fit(X, mapper, fs.clip_starts)
+        Y = pca.transform(X, mapper, fs.clip_starts)
         Z, vscale = augment_with_velocity(Y, fs.clip_starts, fs.clip_stops, self.velocity_weight)
         blend_frames = int(round(self.blend_s * fs.fps))
         budget = smoothness_budget(Z, fs.clip_starts, fs.clip_stops, blend_frames) if self.theta == "auto" else None
         seg = segment(Z, fs.clip_starts, fs.clip_stops, fs.labels, fps=fs.fps, n_medoids=self.medoids,
                       theta=self.theta, seed=self.seed, min_gap=blend_frames + 2,
                       min_cluster_size=self.min_cluster_size, target_segment_s=self.target_segment_s,
-                      max_reach_s=self.max_reach_s, max_jump=budget, progress=say)
+                      max_reach_s=self.max_reach_s, max_jump=budget, progress=say, mapper=mapper)
         say("pose-space PDF at cut points")
-        dens = PoseDensity(alpha=self.alpha, n_neighbours=self.neighbours).fit(Z)
-        cut_logp = dens.log_pdf_excluding(seg.cut_frames, fs.clip_of(), int(round(self.pdf_exclude_s * fs.fps)))
+        dens = PoseDensity(alpha=self.alpha, tolerance=self.pdf_tolerance).fit(Z)
+        cut_logp = dens.log_pdf_excluding(seg.cut_frames, fs.clip_of(), int(round(self.pdf_exclude_s * fs.fps)),
+                                          query_groups=seg.cut_cluster, mapper=mapper)
         say("transition matrix")
         P = transition_matrix(seg.cut_cluster, seg.cut_frames, fs.clip_starts, seg.n_clusters, self.nominal)
         W = symbol_cluster_probs(fs.labels[seg.cut_frames], seg.cut_cluster, len(fs.label_names), seg.n_clusters)
@@ -113,7 +138,7 @@ class MotionModel:
         self.blend_frames_ = blend_frames
         self.fps_ = float(fs.fps)
         self.format_ = fs.format
-        self.n_features_ = int(fs.features.shape[1])
+        self.n_features_ = fs.n_features
         self.labels_ = fs.labels
         self.label_names_ = list(fs.label_names)
         self.clip_starts_ = fs.clip_starts
@@ -125,8 +150,11 @@ class MotionModel:
         self.source_ = dict(fs.source)
         self.source_meta_ = dict(fs.source_meta)
         self._planner = None
+        # bytes the client sent to and received from a cluster's workers (not saved with the model)
+        self.fit_traffic_ = getattr(mapper, "traffic", None)
         say("planner tables")
         self.planner()
+        mapper.on_task = None
         return self
 
     def _check(self) -> None:
@@ -138,7 +166,7 @@ class MotionModel:
         """The pose-space PDF (kept from ``fit``; rebuilt from ``Z_`` on first use after ``load``)."""
         self._check()
         if getattr(self, "_density", None) is None:
-            self._density = PoseDensity(alpha=self.alpha, n_neighbours=self.neighbours).fit(self.Z_)
+            self._density = PoseDensity(alpha=self.alpha, tolerance=self.pdf_tolerance).fit(self.Z_)
         return self._density
 
     # -- generation --------------------------------------------------------------
@@ -191,24 +219,44 @@ class MotionModel:
             raise MimicError(f"label {name!r} has no cut point in the model, so it cannot be requested")
         return i
 
+    def read_timeline(self, path) -> Timeline:
+        """A timeline CSV written for this model (``mimic synth --timeline``), checked against the model's
+        labels, clips and contact joints."""
+        self._check()
+        return Timeline.from_csv(path, fps=self.fps_, label_names=self.label_names_, clip_names=self.clip_names_,
+                                 clip_starts=self.clip_starts_, clip_stops=self.clip_stops_,
+                                 contact_names=self.contact_names_)
+
     def synthesize(self, seconds: float, commands: list[tuple[float, str]] | None = None, seed: int = 0,
-                   lookahead: int | None = None, planner: Planner | None = None, strict: bool = True) -> Timeline:
+                   lookahead: int | None = None, planner: Planner | None = None, strict: bool = True,
+                   max_seconds: float | None = None, loop: bool = False) -> Timeline:
         """Synthesize ``seconds`` of motion; ``commands`` are ``(time_s, label)`` pairs.
 
-        With ``strict=False`` a command whose label is unknown or has no cut
-        point becomes "no command" (-1) instead of an error (audio classes
-        that never fell on a cut point during training).
+        ``seconds`` may not exceed ``max_seconds`` (default 3600, :data:`mimic.params.OPTIONS`), and
+        the output must fit in memory.  A command must fall inside the output.  With ``strict=False``
+        a command whose label is unknown or has no cut point becomes "no command" (-1) instead of an
+        error (audio classes that never fell on a cut point during training), and commands after the
+        end are dropped.
+
+        With ``loop=True`` the result is a seamless loop (:meth:`~mimic.planner.Planner.loop`): its last
+        frame leads to its first through a real transition.  Its length is the nearest one the
+        cut-point graph allows (a warning says so when it differs); no commands; not for motion
+        capture, whose root travels on and would jump at the wrap.
         """
         self._check()
-        if not (seconds > 0 and math.isfinite(seconds)):
-            raise MimicError(f"seconds must be positive, got {seconds}")
+        n = output_frames(seconds, self.fps_, max_seconds)
+        require_memory(n * TIMELINE_BYTES_PER_FRAME, f"{n} output frames",
+                       "ask for fewer seconds")
+        seed = check_option("seed", seed)
         if lookahead is not None:
-            lookahead = PARAMS["lookahead"].check(lookahead)
-        n = max(1, int(round(seconds * self.fps_)))
+            lookahead = check_option("lookahead", lookahead)
         cmds = []
         for t, name in commands or []:
-            if not (t >= 0 and math.isfinite(t)):
-                raise MimicError(f"command time must be >= 0, got {t}")
+            t = check_option("command_time", t)
+            if int(round(t * self.fps_)) >= n:
+                if not strict:
+                    continue
+                raise MimicError(f"the command {name}@{t:g} comes after the end of the output ({n / self.fps_:g} s)")
             if strict:
                 lid = self.label_id(name)
             else:
@@ -216,7 +264,18 @@ class MotionModel:
                 lid = lid if lid >= 0 and np.any(self.symbol_probs_[lid] > 0) else -1
             cmds.append((int(round(t * self.fps_)), lid))
         pl = planner or self.planner(lookahead=lookahead)
-        out = pl.synthesize(n, cmds, seed=seed)
+        if loop:
+            if cmds:
+                raise MimicError("a loop plays on its own: give no commands with it")
+            if self.format_ == "bvh":
+                raise MimicError("loops are for video and face models: motion capture walks on, so its "
+                                 "root would jump back at the wrap")
+            out = pl.loop(n, seed=seed, lookahead=lookahead)
+            if len(out["pos"]) != n:
+                warn(f"no loop of exactly {n} frames exists in this model; the loop has {len(out['pos'])} "
+                     f"frames ({len(out['pos']) / self.fps_:.2f} s)")
+        else:
+            out = pl.synthesize(n, cmds, seed=seed)
         tl = Timeline(fps=self.fps_, label_names=self.label_names_, clip_names=self.clip_names_,
                       clip_starts=self.clip_starts_, clip_stops=self.clip_stops_, **out)
         return tl.with_contacts(self.contact_table(), self.contact_names_)
@@ -232,15 +291,29 @@ class MotionModel:
         c = getattr(self, "contacts_", None)
         return None if c is None else np.asarray(c, dtype=bool)
 
-    def render(self, timeline: Timeline, out: str | Path, **options) -> None:
-        """Write ``timeline`` with this model's format adapter (the suffix must be one it writes)."""
+    def render(self, timeline: Timeline, out: str | Path, progress=None, **options) -> None:
+        """Write ``timeline`` with this model's format adapter (the suffix must be one it writes).
+
+        ``progress(stage, done=None, total=None)`` is told the rendering and writing stages and
+        the frames (or parts) done so far; it never changes the bytes written.
+        """
+        ad = self.output_adapter(out)
+        src = self.source()
+        require_memory(len(timeline) * ad.render_bytes_per_frame(src), f"rendering {len(timeline)} frames",
+                       "ask for fewer seconds")
+        ad.render(src, timeline, Path(out), progress=progress, **options)
+
+    def output_adapter(self, out: str | Path):
+        """The adapter that renders this model to ``out`` (MimicError if it cannot write that suffix)."""
         from .formats.registry import adapter_for_name
 
         # the model's own adapter decides: two formats may share an output suffix (.mp4: video, landmarks)
+        self._check()
         ad = adapter_for_name(self.format_)
         if Path(out).suffix.lower() not in ad.output_suffixes:
-            raise MimicError(f"{out}: a {self.format_} model renders to {', '.join(ad.output_suffixes)}, not {Path(out).suffix}")
-        ad.render(self.source(), timeline, Path(out), **options)
+            raise MimicError(f"{out}: a {self.format_} model renders to {', '.join(ad.output_suffixes)}, "
+                             f"not {Path(out).suffix or 'a file without a suffix'}")
+        return ad
 
     # -- inspection --------------------------------------------------------------
     def info(self) -> dict:
@@ -255,7 +328,7 @@ class MotionModel:
             "frames": int(len(self.labels_)), "fps": self.fps_, "clips": self.clip_names_,
             "features": self.n_features_, "dims_kept": int(self.pose_space_.n_components_),
             "pose_space_dims": int(self.Z_.shape[1]),
-            "energy": self.energy, "alpha": self.alpha, "neighbours": self.neighbours,
+            "energy": self.energy, "alpha": self.alpha, "pdf_tolerance": self.pdf_tolerance,
             "velocity_weight": self.velocity_weight,
             "medoids": int(seg.n_medoids), "medoids_auto": isinstance(self.medoids, str),
             "clusters": int(seg.n_clusters),
@@ -310,10 +383,14 @@ class MotionModel:
         return out
 
     # -- persistence ---------------------------------------------------------------
-    def save(self, path: str | Path) -> None:
-        """Write the model to one ``.npz`` file, atomically (:mod:`mimic.modelfile`)."""
+    def save(self, path: str | Path, reference_sources: bool = False) -> None:
+        """Write the model to one ``.npz`` file, atomically (:mod:`mimic.modelfile`).
+
+        ``reference_sources``: store the input files' paths and hashes instead of their content
+        (video models; loading then needs the files, unchanged).
+        """
         self._check()
-        modelfile.save(self, path)
+        modelfile.save(self, path, reference_sources=reference_sources)
 
     @classmethod
     def load(cls, path: str | Path) -> "MotionModel":
@@ -324,6 +401,7 @@ class MotionModel:
         m.segmentation_ = object.__new__(Segmentation)
         m.speed_ = None
         m.contacts_ = None
+        m.pose_space_.components_ = None         # not stored for wide (video) frames: modelfile.WIDE_FEATURES
         values = {a.attr: arrays[a.key] for a in modelfile.ARRAYS if a.key in arrays}
         values.update({s.attr: meta[s.key] for s in modelfile.META if s.key != "params"})
         for attr, v in values.items():

@@ -60,6 +60,7 @@ class Timeline:
 
     @property
     def n_frames(self) -> int:
+        """Number of output frames (``len(timeline)``)."""
         return len(self)
 
     def frame_index(self) -> np.ndarray:
@@ -243,6 +244,7 @@ class Timeline:
 
     @staticmethod
     def concat(parts: list["Timeline"]) -> "Timeline":
+        """The timelines one after the other (fps, labels and clips are the first one's)."""
         p0 = parts[0]
         cat = lambda k: np.concatenate([getattr(p, k) for p in parts])  # noqa: E731
         has = all(p.contacts is not None for p in parts)

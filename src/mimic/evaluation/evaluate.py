@@ -56,16 +56,15 @@ def evaluate(model, output_path: str | Path, timeline: Timeline | str | Path | N
     -------
     dict (JSON-able): ``format``, ``output``, ``frames``, ``seconds``, ``fps``,
     ``units``, ``quality`` (format-specific or None), and with a timeline
-    ``novelty``, ``responsiveness`` and ``stalls``.
+    ``novelty``, ``responsiveness`` and ``stalls``, and for a mocap model with turn-class labels
+    (``--auto-labels heading:N``) ``steering`` (:mod:`mimic.evaluation.heading`).
     """
     output_path = Path(output_path)
     if not output_path.is_file():
         raise MimicError(f"{output_path}: no such output file")
     tl = timeline
     if tl is not None and not isinstance(tl, Timeline):
-        tl = Timeline.from_csv(tl, fps=model.fps_, label_names=model.label_names_, clip_names=model.clip_names_,
-                               clip_starts=model.clip_starts_, clip_stops=model.clip_stops_,
-                               contact_names=model.contact_names_)
+        tl = model.read_timeline(tl)
     rep: dict = {"format": model.format_, "output": str(output_path), "fps": model.fps_}
     if model.format_ == "bvh":
         from ..formats.bvh import read_bvh
@@ -81,6 +80,16 @@ def evaluate(model, output_path: str | Path, timeline: Timeline | str | Path | N
         rep["frames"] = int(ch.shape[0])
         rep["units"] = "file units (as in the BVH; no unit is declared, none assumed)"
         rep["quality"] = evaluate_bvh_channels(model, ch, tl, jump_factor)
+        if tl is not None:
+            from ..formats.bvh.features import heading_of
+            from .heading import heading_response
+
+            _, rig = mocap_rig(model)
+            _, G = rig.positions(ch, return_rotations=True)
+            steer = heading_response(heading_of(rig, G[:, rig.travel])[0], tl.command, tl.label,
+                                     model.label_names_, model.fps_)
+            if steer is not None:
+                rep["steering"] = steer
     elif model.format_ == "video":
         rep.update(_evaluate_video(model, output_path, tl))
     else:

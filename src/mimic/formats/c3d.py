@@ -38,8 +38,10 @@ from ..errors import MimicError
 from ..frames import FrameSet
 from ..timeline import Timeline
 from ..ops.skeleton import up_matrix
+from ..schema import INCREASING, ArraySpec, Cross, MetaSpec, Schema, number, one_of
 from .base import VELOCITY_TAU_S as TAU
-from .base import FormatAdapter, Source, atomic_output, resample_indices, stream_rates, timeline_streams
+from .base import (FormatAdapter, Source, atomic_output, no_progress, resample_indices, stream_rates,
+                   timeline_streams)
 
 __all__ = ["C3DAdapter", "read_c3d_points"]
 
@@ -63,6 +65,89 @@ def _header_frames(path: Path, head: bytes) -> int | None:
     return last - first + 1
 
 
+def _int8(b: int) -> int:
+    return b - 256 if b > 127 else b
+
+
+def check_structure(path: Path, head: bytes, size: int) -> None:
+    """Check what a C3D file declares against the file, before ezc3d allocates for it.
+
+    Walks the parameter section (every group and parameter must lie inside it, with a known data type
+    and at most 7 dimensions) and bounds the point and analog data the header and the POINT / ANALOG
+    parameters announce by the bytes the file holds.  Raises MimicError naming the first problem.
+    """
+    name = path.name
+    start = (head[0] - 1) * 512
+    with open(path, "rb") as fh:
+        fh.seek(start)
+        ph = fh.read(4)
+        if len(ph) < 4:
+            raise MimicError(f"{name}: not a C3D file (the parameter section is missing)")
+        nblocks, proc = ph[2], ph[3]
+        if proc not in (84, 85, 86):
+            raise MimicError(f"{name}: not a C3D file (unknown processor type {proc})")
+        if nblocks == 0 or start + nblocks * 512 > size:
+            raise MimicError(f"{name}: truncated C3D file: the parameter section ({nblocks} blocks) runs past the "
+                             "end of the file")
+        sec = fh.read(nblocks * 512 - 4)
+    e = ">" if proc == 86 else "<"
+    params: dict[tuple[int, str], tuple[int, tuple, bytes]] = {}
+    groups: dict[int, str] = {}
+    i = 0
+    while i + 2 <= len(sec):
+        nchar, gid = _int8(sec[i]), _int8(sec[i + 1])
+        if nchar == 0:
+            break
+        j = i + 2 + abs(nchar)
+        if j + 2 > len(sec) or gid == 0:
+            raise MimicError(f"{name}: corrupt C3D parameter section (entry at byte {i})")
+        key = "".join(c if 32 <= ord(c) < 127 else "?" for c in sec[i + 2:j].decode("latin-1")).strip().upper()
+        (off,) = struct.unpack(e + "h", sec[j:j + 2])
+        k = j + 2
+        if gid < 0:
+            groups[-gid] = key
+        else:
+            if k + 2 > len(sec):
+                raise MimicError(f"{name}: corrupt C3D parameter {key[:20]!r}")
+            typ, nd = _int8(sec[k]), sec[k + 1]
+            if typ not in (-1, 1, 2, 4) or nd > 7:
+                raise MimicError(f"{name}: corrupt C3D parameter {key[:20]!r} (type {typ}, {nd} dimensions)")
+            if k + 2 + nd > len(sec):
+                raise MimicError(f"{name}: corrupt C3D parameter {key[:20]!r}")
+            dims = tuple(sec[k + 2:k + 2 + nd])
+            count = int(np.prod(dims, dtype=np.int64)) * abs(typ)
+            d0 = k + 2 + nd
+            if d0 + count > len(sec):
+                raise MimicError(f"{name}: corrupt C3D parameter {key[:20]!r}: it declares {count} bytes of data, "
+                                 "more than the parameter section holds")
+            params[(gid, key)] = (typ, dims, sec[d0:d0 + count])
+        if off == 0:
+            break
+        nxt = j + off
+        if nxt <= i or nxt > len(sec):
+            raise MimicError(f"{name}: corrupt C3D parameter section (a link at byte {j} points outside it)")
+        i = nxt
+
+    def value(group: str, key: str) -> int | None:
+        gid = next((g for g, n in groups.items() if n == group), None)
+        p = params.get((gid, key)) if gid is not None else None
+        if p is None or p[0] != 2 or len(p[2]) < 2:
+            return None
+        return struct.unpack(e + "H", p[2][:2])[0]
+
+    points, analog, first, last = struct.unpack(e + "HHHH", head[2:10])
+    scale = struct.unpack(e + "f", head[12:16])[0] if proc != 85 else -1.0
+    data_block = struct.unpack(e + "H", head[16:18])[0]
+    points = max(points, value("POINT", "USED") or 0)
+    frames = max(last - first + 1 if last >= first else 0, value("POINT", "FRAMES") or 0)
+    word = 4 if not scale > 0 else 2
+    need = float(frames) * (4 * points + analog) * word
+    have = size - max(data_block - 1, 0) * 512
+    if data_block < 1 or need > max(have, 0) + 512:
+        raise MimicError(f"{name}: truncated C3D file: the header announces {frames} frames of {points} markers "
+                         f"and {analog} analog samples ({int(need)} bytes), the file holds {max(have, 0)} bytes of data")
+
+
 def read_c3d_points(path: str | Path) -> tuple[np.ndarray, np.ndarray, float, list[str], str]:
     """Read markers: ``(points (N, M, 3) float64, missing (N, M) bool, rate, labels, units)``."""
     path = Path(path)
@@ -75,6 +160,7 @@ def read_c3d_points(path: str | Path) -> tuple[np.ndarray, np.ndarray, float, li
     # C3D header: byte 1 is 0x50 (the header's "key"), byte 0 the parameter block.
     if len(head) < 512 or head[1] != 0x50 or head[0] < 2:
         raise MimicError(f"{name}: not a C3D file (bad header)")
+    check_structure(path, head, path.stat().st_size)
     claimed = _header_frames(path, head)
     import ezc3d
 
@@ -125,12 +211,47 @@ def _fill_gaps(X: np.ndarray, missing: np.ndarray, keep: np.ndarray) -> np.ndarr
     return X
 
 
+def _kept_in_range(ctx) -> str | None:
+    kept, labels = ctx.meta["kept"], ctx.meta["labels"]
+    if not kept:
+        return "source_meta 'kept' lists no marker"
+    if kept[-1] >= len(labels):
+        return f"source_meta 'kept' names marker {kept[-1]}, but 'labels' has {len(labels)}"
+    return None
+
+
+#: The C3D adapter's source payload and ``source_meta``, checked when a model loads.
+SOURCE_SCHEMA = Schema(
+    arrays=(
+        ArraySpec("rel", "", "f", ("n_frames", "n_kept", 3)),
+        ArraySpec("centroid", "", "f", ("n_frames", 3)),
+        ArraySpec("step", "", "f", ("n_frames", 2)),
+    ),
+    meta=(
+        MetaSpec("labels", type=list, items=MetaSpec("label", type=str)),
+        MetaSpec("kept", type=list, items=MetaSpec("marker", number=number(int, 0)), rule=INCREASING),
+        MetaSpec("units", type=str),
+        MetaSpec("up", type=str, rule=one_of("y", "z")),
+        MetaSpec("file", type=str),
+        MetaSpec("file_rate", number=number(float, 0, low_open=True)),
+        MetaSpec("features", type=dict, fields=(MetaSpec("positions", type=list),
+                                                MetaSpec("centroid_velocity", type=list),
+                                                MetaSpec("tau_s", number=number(float, 0)))),
+    ),
+    sizes={"n_kept": ("meta", "kept", None)},
+    cross=(Cross("kept markers are labels", ("kept", "labels"), _kept_in_range,
+                 lambda ctx: ctx.meta.__setitem__("kept", list(ctx.meta["kept"][:-1]) + [len(ctx.meta["labels"])])),),
+    prefix="source/", meta_name="source_meta",
+)
+
+
 class C3DAdapter(FormatAdapter):
     """C3D motion capture marker files (``.c3d``)."""
 
     name = "c3d"
     suffixes = (".c3d",)
     output_suffixes = (".c3d",)
+    source_schema = SOURCE_SCHEMA
 
     def read(self, path: Path, fps: float | None = None, up: str = "z", **options) -> FrameSet:
         """Read one C3D file; ``fps`` resamples by picking frames (see :func:`mimic.formats.base.resample_indices`)."""
@@ -172,8 +293,11 @@ class C3DAdapter(FormatAdapter):
             return f"{first['file']} and {other['file']} were read with different up axes"
         return None
 
-    def render(self, source: Source, timeline: Timeline, out: Path, **options) -> None:
+    def render(self, source: Source, timeline: Timeline, out: Path, progress=None, **options) -> None:
+        progress = progress or no_progress
+        progress("rendering frames")
         pts = render_points(source, timeline)  # (T, M_all, 3) file coordinates, NaN = missing
+        progress("writing C3D")
         meta = source.meta
         import ezc3d
 

@@ -60,7 +60,6 @@ import csv
 import io
 import json
 import math
-import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -69,13 +68,18 @@ from ..errors import MimicError
 from ..frames import FrameSet
 from ..timeline import Timeline
 from ..errors import warn
-from .base import FormatAdapter, Source, atomic_output
+from ..schema import UNIQUE_STRINGS, ArraySpec, Cross, MetaSpec, Schema, number, one_of
+from .base import FormatAdapter, Source, atomic_output, no_progress
 from .mp4 import AUDIO_RATE, write_mp4
 
 __all__ = ["LandmarkAdapter", "CONTOUR44", "CONTOUR44_GROUPS", "resolve_points", "read_landmark_file",
            "clean_nan_frames", "landmarks_from_timeline"]
 
 MEDIAPIPE_POINTS = 468
+#: Largest canvas side of a landmark track and largest coordinate magnitude, pixels.
+MAX_CANVAS = 8192
+#: A long-layout CSV may miss this many frames entirely (or as many as it has), no more.
+MAX_ABSENT_FRAMES = 250
 
 # MediaPipe FaceMesh vertex indices.  "Right"/"left" are the subject's.
 _RIGHT_EYE_RING = [33, 7, 163, 144, 145, 153, 154, 155, 133, 173, 157, 158, 159, 160, 161, 246]
@@ -160,11 +164,17 @@ def resolve_points(spec: str | None, n_points: int) -> tuple[str, list[list[int]
 # --------------------------------------------------------------------------- reading
 
 def _read_csv(path: Path) -> np.ndarray:
+    from ..resources import require_memory
+
     try:
+        require_memory(40 * path.stat().st_size, f"reading {path.name}")      # text, rows and cells
         text = path.read_text(encoding="utf-8-sig")
     except (OSError, UnicodeDecodeError) as exc:
         raise MimicError(f"{path}: cannot read ({getattr(exc, 'strerror', None) or exc})") from None
-    rows = [r for r in csv.reader(text.splitlines()) if r and any(c.strip() for c in r)]
+    try:
+        rows = [r for r in csv.reader(text.splitlines()) if r and any(c.strip() for c in r)]
+    except csv.Error as exc:
+        raise MimicError(f"{path}: not a readable CSV ({exc})") from None
     if len(rows) < 2:
         raise MimicError(f"{path}: a landmark CSV needs a header and at least one data row")
     head = [c.strip().lower() for c in rows[0]]
@@ -188,8 +198,17 @@ def _read_csv(path: Path) -> np.ndarray:
             if not (f >= 0 and p >= 0 and f == int(f) and p == int(p)):
                 raise MimicError(f"{path}:{lineno}: frame and point must be whole numbers >= 0")
             recs.append((int(f), int(p), [num(c, lineno) for c in r[2:]]))
-        n = max(r[0] for r in recs) + 1
-        P = max(r[1] for r in recs) + 1
+        # the index columns declare the array's size: bound it by the rows that are there
+        frames = {r[0] for r in recs}
+        points = {r[1] for r in recs}
+        n = max(frames) + 1
+        P = max(points) + 1
+        if n - len(frames) > max(len(frames), MAX_ABSENT_FRAMES):
+            raise MimicError(f"{path}: frame numbers run up to {n - 1} but only {len(frames)} frame(s) have rows: "
+                             f"at most half of the frames may be missing entirely")
+        if len(points) != P:
+            missing = min(set(range(P)) - points)
+            raise MimicError(f"{path}: point numbers run up to {P - 1} but point {missing} never appears")
         if n * P > 50_000_000:
             raise MimicError(f"{path}: frame or point numbers are implausibly large ({n} x {P})")
         arr = np.full((n, P, C), np.nan, dtype=np.float64)
@@ -225,44 +244,49 @@ def read_landmark_file(path: str | Path) -> tuple[np.ndarray, float | None, tupl
     suffix = path.suffix.lower()
     file_fps, size = None, None
     if suffix == ".npz":
-        try:
-            with np.load(path, allow_pickle=False) as z:
-                files = set(z.files)
-                if "meta_json" in files and "cut_frames" in files:
-                    raise MimicError(f"{path}: this is a mimic model file, not a landmark track")
-                key = "landmarks_px" if "landmarks_px" in files else "landmarks" if "landmarks" in files else None
-                if key is None:
-                    raise MimicError(f"{path}: no 'landmarks_px' or 'landmarks' array (has: {', '.join(sorted(files))})")
-                arr = np.asarray(z[key])
-                if "fps" in files:
-                    v = np.asarray(z["fps"])
-                    if v.size != 1 or not np.issubdtype(v.dtype, np.number):
-                        raise MimicError(f"{path}: 'fps' must be a single number")
-                    file_fps = float(v.reshape(()))
-                if "frame_size" in files:
-                    v = np.asarray(z["frame_size"]).ravel()
-                    if v.size >= 2 and np.issubdtype(v.dtype, np.number):
-                        size = (int(v[0]), int(v[1]))
-        except MimicError:
-            raise
-        except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
-            raise MimicError(f"{path}: not a readable .npz file ({type(exc).__name__})") from None
+        from ..resources import load_npz
+
+        z = load_npz(path, kind=".npz file")
+        files = set(z)
+        if "meta_json" in files and "cut_frames" in files:
+            raise MimicError(f"{path}: this is a mimic model file, not a landmark track")
+        key = "landmarks_px" if "landmarks_px" in files else "landmarks" if "landmarks" in files else None
+        if key is None:
+            raise MimicError(f"{path}: no 'landmarks_px' or 'landmarks' array (has: {', '.join(sorted(files))[:200]})")
+        arr = np.asarray(z[key])
+        if "fps" in files:
+            v = np.asarray(z["fps"])
+            if v.size != 1 or not np.issubdtype(v.dtype, np.number) or v.dtype.kind == "c":
+                raise MimicError(f"{path}: 'fps' must be a single number")
+            file_fps = float(v.reshape(()))
+        if "frame_size" in files:
+            v = np.asarray(z["frame_size"]).ravel()
+            if v.size >= 2 and np.issubdtype(v.dtype, np.number) and v.dtype.kind != "c":
+                if not (np.all(np.isfinite(v[:2])) and 1 <= v[0] <= MAX_CANVAS and 1 <= v[1] <= MAX_CANVAS):
+                    raise MimicError(f"{path}: 'frame_size' must be two whole numbers in 1..{MAX_CANVAS}")
+                size = (int(v[0]), int(v[1]))
     elif suffix == ".npy":
-        try:
-            arr = np.load(path, allow_pickle=False)
-        except (OSError, ValueError, EOFError) as exc:
-            raise MimicError(f"{path}: not a readable .npy file ({type(exc).__name__})") from None
+        from ..resources import load_npy
+
+        arr = load_npy(path, kind=".npy file")
     elif suffix == ".csv":
         arr = _read_csv(path)
     else:
         raise MimicError(f"{path}: landmark tracks are .npz, .npy or .csv files")
-    if not np.issubdtype(arr.dtype, np.number) or arr.ndim != 3 or arr.shape[2] not in (2, 3) or arr.shape[1] < 1:
-        raise MimicError(f"{path}: landmarks must be numbers of shape (n_frames, n_points, 2 or 3), got {arr.shape}")
+    if (not np.issubdtype(arr.dtype, np.number) or arr.dtype.kind == "c" or arr.ndim != 3
+            or arr.shape[2] not in (2, 3) or arr.shape[1] < 1):
+        raise MimicError(f"{path}: landmarks must be numbers of shape (n_frames, n_points, 2 or 3), got "
+                         f"{arr.shape} of {arr.dtype}")
     if arr.shape[0] == 0:
         raise MimicError(f"{path}: the landmark track has no frames")
-    if file_fps is not None and not (file_fps > 0 and math.isfinite(file_fps)):
-        raise MimicError(f"{path}: fps must be positive, got {file_fps}")
-    return arr.astype(np.float64), file_fps, size
+    if file_fps is not None and not (0 < file_fps <= 1000):
+        raise MimicError(f"{path}: fps must be a number in (0, 1000], got {file_fps}")
+    arr = arr.astype(np.float64)
+    finite = arr[~np.isnan(arr)]
+    if finite.size and (not np.all(np.isfinite(finite)) or np.abs(finite).max() > MAX_CANVAS):
+        raise MimicError(f"{path}: landmark coordinates must be finite pixels within +-{MAX_CANVAS} "
+                         "(NaN marks a missing value)")
+    return arr, file_fps, size
 
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
@@ -340,12 +364,82 @@ def _point_positions(X: np.ndarray, points: list[list[int]]) -> np.ndarray:
     return np.stack([X[:, v].mean(axis=1) for v in points], axis=1)
 
 
+def _edges_in_range(ctx) -> str | None:
+    n = ctx.sizes["n_points"]
+    for i, e in enumerate(ctx.meta["edges"]):
+        if not (isinstance(e, list) and len(e) == 2 and all(isinstance(k, int) and not isinstance(k, bool)
+                                                            and 0 <= k < n for k in e)):
+            return f"source_meta 'edges[{i}]' must be a pair of point indices below {n}"
+    return None
+
+
+def _audio_consistent(ctx) -> str | None:
+    has = [k in ctx.arrays for k in ("audio_centres", "audio_mean", "audio_scale")]
+    audio = ctx.meta.get("audio")
+    if any(has) and not all(has):
+        return "the model's audio codebook is incomplete (source/audio_centres, audio_mean, audio_scale)"
+    if all(has) != (audio is not None):
+        return "source_meta 'audio' and the audio codebook arrays must come together"
+    if audio is not None:
+        k = ctx.sizes["n_classes"]
+        if audio["n_classes"] != k or len(audio["label_names"]) != k:
+            return (f"source_meta 'audio' describes {audio['n_classes']} classes and {len(audio['label_names'])} "
+                    f"names, but source/audio_centres has {k}")
+    return None
+
+
+_CLIP = MetaSpec("clip", type=dict, fields=(
+    MetaSpec("file", type=str), MetaSpec("file_frames", number=number(int, 1)),
+    MetaSpec("first_frame", number=number(int, 0)), MetaSpec("scale_px", number=number(float, 0, low_open=True)),
+    MetaSpec("scale_kind", type=str, rule=one_of("inter_ocular", "rms_radius")),
+    MetaSpec("centre_px", type=list, items=MetaSpec("coordinate", number=number(float))),
+    MetaSpec("notes", type=list, items=MetaSpec("note", type=str))))
+
+_AUDIO = MetaSpec("audio", type=dict, optional=True, fields=(
+    MetaSpec("mfcc", type=dict), MetaSpec("n_classes", number=number(int, 2)), MetaSpec("seed", number=number(int, 0)),
+    MetaSpec("label_names", type=list, rule=UNIQUE_STRINGS),
+    MetaSpec("training_files", type=list, items=MetaSpec("file", type=str)),
+    MetaSpec("training_frames", number=number(int, 1)), MetaSpec("features", type=str)))
+
+#: The landmark adapter's source payload and ``source_meta`` (plus the optional audio codebook of
+#: :mod:`mimic.inputs.audio`), checked when a model loads.
+SOURCE_SCHEMA = Schema(
+    arrays=(
+        ArraySpec("landmarks_px", "", "f", ("n_frames", "n_points", "dims"), low=-MAX_CANVAS, high=MAX_CANVAS),
+        ArraySpec("frame_time", "", "f", ("n_frames",), low=0.0),
+        ArraySpec("frame_size", "", "i", ("n_frames", 2), low=1, high=MAX_CANVAS),
+        ArraySpec("audio_centres", "", "f", ("n_classes", 13), optional=True),
+        ArraySpec("audio_mean", "", "f", (13,), optional=True),
+        ArraySpec("audio_scale", "", "f", (13,), low=1e-12, optional=True),
+    ),
+    meta=(
+        MetaSpec("point_set", type=str, rule=one_of("contour44", "all", "indices")),
+        MetaSpec("points", type=list, items=MetaSpec("point", type=list,
+                                                      items=MetaSpec("vertex", number=number(int, 0)))),
+        MetaSpec("edges", type=list),
+        MetaSpec("dims", number=number(int, 2, 3)),
+        MetaSpec("feature_layout", type=str),
+        MetaSpec("clips", type=list, items=_CLIP),
+        _AUDIO,
+    ),
+    sizes={"n_points": ("meta", "points", None), "dims": ("meta", "dims", "value"),
+           "n_classes": ("array", "audio_centres", 0)},
+    cross=(Cross("edges join points", ("edges", "points"), _edges_in_range,
+                 lambda ctx: ctx.meta.__setitem__("edges", [[0, len(ctx.meta["points"])]])),
+           Cross("the audio codebook is whole", ("audio", "audio_centres"), _audio_consistent,
+                 lambda ctx: ctx.arrays.pop("audio_mean", None) if "audio_mean" in ctx.arrays
+                 else ctx.arrays.__setitem__("audio_mean", np.zeros(13)))),
+    prefix="source/", meta_name="source_meta",
+)
+
+
 class LandmarkAdapter(FormatAdapter):
     """Face (or any) landmark tracks in pixel units: read, analyse, render."""
 
     name = "landmarks"
     suffixes = (".npz", ".npy", ".csv")
     output_suffixes = (".npz", ".csv", ".mp4")
+    source_schema = SOURCE_SCHEMA
 
     def read(self, path: Path, fps: float | None = None, points: str | None = None,
              max_gap: float = 0.25, **options) -> FrameSet:
@@ -370,6 +464,10 @@ class LandmarkAdapter(FormatAdapter):
             raise MimicError(f"{path}: the file does not say its frame rate; give --fps")
         rate = float(fps if fps is not None else file_fps)
         if file_fps is not None and abs(file_fps - rate) > 1e-6 * rate:
+            from ..resources import require_memory
+
+            require_memory(raw.nbytes * rate / file_fps * 3, f"resampling {path.name} to {rate:g} fps",
+                           "a lower --fps")
             raw = _resample_time(raw, file_fps, rate)
         n_file = raw.shape[0]
         name, pts, edges = resolve_points(points, raw.shape[1])
@@ -389,8 +487,8 @@ class LandmarkAdapter(FormatAdapter):
             raise MimicError(f"{path}: the landmarks do not spread out (all points coincide?)")
         feats = ((X[..., :2] - centre) / scale).reshape(len(X), -1)
         n = len(X)
-        if size is None:
-            size = (int(math.ceil(np.nanmax(raw[..., 0]))) + 1, int(math.ceil(np.nanmax(raw[..., 1]))) + 1)
+        if size is None:     # the canvas the points fit on (coordinates are within +-MAX_CANVAS)
+            size = tuple(min(MAX_CANVAS, max(1, int(math.ceil(np.nanmax(raw[..., k]))) + 1)) for k in (0, 1))
         meta = {"point_set": name, "points": pts, "edges": edges, "dims": int(X.shape[2]),
                 "feature_layout": "x0,y0,x1,y1,... minus the clip's median centroid, over a fixed per-clip scale",
                 "clips": [{"file": path.name, "file_frames": int(n_file), "first_frame": int(kept[0]),
@@ -407,21 +505,19 @@ class LandmarkAdapter(FormatAdapter):
                     f"{first['point_set']}, {len(first['points'])} points x {first['dims']})")
         return None
 
-    def check_compatible(self, parts: list[FrameSet]) -> None:
-        super().check_compatible(parts)
-        # concat_clips keeps the first part's meta; carry every clip's record
-        parts[0].source_meta["clips"] = [c for p in parts for c in p.source_meta["clips"]]
-
     def render(self, source: Source, timeline: Timeline, out: Path, audio: str | Path | None = None,
-               **options) -> None:
+               progress=None, **options) -> None:
         """Write ``timeline`` as .npz, .csv or .mp4 (``audio``: sound file muxed into the mp4)."""
         out = Path(out)
+        progress = progress or no_progress
+        progress("rendering frames")
         L = landmarks_from_timeline(source, timeline)
         suffix = out.suffix.lower()
         size = np.asarray(source.arrays["frame_size"]).reshape(-1, 2).max(axis=0)
         fi = timeline.frame_index()
         ci = timeline.clip()
         if suffix == ".npz":
+            progress("writing landmarks")
             payload = {
                 "landmarks_px": L.astype(np.float32), "fps": np.float64(timeline.fps),
                 "frame_size": size.astype(np.int64),
@@ -442,11 +538,12 @@ class LandmarkAdapter(FormatAdapter):
             for t in range(L.shape[0]):
                 for p in range(L.shape[1]):
                     w.writerow([t, p] + [f"{v:.3f}" for v in L[t, p]])
+                progress("writing CSV", t + 1, L.shape[0])
             with atomic_output(out) as tmp:
                 tmp.write_text(buf.getvalue())
         elif suffix == ".mp4":
             write_face_video(out, L, timeline.fps, (int(size[0]), int(size[1])), source.meta.get("edges", []),
-                             audio=audio)
+                             audio=audio, progress=progress)
         else:
             raise MimicError(f"{out}: landmark models render to .npz, .csv or .mp4")
 
@@ -500,12 +597,13 @@ def _draw(img: np.ndarray, pts: np.ndarray, edges: list[list[int]], line=(90, 20
 
 
 def write_face_video(out: Path, L: np.ndarray, fps: float, size: tuple[int, int], edges: list[list[int]],
-                     audio: str | Path | None = None) -> None:
+                     audio: str | Path | None = None, progress=None) -> None:
     """Draw landmarks (T, P, C) as a face on a dark canvas and encode an mp4 (atomically).
 
     Sources smaller than 480 pixels are drawn at an integer zoom so the face
     is watchable (GRID is 360x288).  With ``audio``, the sound file is
     resampled to :data:`~mimic.formats.mp4.AUDIO_RATE` and muxed as AAC.
+    ``progress(stage, done=None, total=None)``, if given, is told the frames drawn and encoded.
     """
     from ..inputs.mfcc import read_wav, resample
 
@@ -524,5 +622,9 @@ def write_face_video(out: Path, L: np.ndarray, fps: float, size: tuple[int, int]
             _draw(img, L[t, :, :2] * zoom, edges, radius=zoom)
             yield img
 
+    on_frame = None
+    if progress is not None:
+        progress("drawing and encoding video")
+        on_frame = lambda i, img: progress("drawing and encoding video", i + 1, L.shape[0])  # noqa: E731
     with atomic_output(out) as tmp:
-        write_mp4(tmp, frames(), fps, W, H, crf=20, preset="veryfast", audio=snd)
+        write_mp4(tmp, frames(), fps, W, H, crf=20, preset="veryfast", audio=snd, on_frame=on_frame)

@@ -37,22 +37,35 @@ flattened row-major over ``(y, x, channel)``, so ``n_features = H * W * 3``
 
 Source payload and model files
 ------------------------------
-``source["frames"]`` holds the ``uint8`` frames, shape ``(n, H, W, 3)``.
-Rendering needs nothing else, so a fitted model file is self-contained —
-and it embeds the whole video uncompressed: ``H * W * 3`` bytes per frame
-(3000 frames at 185×140: 233 MB).
+``source["frames"]`` holds the ``uint8`` frames, shape ``(n, H, W, 3)``;
+rendering needs nothing else.  ``source_meta["clips"]`` records each input
+(:func:`clip_record`): its path, size and SHA-256, the read options, its
+frame count and the SHA-256 of its decoded frames.
+
+A model file does not store the decoded frames of a video: it stores the
+video file itself (its encoded stream, a few per cent of the frames' size),
+and loading decodes it again with the recorded options, checking the frame
+count (an error if it differs) and the frames' hash (a warning if this
+FFmpeg build decodes other pixels).  Image folders, and videos that changed
+on disk after the fit, are stored as their ``uint8`` frames (deflated).
+With ``reference=True`` (``mimic fit --reference-sources``) a video is not
+stored at all: loading reads it from its recorded path (or, if it is not
+there, from the model file's folder) and refuses it, in one line, when it
+is missing or its size or SHA-256 changed.
 
 Rendering
 ---------
 A :class:`~mimic.timeline.Timeline` is written as H.264 in MP4 (yuv420p,
-``+faststart``: plays in browsers) at ``timeline.fps``.  Outside
+``+faststart``: plays in browsers), as VP9 in WebM (``.webm``) or as an
+animated GIF (``.gif``, one palette for the clip) at ``timeline.fps``
+(:mod:`mimic.formats.mp4`).  Outside
 transitions each output frame is an exact copy of a source frame; a
 fractional position ``pos`` interpolates linearly between its floor and
 ceiling frames, and inside a transition the two streams cross-dissolve
 linearly: ``(1 - blend) * frame[pos] + blend * frame[prev_pos]``.  (H.264
 itself is lossy: ``crf`` sets its quality, 0 is lossless in YUV.)  H.264 in
 yuv420p needs even frame sizes: an odd width or height is **cropped by one
-pixel** (the last column / row) for the MP4 only; analysis, the model and the
+pixel** (the last column / row) for the MP4 and WebM only (a GIF keeps it); analysis, the model and the
 optional PNG frames (``frames_dir``) keep the full size.
 
 PyAV is imported only when a video is read or written, so mocap users never
@@ -61,32 +74,36 @@ load it.
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import math
-import os
 import re
-import shutil
 import tempfile
 from pathlib import Path
 
 import numpy as np
 
-from ..errors import MimicError
+from ..errors import MimicError, warn
 from ..frames import FrameSet
+from ..params import OPTIONS, check_option
 from ..timeline import Timeline
-from .base import FormatAdapter, Source, atomic_output
-from .mp4 import reason, write_mp4
+from ..resources import require_memory
+from ..schema import ArraySpec, Cross, MetaSpec, Rule, Schema, number, one_of
+from .base import FormatAdapter, Source, atomic_output, no_progress, output_folder
+from .mp4 import reason, write_gif, write_mp4, write_webm
 
 __all__ = [
     "VideoAdapter", "VIDEO_SUFFIXES", "IMAGE_SUFFIXES", "FOLDER_FPS", "parse_size", "read_video_frames",
-    "read_image_folder", "frames_to_features", "compose_frames", "probe_video",
+    "read_image_folder", "frames_to_features", "compose_frames", "probe_video", "clip_record",
 ]
 
 VIDEO_SUFFIXES = (".mp4", ".avi", ".mpg", ".mpeg", ".mov", ".mkv", ".webm", ".gif")
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
 #: Frame rate of an image folder when no ``fps`` is given.
 FOLDER_FPS = 25.0
-#: Largest accepted frame side, pixels.
-MAX_SIDE = 8192
+#: Largest accepted frame side, pixels (the rule of ``--size`` in :data:`mimic.params.OPTIONS`).
+MAX_SIDE = int(OPTIONS["size"].high)
+#: Bytes held per frame pixel channel while reading: the uint8 frames plus their float32 features.
+READ_BYTES_PER_VALUE = 5
 _FEATURE_BLOCK = 256
 
 
@@ -105,31 +122,36 @@ def parse_size(size) -> tuple[int, int] | None:
             w, h = (int(v) for v in size)
         except (TypeError, ValueError):
             raise MimicError(f"size must be (width, height), got {size!r}") from None
-    if not (2 <= w <= MAX_SIDE and 2 <= h <= MAX_SIDE):
-        raise MimicError(f"frame size must be between 2 and {MAX_SIDE} pixels a side, got {w}x{h}")
+    lo = int(OPTIONS["size"].low)
+    if not (lo <= w <= MAX_SIDE and lo <= h <= MAX_SIDE):
+        raise MimicError(f"frame size must be between {lo} and {MAX_SIDE} pixels a side, got {w}x{h}")
     return w, h
 
 
 def _check_fps(fps) -> float | None:
-    if fps is None:
-        return None
-    fps = float(fps)
-    if not (fps > 0 and math.isfinite(fps)):
-        raise MimicError(f"fps must be positive, got {fps}")
-    return fps
+    return None if fps is None else check_option("fps", fps)
+
+
+def _require(n_frames: float, W: int, H: int, path: Path) -> None:
+    """Refuse a read whose frames would not fit in memory (before decoding anything)."""
+    require_memory(float(n_frames) * W * H * 3 * READ_BYTES_PER_VALUE,
+                   f"reading {path.name} as {int(n_frames)} frames of {W}x{H}", "give a smaller --size or a lower --fps")
 
 
 # -- reading ---------------------------------------------------------------------------
 class _Buffer:
     """Frames written in place into one preallocated uint8 array (grown only if needed)."""
 
-    def __init__(self, capacity: int, H: int, W: int):
+    def __init__(self, capacity: int, H: int, W: int, path: Path):
         self.a = np.empty((max(int(capacity), 1), H, W, 3), dtype=np.uint8)
         self.n = 0
+        self.path = path
 
     def slot(self) -> np.ndarray:
         if self.n == len(self.a):  # the container under-reported its length
-            grown = np.empty((len(self.a) * 3 // 2 + 16,) + self.a.shape[1:], dtype=np.uint8)
+            n = len(self.a) * 3 // 2 + 16
+            _require(n + len(self.a) / READ_BYTES_PER_VALUE, self.a.shape[2], self.a.shape[1], self.path)
+            grown = np.empty((n,) + self.a.shape[1:], dtype=np.uint8)
             grown[:self.n] = self.a[:self.n]
             self.a = grown
         self.n += 1
@@ -208,8 +230,12 @@ def read_video_frames(path, size=None, fps: float | None = None) -> tuple[np.nda
             est = n_declared + 2 if n_declared > 0 else 256
         else:
             src_dur = (n_declared / file_fps) if (n_declared and file_fps) else (duration or 0.0)
-            est = int(math.floor(src_dur * fps)) + 2 if src_dur else 256
-        buf = _Buffer(est, H, W)
+            est = int(math.floor(min(src_dur, 1e7) * fps)) + 2 if src_dur else 256
+        # a container's frame count is a claim: no more frames than 8 bytes of file each (the buffer grows,
+        # under the same memory check, if a file really holds more)
+        est = max(1, min(est, max(256, path.stat().st_size // 8)))
+        _require(est, W, H, path)
+        buf = _Buffer(est, H, W, path)
 
         def convert(frame) -> np.ndarray:
             return frame.reformat(width=W, height=H, format="rgb24", interpolation="AREA").to_ndarray()
@@ -296,12 +322,15 @@ def read_image_folder(path, size=None, fps: float | None = None) -> tuple[np.nda
     for i, f in enumerate(files):
         try:
             with Image.open(f) as im:
+                if max(im.size) > MAX_SIDE:          # before decoding: the header's size is all we trust
+                    raise MimicError(f"{f}: unsupported frame size {im.size[0]}x{im.size[1]}")
                 im = im.convert("RGB")
                 if buf is None:
                     W0, H0 = im.size
                     W, H = size if size is not None else (W0, H0)
                     if not (2 <= W <= MAX_SIDE and 2 <= H <= MAX_SIDE):
                         raise MimicError(f"{f}: unsupported frame size {W}x{H}")
+                    _require(len(files), W, H, path)
                     buf = np.empty((len(files), H, W, 3), dtype=np.uint8)
                 if im.size != (W, H):
                     if size is None:
@@ -391,37 +420,182 @@ def probe_video(path) -> dict:
         raise MimicError(f"{path}: not a readable video ({reason(exc)})") from None
 
 
-@contextlib.contextmanager
-def _frames_folder(target: Path | None):
-    """A temporary folder beside ``target``, renamed onto it by ``commit()``; removed on error."""
-    if target is None:
-        yield None, (lambda: None)
-        return
-    target = Path(target)
-    if target.exists() and (not target.is_dir() or any(target.iterdir())):
-        raise MimicError(f"{target}: the frames folder must be new or empty")
-    target.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.", dir=target.parent))
+# -- clip records ----------------------------------------------------------------------------
+_HASH_BLOCK = 1 << 22
 
-    def commit():
-        if target.exists():
-            target.rmdir()
-        os.replace(tmp, target)
 
-    try:
-        yield tmp, commit
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+def _file_sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for chunk in iter(lambda: fh.read(_HASH_BLOCK), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def _frames_sha256(frames) -> str:
+    h = hashlib.sha256()
+    for i in range(0, len(frames), 64):
+        h.update(np.ascontiguousarray(frames[i:i + 64]).data)
+    return h.hexdigest()
+
+
+def clip_record(path, kind: str, frames: np.ndarray, size=None, fps: float | None = None) -> dict:
+    """What a model file records of one input (``source_meta["clips"]`` items).
+
+    ``kind`` is ``"video"`` or ``"images"``; ``size`` and ``fps`` are the read
+    options (None: not given), which decoding the stored stream again repeats.
+    """
+    path = Path(path)
+    size = parse_size(size)
+    video = kind == "video"
+    return {"kind": kind, "file": path.name, "path": str(path.resolve()),
+            "bytes": path.stat().st_size if video else None, "sha256": _file_sha256(path) if video else None,
+            "read_width": size[0] if size else None, "read_height": size[1] if size else None,
+            "read_fps": _check_fps(fps), "frames": int(len(frames)), "frames_sha256": _frames_sha256(frames),
+            "stored": "encoded" if video else "frames"}
 
 
 # -- adapter ---------------------------------------------------------------------------------
+_SIDE = number(int, 2, MAX_SIDE)
+_COUNT = number(int, 0)
+
+_HEX64 = Rule("must be 64 hexadecimal digits",
+               lambda v, ctx: None if re.fullmatch(r"[0-9a-f]{64}", v) else "must be 64 hexadecimal digits",
+               lambda v, ctx: "z" * 64)
+_STORED = ("encoded", "frames", "reference", "reversed")
+#: One input of a video model (:func:`clip_record`); ``stored`` says where its frames are:
+#: ``encoded`` (its file's bytes, in ``source/encoded``), ``frames`` (``source/frames``),
+#: ``reference`` (read from ``path`` when the model loads) or ``reversed`` (clip ``reverse_of``'s
+#: frames played backwards: ``mimic fit --reverse``).
+CLIP = MetaSpec("", type=dict, closed=True, fields=(
+    MetaSpec("kind", type=str, rule=one_of("video", "images")),
+    MetaSpec("file", type=str), MetaSpec("path", type=str),
+    MetaSpec("bytes", number=_COUNT, nullable=True), MetaSpec("sha256", type=str, rule=_HEX64, nullable=True),
+    MetaSpec("read_width", number=_SIDE, nullable=True), MetaSpec("read_height", number=_SIDE, nullable=True),
+    MetaSpec("read_fps", number=number(float, 0, 1000.0, low_open=True), nullable=True),
+    MetaSpec("frames", number=number(int, 1)), MetaSpec("frames_sha256", type=str, rule=_HEX64),
+    MetaSpec("stored", type=str, rule=one_of(*_STORED)),
+    MetaSpec("reverse_of", number=_COUNT, nullable=True, optional=True),
+))
+
+
+def _stored_frames(clips) -> int:
+    return sum(c["frames"] for c in clips if c["stored"] == "frames")
+
+
+def _encoded_bytes(clips) -> int:
+    return sum(c["bytes"] or 0 for c in clips if c["stored"] == "encoded")
+
+
+def _clips_tile(ctx):
+    total = sum(c["frames"] for c in ctx.meta["clips"])
+    n = ctx.sizes["n_frames"]
+    return None if total == n else f"source_meta clips hold {total} frames but the model has {n}"
+
+
+def _clips_untile(ctx):
+    ctx.meta["clips"][0]["frames"] += 1
+
+
+def _stored_present(ctx):
+    clips = ctx.meta["clips"]
+    for key, need in (("frames", _stored_frames(clips)), ("encoded", _encoded_bytes(clips))):
+        if (key in ctx.arrays) != (need > 0):
+            return (f"source/{key} is stored but no clip is stored there" if key in ctx.arrays else
+                    f"the model file lacks the array 'source/{key}' (its clips are stored there)")
+    for i, c in enumerate(clips):
+        j = c.get("reverse_of")
+        if (c["stored"] == "reversed") != (j is not None):
+            return f"source_meta clip {i} is stored as {c['stored']} but reverse_of is {j}"
+        if j is not None:
+            if j >= i or clips[j].get("reverse_of") is not None or clips[j]["frames"] != c["frames"]:
+                return (f"source_meta clip {i} reverses clip {j}, which is not an earlier clip of as many frames "
+                        "played forwards")
+        elif c["stored"] != "frames" and (c["kind"] != "video" or c["bytes"] is None or c["sha256"] is None):
+            return f"source_meta clip {c['file'][:60]!r} is stored as {c['stored']} but records no file size and hash"
+    return None
+
+
+def _stored_absent(ctx):
+    ctx.arrays.pop("frames", None) if "frames" in ctx.arrays else ctx.arrays.pop("encoded", None)
+
+
+def _unchanged_bytes(clip: dict) -> bytes | None:
+    """The video file of ``clip`` if it is still the one that was read (size and SHA-256), else None."""
+    path = Path(clip["path"])
+    try:
+        if path.stat().st_size != clip["bytes"]:
+            return None
+        data = path.read_bytes()
+    except OSError:
+        return None
+    return data if hashlib.sha256(data).hexdigest() == clip["sha256"] else None
+
+
+def _read_size(clip: dict):
+    return (clip["read_width"], clip["read_height"]) if clip["read_width"] is not None else None
+
+
+def _decode_bytes(data: bytes, clip: dict) -> np.ndarray:
+    """Decode a stored video file with the options it was read with."""
+    with tempfile.TemporaryDirectory(prefix="mimic-") as d:
+        tmp = Path(d) / ("clip" + Path(clip["file"]).suffix.lower()[:8])
+        tmp.write_bytes(data)
+        return read_video_frames(tmp, size=_read_size(clip), fps=clip["read_fps"])[0]
+
+
+def _decode_reference(clip: dict, model_path: Path) -> np.ndarray:
+    """Decode a referenced video: at its recorded path, else beside the model file; refused if it changed."""
+    path = Path(clip["path"])
+    if not path.is_file():
+        beside = model_path.parent / clip["file"]
+        if not beside.is_file():
+            raise MimicError(f"{model_path.name}: its source video {clip['file'][:60]} is missing (not at "
+                             f"{str(path)[:120]} nor beside the model)")
+        path = beside
+    size = path.stat().st_size
+    if size != clip["bytes"] or _file_sha256(path) != clip["sha256"]:
+        raise MimicError(f"{model_path.name}: its source video {str(path)[:120]} has changed since the fit "
+                         f"({'size' if size != clip['bytes'] else 'SHA-256'} differs); fit it again")
+    return read_video_frames(path, size=_read_size(clip), fps=clip["read_fps"])[0]
+
+
+#: The video adapter's stored source (see the module docstring) and ``source_meta``, checked when a model
+#: loads, before anything is decoded.
+SOURCE_SCHEMA = Schema(
+    arrays=(ArraySpec("frames", "", "u", ("n_stored_frames", "height", "width", 3), high=255, optional=True),
+            ArraySpec("encoded", "", "u", ("n_encoded_bytes",), high=255, optional=True)),
+    meta=(
+        MetaSpec("kind", type=str, rule=one_of("video", "images")),
+        MetaSpec("file", type=str),
+        MetaSpec("width", number=_SIDE), MetaSpec("height", number=_SIDE),
+        MetaSpec("fps", number=number(float, 0, 1000.0, low_open=True)),
+        MetaSpec("auto_labels", type=str, nullable=True),
+        MetaSpec("features", type=str),
+        MetaSpec("source_width", number=number(int, 1)), MetaSpec("source_height", number=number(int, 1)),
+        MetaSpec("codec", type=str, optional=True),
+        MetaSpec("file_fps", number=number(float, 0, low_open=True), optional=True, nullable=True),
+        MetaSpec("decoded", number=_COUNT, optional=True),
+        MetaSpec("files", number=_COUNT, optional=True),
+        MetaSpec("lazy", type=bool, optional=True),
+        MetaSpec("clips", type=list, items=CLIP),
+    ),
+    sizes={"height": ("meta", "height", "value"), "width": ("meta", "width", "value"),
+           "n_stored_frames": ("meta", "clips", _stored_frames), "n_encoded_bytes": ("meta", "clips", _encoded_bytes)},
+    cross=(Cross("the clips tile the frames", ("clips", "n_frames"), _clips_tile, _clips_untile),
+           Cross("each clip's frames are where it says", ("clips", "frames", "encoded"), _stored_present,
+                 _stored_absent)),
+    prefix="source/", meta_name="source_meta",
+)
+
+
 class VideoAdapter(FormatAdapter):
     """Video files and image folders in, H.264 MP4 out (see the module docstring)."""
 
     name = "video"
     suffixes = VIDEO_SUFFIXES
-    output_suffixes = (".mp4",)
+    output_suffixes = (".mp4", ".webm", ".gif")
+    source_schema = SOURCE_SCHEMA
     #: Image folders are inputs of this adapter.
     reads_folders = True
 
@@ -454,7 +628,8 @@ class VideoAdapter(FormatAdapter):
             kind = "video"
         H, W = frames.shape[1:3]
         meta.update({"kind": kind, "file": path.name, "width": int(W), "height": int(H), "fps": float(out_fps),
-                     "auto_labels": auto_labels, "features": "RGB/255 float32, row-major (y, x, channel)"})
+                     "auto_labels": auto_labels, "features": "RGB/255 float32, row-major (y, x, channel)",
+                     "clips": [clip_record(path, kind, frames, size, fps)]})
         labels = names = None
         if auto_labels is not None:
             from ..inputs.quantise import auto_labels as quantise_labels
@@ -462,15 +637,116 @@ class VideoAdapter(FormatAdapter):
         return FrameSet.single_clip(frames_to_features(frames), float(out_fps), path.stem, self.name,
                                     {"frames": frames}, meta, labels=labels, label_names=names)
 
+    def render_bytes_per_frame(self, source: Source) -> float:
+        """Frames are composed and encoded one at a time: only the timeline grows with the output."""
+        return 256.0
+
+    def with_reversed_clips(self, fs: FrameSet) -> FrameSet:
+        """``fs`` followed by every clip played backwards (``<clip>~reversed``, labels reversed with the frames).
+
+        A time-lapse that only ever opens then also closes, so the model can go both ways (``mimic fit
+        --reverse``); the frames themselves are the original ones.
+        """
+        from ..frames import concat_clips
+
+        parts = [fs]
+        frames = fs.source["frames"]
+        records = fs.source_meta["clips"]
+        for i, (a, b, name) in enumerate(zip(fs.clip_starts, fs.clip_stops, fs.clip_names)):
+            a, b = int(a), int(b)
+            back = np.ascontiguousarray(frames[a:b][::-1])
+            record = {**records[i], "reverse_of": i, "frames_sha256": _frames_sha256(back)}
+            parts.append(FrameSet(features=fs.features[a:b][::-1], fps=fs.fps, clip_starts=[0], clip_stops=[b - a],
+                                  clip_names=[f"{name}~reversed"], labels=fs.labels[a:b][::-1],
+                                  label_names=list(fs.label_names), format=fs.format,
+                                  source={"frames": back}, source_meta={**fs.source_meta, "clips": [record]}))
+        return concat_clips(parts)
+
     def incompatibility(self, first: dict, other: dict) -> str | None:
         if (other["width"], other["height"]) != (first["width"], first["height"]):
             return (f"{first['file']} is {first['width']}x{first['height']} but {other['file']} is "
                     f"{other['width']}x{other['height']}; give --size to read them at one size")
         return None
 
-    def render(self, source: Source, timeline: Timeline, out: Path, frames_dir=None, crf: int = 18,
-               preset: str = "ultrafast", threads: int | None = None, **options) -> None:
-        """Write ``timeline`` as H.264 MP4 (and optionally PNG frames), atomically.
+    def pack_source(self, arrays: dict, meta: dict, reference: bool = False) -> tuple[dict, dict]:
+        """Each video clip as its file's bytes (or, with ``reference``, as nothing but its record); image
+        folders, and videos whose file changed since they were read, as their frames (module docstring)."""
+        clips = [dict(c) for c in meta["clips"]]
+        frames = arrays["frames"]
+        starts = np.concatenate([[0], np.cumsum([c["frames"] for c in clips])]).astype(np.int64)
+        if starts[-1] != len(frames):
+            raise MimicError(f"the video source holds {len(frames)} frames but its clips {int(starts[-1])}")
+        encoded, kept = [], []
+        for c, a, b in zip(clips, starts[:-1], starts[1:]):
+            if c.get("reverse_of") is not None:       # made from an earlier clip: nothing to store
+                c["stored"] = "reversed"
+                continue
+            data = None
+            if c["kind"] == "video":
+                data = _unchanged_bytes(c)
+                if data is None and (reference or isinstance(frames, LazyFrames)):
+                    raise MimicError(f"{c['path']}: the video changed or went away after it was read; "
+                                     "fit it again")
+            if data is not None and not reference and len(data) > (b - a) * int(np.prod(frames.shape[1:])):
+                data = None                      # read much smaller than it is coded: its frames are smaller
+            if data is None:
+                c["stored"] = "frames"
+                kept.append(np.asarray(frames[a:b]))
+            elif reference:
+                c["stored"] = "reference"
+            else:
+                c["stored"] = "encoded"
+                encoded.append(np.frombuffer(data, dtype=np.uint8))
+        stored = {}
+        if kept:
+            stored["frames"] = kept[0] if len(kept) == 1 else np.concatenate(kept)
+        if encoded:
+            stored["encoded"] = encoded[0] if len(encoded) == 1 else np.concatenate(encoded)
+        return stored, {**meta, "clips": clips}
+
+    def unpack_source(self, stored: dict, meta: dict, model_path: Path) -> dict:
+        """The uint8 frames of every clip, decoded again from the stored (or referenced) video files."""
+        clips = meta["clips"]
+        H, W, n = meta["height"], meta["width"], sum(c["frames"] for c in clips)
+        _require(n, W, H, model_path)
+        out = np.empty((n, H, W, 3), dtype=np.uint8)
+        at = kept = pos = 0
+        starts = np.concatenate([[0], np.cumsum([c["frames"] for c in clips])]).astype(np.int64)
+        for i, c in enumerate(clips):
+            k = c["frames"]
+            if c["stored"] == "reversed":            # an earlier clip, already in place (the schema checked)
+                j = int(starts[c["reverse_of"]])
+                out[at:at + k] = out[j:j + k][::-1]
+            elif c["stored"] == "frames":
+                out[at:at + k] = stored["frames"][kept:kept + k]
+                kept += k
+            else:
+                if c["stored"] == "encoded":
+                    data = stored["encoded"][pos:pos + c["bytes"]].tobytes()
+                    pos += c["bytes"]
+                    if hashlib.sha256(data).hexdigest() != c["sha256"]:
+                        raise MimicError(f"{model_path.name}: the stored video of clip {i} ({c['file'][:60]}) is "
+                                         "corrupt (SHA-256 differs)")
+                    frames = _decode_bytes(data, c)
+                else:
+                    frames = _decode_reference(c, model_path)
+                if len(frames) != k:
+                    raise MimicError(f"{model_path.name}: {c['file'][:60]} decodes to {len(frames)} frames, not the "
+                                     f"{k} the model was fitted on")
+                if frames.shape[1:3] != (H, W):
+                    raise MimicError(f"{model_path.name}: {c['file'][:60]} decodes to {frames.shape[2]}x"
+                                     f"{frames.shape[1]} frames, not {W}x{H}")
+                if _frames_sha256(frames) != c["frames_sha256"]:
+                    warn(f"{model_path.name}: {c['file'][:60]} decodes to slightly different pixels here than "
+                         "when the model was fitted (another FFmpeg build?); renders may differ in the last bits")
+                out[at:at + k] = frames
+                del frames
+            at += k
+        return {"frames": out}
+
+    def render(self, source: Source, timeline: Timeline, out: Path, frames_dir=None, crf: int | None = None,
+               preset: str = "ultrafast", threads: int | None = None, progress=None, **options) -> None:
+        """Write ``timeline`` as H.264 MP4, VP9 WebM or GIF (by ``out``'s suffix), and optionally PNG frames, atomically.
 
         Parameters
         ----------
@@ -478,12 +754,16 @@ class VideoAdapter(FormatAdapter):
             ``arrays["frames"]`` of shape (n, H, W, 3), uint8.
         timeline : Timeline
         out : Path
-            The ``.mp4`` to write.
+            The ``.mp4``, ``.webm`` or ``.gif`` to write (:mod:`mimic.formats.mp4`).
         frames_dir : Path or None
             Also write every output frame, full size, as
             ``frame_000000.png`` … into this new (or empty) folder.
-        crf, preset, threads
-            Encoder settings (see :func:`mimic.formats.mp4.write_mp4`).
+        crf : int or None
+            Quality: H.264 crf (default 18) or VP9 crf (default 32); not used for GIF.
+        preset, threads
+            Encoder settings (see :func:`mimic.formats.mp4.write_mp4`; ``preset`` is H.264's only).
+        progress : callable(stage, done=None, total=None) or None
+            Told the frames composed and encoded so far.
         """
         if options:
             raise MimicError(f"unknown video render option(s): {', '.join(sorted(options))}")
@@ -498,17 +778,117 @@ class VideoAdapter(FormatAdapter):
         p = timeline.pos
         if np.any(~np.isfinite(p)) or p.min() < -0.5 or p.max() > n - 0.5:
             raise MimicError("the timeline refers to frames the model does not have")
-        We, He = W - W % 2, H - H % 2
         out = Path(out)
-        with _frames_folder(frames_dir) as (png_dir, commit):
-            on_frame = None
-            if png_dir is not None:
+        suffix = out.suffix.lower()
+        if suffix not in self.output_suffixes:
+            raise MimicError(f"{out}: video renders to {', '.join(self.output_suffixes)}")
+        progress = progress or no_progress
+        stage = "rendering GIF frames" if suffix == ".gif" else f"rendering and encoding {suffix[1:].upper()}"
+        if suffix == ".gif":                     # any size; one palette for the clip
+            write = lambda tmp, fr, on_frame: write_gif(  # noqa: E731
+                tmp, fr, timeline.fps, W, H, on_frame=on_frame,
+                on_encoded=lambda k: progress("encoding GIF", k, len(timeline)))
+        elif suffix == ".webm":                  # yuv420p: even sizes, an odd last row / column is cropped
+            write = lambda tmp, fr, on_frame: write_webm(tmp, fr, timeline.fps, W - W % 2, H - H % 2,  # noqa: E731
+                                                         crf=32 if crf is None else crf, threads=threads,
+                                                         on_frame=on_frame)
+        else:
+            write = lambda tmp, fr, on_frame: write_mp4(tmp, fr, timeline.fps, W - W % 2, H - H % 2,  # noqa: E731
+                                                        crf=18 if crf is None else crf, preset=preset,
+                                                        threads=threads, on_frame=on_frame)
+        progress(stage)
+        with contextlib.ExitStack() as stack:
+            png_dir = None
+            if frames_dir is not None:          # a new folder, renamed into place with the mp4
                 from PIL import Image
 
-                def on_frame(i, img):
-                    Image.fromarray(img).save(png_dir / f"frame_{i:06d}.png", compress_level=1)
+                png_dir = stack.enter_context(output_folder(frames_dir))
 
-            with atomic_output(out) as tmp:
-                write_mp4(tmp, compose_frames(frames, timeline), timeline.fps, We, He, crf=crf, preset=preset,
-                           threads=threads, on_frame=on_frame)
-                commit()
+            def on_frame(i, img):
+                if png_dir is not None:
+                    Image.fromarray(img).save(png_dir / f"frame_{i:06d}.png", compress_level=1)
+                progress(stage, i + 1, len(timeline))
+
+            tmp = stack.enter_context(atomic_output(out))
+            write(tmp, compose_frames(frames, timeline), on_frame)
+
+
+# -- frames that stay on disk ----------------------------------------------------------------
+class VideoClip:
+    """One video file read with fixed options, decoded only when asked (picklable: a cluster's workers
+    decode their own clips).
+
+    ``np.asarray(clip)`` gives the analysis features of every frame (float32,
+    RGB/255, as :func:`frames_to_features`); :meth:`frames` the uint8 frames.
+    Decoding runs :func:`read_video_frames` with the same options as an eager
+    read, so the frames are the same bits.
+    """
+
+    def __init__(self, path, size=None, fps: float | None = None, n_frames: int | None = None):
+        self.path, self.size, self.fps, self.n_frames = str(path), parse_size(size), _check_fps(fps), n_frames
+
+    def frames(self) -> np.ndarray:
+        frames, _, _ = read_video_frames(self.path, size=self.size, fps=self.fps)
+        if self.n_frames is not None and len(frames) != self.n_frames:
+            raise MimicError(f"{self.path}: decodes to {len(frames)} frames now, {self.n_frames} when it was read")
+        return frames
+
+    def __array__(self, dtype=None, copy=None):
+        out = frames_to_features(self.frames())
+        return out if dtype is None else out.astype(dtype, copy=False)
+
+
+class LazyFrames:
+    """The uint8 frames of several :class:`VideoClip` s as one indexable (n, H, W, 3) sequence.
+
+    A frame's clip is decoded when first needed; the last ``keep`` clips
+    stay decoded (rendering a timeline touches a few clips at a time).
+    """
+
+    dtype = np.dtype(np.uint8)
+    ndim = 4
+
+    def __init__(self, clips: list[VideoClip], height: int, width: int, keep: int = 2):
+        self.clips = list(clips)
+        self.starts = np.concatenate([[0], np.cumsum([c.n_frames for c in self.clips])]).astype(np.int64)
+        self.shape = (int(self.starts[-1]), int(height), int(width), 3)
+        self.keep = int(keep)
+        self._cache: dict[int, np.ndarray] = {}
+
+    def __len__(self) -> int:
+        return self.shape[0]
+
+    def __getitem__(self, i):
+        i = int(i)
+        if not 0 <= i < len(self):
+            raise IndexError(i)
+        c = int(np.searchsorted(self.starts, i, side="right") - 1)
+        if c not in self._cache:
+            while len(self._cache) >= self.keep:
+                self._cache.pop(next(iter(self._cache)))
+            self._cache[c] = self.clips[c].frames()
+        return self._cache[c][i - self.starts[c]]
+
+
+def read_video_lazily(path, size=None, fps: float | None = None) -> FrameSet:
+    """A video file as a single-clip FrameSet whose frames stay in the file.
+
+    The file is decoded once to count its frames (and check it); the
+    features are a one-block :class:`~mimic.ops.parallel.RowBlocks` of a
+    :class:`VideoClip` and the source payload a :class:`LazyFrames`, so
+    neither holds the frames.  For fits over more video than fits in memory
+    (docs/scale.md).
+    """
+    from ..ops.parallel import RowBlocks
+
+    path = Path(path)
+    frames, out_fps, meta = read_video_frames(path, size=size, fps=fps)
+    n, H, W = frames.shape[:3]
+    record = clip_record(path, "video", frames, size, fps)
+    del frames
+    clip = VideoClip(path, size=size, fps=fps, n_frames=n)
+    meta.update({"kind": "video", "file": path.name, "width": int(W), "height": int(H), "fps": float(out_fps),
+                 "auto_labels": None, "features": "RGB/255 float32, row-major (y, x, channel)", "lazy": True,
+                 "clips": [record]})
+    return FrameSet.single_clip(RowBlocks([clip], [n], H * W * 3), float(out_fps), path.stem, "video",
+                                {"frames": LazyFrames([clip], H, W)}, meta)

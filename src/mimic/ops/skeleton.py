@@ -69,6 +69,9 @@ class Skeleton:
             raise MimicError("inconsistent skeleton description")
         if len(self.end_parents) != self.end_offsets.shape[0]:
             raise MimicError("inconsistent skeleton description (end sites)")
+        why = self._problem()
+        if why:
+            raise MimicError(f"inconsistent skeleton description: {why}")
         starts, c = [], 0
         epad = np.empty((J, 3), dtype=np.int64)
         ppad = np.empty((J, 3), dtype=np.int64)
@@ -98,9 +101,35 @@ class Skeleton:
         self.n_rot = [int(np.sum(epad[j] >= 0)) for j in range(J)]
         self.full_orders = orders
 
+    def _problem(self) -> str | None:
+        """What makes the hierarchy unusable (None: nothing): parents, names, channels, offsets."""
+        par = np.asarray(self.parents, dtype=np.int64)
+        if par[0] != -1:
+            return "the first joint must be the root (parent -1)"
+        bad = np.flatnonzero((par[1:] < 0) | (par[1:] >= np.arange(1, len(par)))) + 1
+        if bad.size:
+            return f"joint {int(bad[0])} has parent {int(par[bad[0]])}, which is not an earlier joint"
+        if len(set(self.names)) != len(self.names):
+            seen = set()
+            dup = next(n for n in self.names if n in seen or seen.add(n))
+            return f"the joint name {str(dup)[:40]!r} is used twice"
+        if not all(isinstance(n, str) and n for n in self.names):
+            return "joint names must be non-empty strings"
+        for j, ch in enumerate(self.channels):
+            low = [str(c).lower() for c in ch]
+            if len(low) > 6 or len(set(low)) != len(low) or any(c not in CHANNEL_KINDS for c in low):
+                return f"joint {j} has invalid channels {' '.join(map(str, ch))[:60]!r}"
+        ep = np.asarray(self.end_parents, dtype=np.int64)
+        if ep.size and (ep.min() < 0 or ep.max() >= len(par)):
+            return "an End Site belongs to no joint"
+        if not (np.all(np.isfinite(self.offsets)) and np.all(np.isfinite(self.end_offsets))):
+            return "offsets must be finite numbers"
+        return None
+
     # -- layout helpers
     @property
     def n_joints(self) -> int:
+        """Number of joints (End Sites not counted)."""
         return len(self.names)
 
     def rotation_order(self, j: int) -> str:
@@ -136,6 +165,7 @@ class Skeleton:
 
     # -- JSON-able form
     def to_meta(self) -> dict:
+        """The skeleton as a JSON-able dict (stored in model files)."""
         return {
             "names": list(self.names),
             "parents": list(self.parents),
@@ -146,6 +176,7 @@ class Skeleton:
 
     @classmethod
     def from_meta(cls, d: dict) -> "Skeleton":
+        """A skeleton from :meth:`to_meta`'s dict (MimicError if it is damaged)."""
         try:
             ends = d.get("end_sites", [])
             return cls(names=list(d["names"]), parents=list(d["parents"]), offsets=np.array(d["offsets"], dtype=np.float64),

@@ -40,8 +40,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import MimicError
-from ..inputs.live import AudioSymboliser, GestureSymboliser, ModelInputs, PointerSymboliser
+from ..errors import MimicError, terminate_raises
+from ..inputs.live import AudioSymboliser, GestureSymboliser, ModelInputs, PointerSymboliser, ScrubSymboliser
 from ..stream import ViewStream
 from . import messages as M
 from .views import view_for
@@ -137,7 +137,8 @@ class Session:
         vs, inp = self.vs, self.inputs
         return M.Hello(protocol=M.PROTOCOL_VERSION, session=self.sid, view=vs.view.kind, fps=float(self.model.fps_),
                        rate=float(vs.rate), labels=inp.names, requestable=inp.requestable, sectors=inp.sectors,
-                       audio=inp.codebook is not None, setup=vs.view.setup(), limits=M.limits())
+                       audio=inp.codebook is not None, setup=vs.view.setup(), limits=M.limits(),
+                       inputs=inp.describe())
 
     def status(self) -> M.Status:
         st = self.vs.stream
@@ -242,12 +243,13 @@ class Session:
         self._request(msg.label, msg.source, now)
 
     def on_pointer(self, msg: M.Pointer, now: float) -> None:
-        if self.inputs.sectors == 0:
+        if self.inputs.pointer is None:
             raise M.ProtocolError("no_sectors", "this model has no sector labels (fit it with --auto-labels sector:N)",
                                   "pointer")
         if self.pointer is None:
-            self.pointer = PointerSymboliser(self.inputs)
-        self._symbol("sector", self.pointer.update(msg.x, msg.y, msg.width, msg.height), "pointer", now)
+            self.pointer = (PointerSymboliser if self.inputs.pointer == "sectors" else ScrubSymboliser)(self.inputs)
+        kind = "sector" if self.inputs.pointer == "sectors" else "scrub"
+        self._symbol(kind, self.pointer.update(msg.x, msg.y, msg.width, msg.height), "pointer", now)
 
     def on_camera(self, msg: M.Camera, now: float) -> None:
         if len(msg.payload) != msg.width * msg.height:
@@ -358,21 +360,30 @@ class ViewerServer:
             pl.tables(-1 if name is None else self.inputs.label_id(name))
         self.sessions: dict[str, Session] = {}
         self._n_sessions = 0
-        self._tmp = Path(tempfile.mkdtemp(prefix="mimic-viewer-"))
+        self._tmp: Path | None = None          # made by the first recording, removed by close()
+        self._tmp_lock = threading.Lock()
         self._downloads: dict[str, Path] = {}
         self.app = self._build_app()
 
     def close(self) -> None:
-        shutil.rmtree(self._tmp, ignore_errors=True)
+        """Remove the folder of rendered recordings (if any was made)."""
+        with self._tmp_lock:
+            if self._tmp is not None:
+                shutil.rmtree(self._tmp, ignore_errors=True)
+                self._tmp = None
 
     # -- recordings
     def render_download(self, tl) -> tuple[str, str]:
+        """Render a recorded timeline in the model's format; returns its download URL and file name."""
         from ..formats import adapter_for_name
 
         ad = adapter_for_name(self.model.format_)
         suffix = ad.output_suffixes[0]
         token = secrets.token_urlsafe(12)
         name = f"mimic-recording-{time.strftime('%Y%m%d-%H%M%S')}{suffix}"
+        with self._tmp_lock:                   # recordings render in worker threads
+            if self._tmp is None:
+                self._tmp = Path(tempfile.mkdtemp(prefix="mimic-viewer-"))
         path = self._tmp / token / name
         path.parent.mkdir(parents=True)
         self.model.render(tl, path)
@@ -494,7 +505,7 @@ def bind_socket(host: str, port: int, allow_remote: bool = False) -> socket.sock
 
 
 def serve(model, host: str = "127.0.0.1", port: int = 8765, open_browser: bool = True, allow_remote: bool = False,
-          ready=None, **options) -> None:
+          ready=None, verbose: bool = False, **options) -> None:
     """Run the viewer until interrupted.
 
     Parameters
@@ -505,6 +516,7 @@ def serve(model, host: str = "127.0.0.1", port: int = 8765, open_browser: bool =
     allow_remote : permit a non-loopback ``host``
     ready : callable(url) or None
         Called once the server listens (default: print the URL).
+    verbose : log every request (uvicorn's ``info`` log on stderr) instead of warnings only
     **options : :class:`ServerOptions` fields
     """
     import uvicorn
@@ -513,8 +525,13 @@ def serve(model, host: str = "127.0.0.1", port: int = 8765, open_browser: bool =
     real_port = sock.getsockname()[1]
     shown = host if ":" not in host.strip("[]") else f"[{host.strip('[]')}]"
     url = f"http://{shown}:{real_port}/"
-    vs = ViewerServer(model, ServerOptions(allow_remote=allow_remote, **options))
-    config = uvicorn.Config(vs.app, log_level="warning", ws_max_size=1 << 20, ws_ping_interval=20.0,
+    try:
+        vs = ViewerServer(model, ServerOptions(allow_remote=allow_remote, **options))
+    except BaseException:
+        sock.close()
+        raise
+    config = uvicorn.Config(vs.app, log_level="info" if verbose else "warning", ws_max_size=1 << 20,
+                            ws_ping_interval=20.0,
                             lifespan="off")
     server = uvicorn.Server(config)
 
@@ -528,8 +545,11 @@ def serve(model, host: str = "127.0.0.1", port: int = 8765, open_browser: bool =
                     webbrowser.open(url)
 
     threading.Thread(target=announce, daemon=True).start()
+    # uvicorn stops on SIGINT and SIGTERM, then re-raises the signal: with terminate_raises() both
+    # arrive here as exceptions, so the session folder (recordings) is removed either way
     try:
-        server.run(sockets=[sock])
+        with terminate_raises():
+            server.run(sockets=[sock])
     finally:
         sock.close()
         vs.close()

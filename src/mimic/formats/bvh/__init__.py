@@ -12,10 +12,15 @@ feet), ``file`` and ``features``.
 """
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
+import numpy as np
+
+from ...errors import MimicError
 from ...frames import FrameSet
 from ...ops.skeleton import Skeleton, forward_kinematics, up_matrix
+from ...schema import UNIT_NORM, ArraySpec, MetaSpec, Rule, Schema, number, one_of
 from ...timeline import Timeline
 from ..base import FormatAdapter, Source, resample_indices
 from .features import analyse, floor_of
@@ -31,14 +36,57 @@ __all__ = [
 ]
 
 
+def _skeleton_problem(v, ctx) -> str | None:
+    try:
+        Skeleton.from_meta(v)
+    except MimicError as exc:
+        return f"is not a usable skeleton ({str(exc).split(': ', 1)[-1]})"
+    return None
+
+
+def _break_skeleton(v, ctx) -> dict:
+    return {**v, "parents": [0] + list(v["parents"][1:])}
+
+
+SKELETON = Rule("a usable hierarchy", _skeleton_problem, _break_skeleton)
+_length = number(float)
+
+#: The BVH adapter's source payload (see :mod:`.features`) and ``source_meta``, checked when a model loads.
+SOURCE_SCHEMA = Schema(
+    arrays=(
+        ArraySpec("channels", "", "f", ("n_frames", "n_channels")),
+        ArraySpec("quats", "", "f", ("n_frames", "n_joints", 4), rule=UNIT_NORM),
+        ArraySpec("heading", "", "f", ("n_frames",)),
+        ArraySpec("root_pos", "", "f", ("n_frames", 3)),
+        ArraySpec("root_step", "", "f", ("n_frames", 3)),
+    ),
+    meta=(
+        MetaSpec("skeleton", type=dict, rule=SKELETON),
+        MetaSpec("frame_time", number=number(float, 0.001, 1.0)),
+        MetaSpec("file_frame_time", number=number(float, 0.001, 1.0)),
+        MetaSpec("up", type=str, rule=one_of("y", "z")),
+        MetaSpec("file", type=str),
+        MetaSpec("features", type=dict, fields=tuple(
+            [MetaSpec(k, type=list) for k in ("positions", "root_velocity", "yaw_rate")]
+            + [MetaSpec(k, number=number(float, 0)) for k in ("tau_s", "velocity_scale", "yaw_rate_scale",
+                                                               "rest_radius")])),
+    ),
+    sizes={"n_channels": ("meta", "skeleton", lambda v: Skeleton.from_meta(v).n_channels),
+           "n_joints": ("meta", "skeleton", lambda v: len(v["names"]))},
+    prefix="source/", meta_name="source_meta",
+)
+
+
 class BVHAdapter(FormatAdapter):
     """Biovision hierarchy files (``.bvh``)."""
 
     name = "bvh"
     suffixes = (".bvh",)
-    output_suffixes = (".bvh",)
+    output_suffixes = (".bvh", ".glb", ".gltf")      # glTF 2.0: mimic.formats.gltf
+    source_schema = SOURCE_SCHEMA
 
-    def read(self, path: Path, fps: float | None = None, up: str = "auto", feet=None, **options) -> FrameSet:
+    def read(self, path: Path, fps: float | None = None, up: str = "auto", feet=None, mirror: bool = False,
+             **options) -> FrameSet:
         """Read one BVH file into a single-clip FrameSet.
 
         ``up`` is the file's up axis (``"auto"``: found from the data, see
@@ -49,6 +97,10 @@ class BVHAdapter(FormatAdapter):
         takes every k-th frame; otherwise each frame of the new timeline
         ``k/fps`` (up to the file's duration) takes the nearest source frame.
         No interpolation.
+
+        With ``mirror`` the frame set has a second clip, ``<stem>~mirrored``: the
+        left-right mirror image of the motion on the same skeleton
+        (:func:`mimic.ops.mirror.mirror_channels`), labelled like the first.
         """
         path = Path(path)
         skel, ch, ft = read_bvh(path)
@@ -66,8 +118,19 @@ class BVHAdapter(FormatAdapter):
                 "up": rig.up, "rig": rig.to_meta(), "file": path.name, "features": layout,
                 "contacts": {"per_file": [{"file": path.name, **thresholds}]}}
         floor_of(meta)
-        return FrameSet.single_clip(feats, out_fps, path.stem, self.name, arrays, meta, speed=speed,
-                                    contacts=contacts, contact_names=[skel.names[j] for j in rig.contact_joints])
+        cnames = [skel.names[j] for j in rig.contact_joints]
+        fs = FrameSet.single_clip(feats, out_fps, path.stem, self.name, arrays, meta, speed=speed,
+                                  contacts=contacts, contact_names=cnames)
+        if not mirror:
+            return fs
+        from ...frames import concat_clips
+        from ...ops.mirror import mirror_channels
+
+        mf, ma, ms, _, mcontacts, _ = analyse(skel, mirror_channels(skel, ch, rig.up), out_fps, rig)
+        mirrored = FrameSet.single_clip(mf, out_fps, f"{path.stem}~mirrored", self.name, ma, meta, speed=ms,
+                                        labels=np.zeros(len(mf), dtype=np.int32), label_names=[path.stem],
+                                        contacts=mcontacts, contact_names=cnames)
+        return concat_clips([fs, mirrored])
 
     def combine(self, parts: list[FrameSet]) -> list[FrameSet]:
         """One skeleton layout (refused otherwise), one rest skeleton (converted, warned) and one rig reading
@@ -75,6 +138,7 @@ class BVHAdapter(FormatAdapter):
         return combine(parts)
 
     def describe(self, source_meta: dict) -> dict:
+        """The rig as ``mimic info`` shows it: travel joint, static joints above it, up axis, feet, body height."""
         rig = source_meta.get("rig")
         if not rig:
             return {}
@@ -83,14 +147,36 @@ class BVHAdapter(FormatAdapter):
                 "static_joints_above": [sk.names[j] for j in Rig.from_meta(sk, rig).ancestors],
                 "up_axis": rig["up"], "feet": list(rig["feet"]), "body_height": round(rig["body_height"], 6)}
 
+    def label_frames(self, fs: FrameSet, spec: str) -> FrameSet:
+        """Label every frame by turn rate and/or root speed (``heading:N``, ``speed:N``; :mod:`mimic.inputs.steering`).
+
+        The thresholds come from all clips together; they and the class names are kept in
+        ``source_meta["steering"]``.
+        """
+        from ...inputs.steering import steering_labels
+
+        labels, names, info = steering_labels(fs.source["heading"], fs.speed, fs.fps, fs.clip_starts,
+                                              fs.clip_stops, spec)
+        return dataclasses.replace(fs, labels=labels, label_names=names,
+                                   source_meta={**fs.source_meta, "steering": info})
+
     def incompatibility(self, first: dict, other: dict) -> str | None:
         why = layout_difference(Skeleton.from_meta(first["skeleton"]), Skeleton.from_meta(other["skeleton"]))
         if why:
             return f"{first['file']} and {other['file']} have different skeletons ({why}); all inputs must share one"
         return None
 
-    def render(self, source: Source, timeline: Timeline, out: Path, **options) -> None:
-        ch = render_channels(source, timeline, transition=options.get("transition"))
+    def render(self, source: Source, timeline: Timeline, out: Path, progress=None, **options) -> None:
+        ch = render_channels(source, timeline, transition=options.get("transition"), progress=progress)
         skel = Skeleton.from_meta(source.meta["skeleton"])
-        write_bvh(out, skel, ch, frame_time_for(timeline.fps))
+        if Path(out).suffix.lower() in (".glb", ".gltf"):
+            from ..gltf import write_gltf
+
+            names = timeline.label_names
+            track = lambda ids: [names[i] if 0 <= i < len(names) else None for i in ids.tolist()]  # noqa: E731
+            write_gltf(out, skel, ch, timeline.fps, source.meta.get("up", "y"),
+                       extras={"labels": track(timeline.label), "commands": track(timeline.command)},
+                       progress=progress)
+            return
+        write_bvh(out, skel, ch, frame_time_for(timeline.fps), progress=progress)
 

@@ -94,6 +94,7 @@ class LegState:
     last_foot: np.ndarray | None = None       # the foot's output world rotation (3, 3)
 
     def copy(self) -> "LegState":
+        """An independent copy (its arrays copied)."""
         c = lambda x: None if x is None else np.array(x, dtype=np.float64, copy=True)   # noqa: E731
         return LegState(self.pivot, c(self.lock_ankle), c(self.lock_toe), c(self.lock_rot), c(self.pos_release),
                         self.release_k, c(self.rot_release), self.rot_release_k, self.given_up, self.rolled,

@@ -49,7 +49,7 @@ from ...ops import rotations as rot
 from ...ops.inertialize import h0, h1
 from ...params import PARAMS
 from ...timeline import Timeline
-from ..base import Source, stream_rates_of, timeline_streams
+from ..base import Source, no_progress, stream_rates_of, timeline_streams
 from .feet import knee_hinge, leg_states_at, lock_feet
 from .rig import Rig
 
@@ -163,9 +163,13 @@ class BVHRenderer:
         return rate[:, None] * self.step[np.where(fr > 1e-9, hi, lo)]
 
     # -- rendering -------------------------------------------------------------------
-    def render(self, timeline: Timeline, state: RenderState | None = None, with_states: bool = False):
-        """Channel values (T, C); with ``with_states`` also the :class:`RenderState` after every frame."""
+    def render(self, timeline: Timeline, state: RenderState | None = None, with_states: bool = False,
+               progress=None):
+        """Channel values (T, C); with ``with_states`` also the :class:`RenderState` after every frame
+        (``progress`` as :func:`render_channels`')."""
         skel, rig = self.skel, self.rig
+        progress = progress or no_progress
+        progress("rendering frames")
         tj = rig.travel
         lo, hi, fr, plo, phi, pfr, w, has_prev = timeline_streams(timeline, self.n_src)
         T = len(timeline)
@@ -246,8 +250,12 @@ class BVHRenderer:
             eff[:, self.pose_cols] = V[rows, 1:]
             out[rows] = rig.file_values(eff, out[rows])
         others = [k for k, j in enumerate(self.joints) if j != tj]
+        progress("rendering frames", 0, rows.size)
         if others and rows.size:
-            self._write_rotations(out, lo, rows, q, np.array(others, dtype=np.int64))
+            self._write_rotations(out, lo, rows, q, np.array(others, dtype=np.int64),
+                                  on_rows=lambda done: progress("rendering frames", done, rows.size))
+        else:
+            progress("rendering frames", rows.size, rows.size)
         aff = f | has_prev
         per_leg, pelvis = [], [None] * T
         if self.feet:
@@ -384,16 +392,18 @@ class BVHRenderer:
         G, P = self._anc_cache
         return G[lo], P[lo]
 
-    def _write_rotations(self, out, lo, rows, q, ks, chunk: int = 2048) -> None:
-        """Euler channels of joints ``self.joints[ks]`` on output ``rows`` from their quaternions ``q`` (one row each)."""
+    def _write_rotations(self, out, lo, rows, q, ks, chunk: int = 1024, on_rows=None) -> None:
+        """Euler channels of joints ``self.joints[ks]`` on output ``rows`` from their quaternions ``q`` (one row
+        each), in chunks of ``chunk`` rows (``on_rows(done)`` after each)."""
         skel = self.skel
         ext = np.concatenate([self.ch, np.zeros((self.n_src, 1))], axis=1)
         joints = self.joints[ks]
-        for order, g in skel.order_groups(joints).items():
-            jj = joints[g]
-            cols = skel.rot_columns[jj]                     # (Jg, 3), C = padding
-            for r0 in range(0, rows.size, chunk):
-                r = rows[r0:r0 + chunk]
+        groups = list(skel.order_groups(joints).items())
+        for r0 in range(0, rows.size, chunk):
+            r = rows[r0:r0 + chunk]
+            for order, g in groups:
+                jj = joints[g]
+                cols = skel.rot_columns[jj]                     # (Jg, 3), C = padding
                 qq = q[r0:r0 + chunk][:, ks[g]]
                 e = list(rot.Q2E_parts(qq, order))
                 ref = [ext[lo[r][:, None], cols[None, :, k]] for k in range(3)]
@@ -402,6 +412,8 @@ class BVHRenderer:
                     have = np.flatnonzero(np.array([skel.n_rot[j] > k for j in jj]))
                     if have.size:
                         out[r[:, None], cols[None, have, k]] = E[k][:, have]
+            if on_rows is not None:
+                on_rows(min(r0 + chunk, rows.size))
 
 
 def _rates(p: np.ndarray, before: float | None) -> np.ndarray:
@@ -439,10 +451,12 @@ def _closest_parts(e, ref):
 
 
 def render_channels(source: Source, timeline: Timeline, *, transition: str | None = None,
-                    state: RenderState | None = None, feet: bool = True) -> np.ndarray:
+                    state: RenderState | None = None, feet: bool = True, progress=None) -> np.ndarray:
     """Channel values (T, C) of a timeline rendered from a BVH source (no I/O); see the module docstring.
 
     ``transition`` overrides the source's (``"inertialize"`` or ``"crossfade"``); ``state`` continues a
     previous rendering (:class:`BVHRenderer`); ``feet=False`` leaves planted feet unlocked (:mod:`.feet`).
+    ``progress(stage, done=None, total=None)``, if given, is told "rendering frames" and how many of the
+    interpolated or blended frames have their rotations (it changes nothing that is computed).
     """
-    return BVHRenderer(source, transition, feet).render(timeline, state)
+    return BVHRenderer(source, transition, feet).render(timeline, state, progress=progress)

@@ -176,6 +176,7 @@ class Rig:
 
     # -- JSON
     def to_meta(self) -> dict:
+        """The rig as JSON-able metadata (``source_meta["rig"]`` of a model; :meth:`from_meta` reads it)."""
         return {"travel_joint": self.skeleton.names[self.travel], "travel": int(self.travel), "up": self.up,
                 "forward": [float(v) for v in self.forward], "local_up": [float(v) for v in self.local_up],
                 "absolute_positions": [int(j) for j in self.absolute],
@@ -196,6 +197,7 @@ class Rig:
 
     @classmethod
     def from_meta(cls, skeleton: Skeleton, d: dict) -> "Rig":
+        """The rig stored by :meth:`to_meta`, on ``skeleton``."""
         try:
             return cls(skeleton=skeleton, travel=int(d["travel"]), up=str(d["up"]),
                        forward=[float(v) for v in d["forward"]], local_up=[float(v) for v in d["local_up"]],

@@ -1,0 +1,203 @@
+"""Scale-out on a Dask cluster (``pip install "mimic-motion[dask]"``).
+
+``MotionModel.fit(frames, client=...)`` and ``mimic fit ... --dask ADDRESS|local[:N]``
+run the fit's independent tasks on the cluster's workers: the PCA's partial
+sums and projections per row block, FasterPAM per candidate Nc, the
+assignment of row blocks to medoids, the waypoints per cluster and the pose
+PDF per group of cut points.  The cut-point graph, the Markov matrix and the
+planner tables are global and small, so they are built on the client.
+
+:class:`DaskMapper` is the cluster's mapper (the interface of
+:mod:`mimic.ops.parallel`): large shared arrays are sent to each worker once
+(``scatter(..., broadcast=True)``), tasks are module-level functions mapped
+over lists, and results come back in order.  Every task computes exactly
+what it computes in a serial fit, on the same blocks, and the client
+combines the results in the same order, so a fit on a cluster gives the same
+model as a serial fit with the same seed (tests/test_distributed.py).
+
+:func:`read_inputs` lets the workers read their own files (shared storage):
+the frames' features stay on the workers as row blocks; the client receives
+only what the model keeps (labels, clip layout, the source payload).  See
+docs/scale.md.
+"""
+from __future__ import annotations
+
+import re
+
+import numpy as np
+
+from .errors import MimicError
+from .ops.parallel import BLOCK_ROWS, RowBlocks
+
+__all__ = ["DaskMapper", "connect", "close", "read_inputs"]
+
+
+def _distributed():
+    try:
+        import distributed
+    except ImportError:
+        raise MimicError("scale-out needs dask.distributed: pip install \"mimic-motion[dask]\"") from None
+    return distributed
+
+
+def connect(spec: str):
+    """A Dask client for ``local``, ``local:N`` (a LocalCluster of N single-threaded workers) or a
+    scheduler address (``tcp://host:8786``)."""
+    distributed = _distributed()
+    s = str(spec).strip()
+    m = re.fullmatch(r"local(?::(\d+))?", s)
+    if m:
+        from .ops.parallel import default_jobs
+
+        n = int(m.group(1)) if m.group(1) else default_jobs()
+        if not 1 <= n <= 256:
+            raise MimicError(f"--dask local:N needs 1 <= N <= 256, got {n}")
+        # one thread per worker process: the tasks' BLAS is single-threaded too.  The workers' default
+        # MALLOC_TRIM_THRESHOLD_ made cKDTree-style small allocations slower; glibc's default is kept.
+        cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                           dashboard_address=None, silence_logs=40,
+                                           env={"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
+                                                "MKL_NUM_THREADS": "1"})
+        return distributed.Client(cluster)
+    if not re.fullmatch(r"(tcp|tls|inproc|ucx)://\S+", s):
+        raise MimicError(f"--dask must be local, local:N or a scheduler address like tcp://host:8786, got {spec!r}")
+    try:
+        return distributed.Client(s, timeout="20s")
+    except (OSError, TimeoutError) as exc:
+        raise MimicError(f"cannot reach the Dask scheduler at {s}: {exc}") from None
+
+
+def close(client) -> None:
+    """Close a client and, for a ``local`` cluster :func:`connect` started, the cluster too."""
+    cluster = getattr(client, "cluster", None)
+    client.close()
+    if cluster is not None:
+        cluster.close()
+
+
+class DaskMapper:
+    """The mapper of :mod:`mimic.ops.parallel` on a Dask cluster.
+
+    ``traffic`` counts the bytes the client sends (shared arrays once per
+    worker, task arguments) and receives (task results), by
+    ``dask.sizeof``: what moves over the network besides the workers' own
+    reads of their files.  ``on_task``: as :class:`~mimic.ops.parallel.LocalMapper`'s.
+    """
+
+    def __init__(self, client, on_task=None):
+        self.client = client
+        self.traffic = {"sent": 0, "received": 0}
+        #: None or ``callable(done, total)``, told as each task of :meth:`map` completes
+        self.on_task = on_task
+
+    def _size(self, x) -> int:
+        from dask.sizeof import sizeof
+
+        return 0 if type(x).__name__ == "Future" else int(sizeof(x))
+
+    def share(self, x):
+        """``x`` sent to every worker once (a future the tasks receive in its place)."""
+        self.traffic["sent"] += self._size(x) * max(1, len(self.client.scheduler_info()["workers"]))
+        return self.client.scatter(x, broadcast=True, hash=False)
+
+    def gather(self, x):
+        """The value of a future (or of a list of futures), fetched from the workers."""
+        return self.client.gather(x)
+
+    def blocks_of(self, X, starts=None) -> RowBlocks:
+        """Frames as row blocks held by the workers (an array is split and scattered; RowBlocks pass as they are)."""
+        if isinstance(X, RowBlocks):
+            return X
+        local = RowBlocks.of(np.asarray(X), starts=starts)
+        self.traffic["sent"] += sum(b.nbytes for b in local.blocks)
+        futures = self.client.scatter(local.blocks, hash=False)
+        return RowBlocks(futures, local.rows, local.n_features)
+
+    def map(self, fn, items, **shared) -> list:
+        """``[fn(item, **shared) for item in items]`` as tasks on the workers, results in order."""
+        items = list(items)
+        if not items:
+            return []
+        self.traffic["sent"] += sum(self._size(it) for it in items)
+        # arrays given to every task go to each worker once, not once per task
+        shared = {k: (self.share(v) if isinstance(v, np.ndarray) and v.nbytes > 64 << 10 else v)
+                  for k, v in shared.items()}
+        futures = self.client.map(fn, items, pure=False, **shared)
+        if self.on_task is not None:
+            from distributed import as_completed
+
+            self.on_task(0, len(futures))
+            for done, _ in enumerate(as_completed(futures), 1):
+                self.on_task(done, len(futures))
+        out = self.client.gather(futures)
+        self.traffic["received"] += sum(self._size(r) for r in out)
+        return out
+
+
+# --------------------------------------------------------------------------- reading on the workers
+
+def _read_task(path: str, options: dict):
+    """Read one input on a worker: its frame set, with the features split off as row blocks."""
+    from .formats.registry import adapter_for_path
+
+    fs = adapter_for_path(path).read(path, **options)
+    blocks = RowBlocks.of(fs.features, starts=fs.clip_starts)
+    return fs, blocks.blocks
+
+
+def _strip_features(part):
+    fs, _ = part
+    return fs.without_features()
+
+
+def _nth_block(part, k: int):
+    return part[1][k]
+
+
+def read_inputs(paths, client, fps: float | None = None, labels_csv=None, **options):
+    """:func:`mimic.formats.read_inputs` with every file read by a worker (the files must be on
+    storage the workers share).  The features stay on the workers as row blocks of at most
+    :data:`~mimic.ops.parallel.BLOCK_ROWS` rows; the returned FrameSet holds them as
+    :class:`~mimic.ops.parallel.RowBlocks` of futures.
+    """
+    from pathlib import Path
+
+    from .formats.labels import apply_label_ranges, read_label_ranges
+    from .formats.registry import adapter_for_path
+    from .frames import concat_clips
+
+    paths = [Path(p) for p in paths]
+    if not paths:
+        raise MimicError("no input files given")
+    names = [p.name for p in paths]
+    if len(set(names)) != len(names):
+        raise MimicError("two inputs share a file name; rename one so labels and clips stay unambiguous")
+    kinds = {adapter_for_path(p).name for p in paths}
+    if len(kinds) > 1:
+        raise MimicError("all inputs must be of one format: " + ", ".join(sorted(kinds)))
+    ad = adapter_for_path(paths[0])
+    if options.get("reverse") or options.get("mirror") or (options.get("auto_labels") and hasattr(ad, "label_frames")):
+        raise MimicError("--reverse, --mirror and --auto-labels of motion capture cannot be combined with --dask yet")
+    opts = dict(options, fps=fps)
+    parts = client.map(_read_task, [str(p) for p in paths], options=opts, pure=False)
+    heads = client.gather(client.map(_strip_features, parts, pure=False))
+    # one layout, and for BVH one rest skeleton and one rig reading: a part the adapter had to convert comes
+    # back with features of its own (computed here, from the channels the head carries), sent to the cluster
+    stripped = [h.features for h in heads]
+    heads = ad.combine(heads)
+    blocks, rows = [], []
+    for part, head, old in zip(parts, heads, stripped):
+        per = [min(BLOCK_ROWS, int(b) - x) for a, b in zip(head.clip_starts, head.clip_stops)
+               for x in range(int(a), int(b), BLOCK_ROWS)]
+        if head.features is old:
+            blocks += [client.submit(_nth_block, part, k, pure=False) for k in range(len(per))]
+        else:
+            local = RowBlocks.of(head.features, starts=head.clip_starts)
+            blocks += client.scatter(list(local.blocks))
+        rows += per
+    heads = [h.without_features() for h in heads]
+    fs = concat_clips(heads)
+    fs.features = RowBlocks(blocks, rows, heads[0].n_features)
+    if labels_csv is not None:
+        fs = apply_label_ranges(fs, read_label_ranges(labels_csv), names)
+    return fs
