@@ -256,3 +256,22 @@ def test_a_closed_set_of_clusters_cannot_trap_the_stream():
     for _ in range(300):
         st_.next_segment()
         assert pl.cut_cluster[st_.cut] != 2
+
+
+def test_label_share_by_hand_and_the_purer_subsequence_is_preferred_under_a_command():
+    """Two clips, each cut at frames 0, 10, 20 into two subsequences from cluster 0 back to cluster 0.
+    Label 1 covers clip a's first subsequence from frame 4 on (6 of 10 frames: its middle frame shows it)
+    and clip b's first subsequence wholly.  Both 'show' label 1; with the share term the pure one is
+    preferred by (1 / 0.6)^w, and without it (w = 0) the two weigh the same."""
+    labels = np.zeros(60, np.int32)
+    labels[4:10] = 1
+    labels[30:40] = 1
+    clips = [(30, [(0, 0), (10, 0), (20, 0)]), (30, [(0, 0), (10, 0), (20, 0)])]
+    for w in (0.0, 3.0):
+        pl = make_planner(clips, n_labels=2, frame_labels=labels, share_weight=w)
+        share = pl.label_share(1)
+        by_start = dict(zip(pl.cut_frames[pl.t_start].tolist(), share.tolist()))
+        assert by_start == {0: 0.6, 10: 0.0, 30: 1.0, 40: 0.0}
+        lp = dict(zip(pl.cut_frames[pl.t_start].tolist(), pl.log_phi(1).tolist()))
+        assert lp[30] - lp[0] == pytest.approx(w * np.log(1 / 0.6))
+        assert lp[10] == lp[40]                     # label 1 not shown: no share term, the goal time counts

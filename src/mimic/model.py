@@ -185,7 +185,8 @@ class MotionModel:
                      self.labels_, self.clip_starts_, self.clip_stops_, self._warp_speed(),
                      lookahead=lookahead or self.lookahead, blend_frames=self.blend_frames_,
                      **{"pdf_weight": self.pdf_exponent(), "goal_tau": self.goal_tau_s * self.fps_,
-                        "waypoint_cut": seg.waypoint_cut, "exit_margin": 0.5 * self.fps_, **overrides})
+                        "waypoint_cut": seg.waypoint_cut, "exit_margin": 0.5 * self.fps_,
+                        "share_weight": self.share_weight, **overrides})
         if default:
             self._planner = pl
         return pl

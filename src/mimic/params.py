@@ -133,6 +133,9 @@ PARAMS: dict[str, Param] = {p.name: p for p in (
           low=0, low_open=True),
     Param("goal_tau_s", 0.25, float, "Under a command, routes to the goal are preferred by exp(-time / this) (s).",
           low=0, low_open=True),
+    Param("share_weight", 3.0, float, "Under a command, of the subsequences that show the label (at their middle "
+          "frame) the ones whose frames show it throughout are preferred: by their share of such frames to this "
+          "power (0: off).", low=0),
     Param("min_cluster_size", 2, int, "Clusters with fewer cut points are pruned.", low=1),
     Param("pdf_weight", None, float, "Exponent β on P′ in φ; default 1/d (per-dimension density), 1 = the paper's "
           "eq. 5.", low=0, optional=True),

@@ -17,11 +17,16 @@ and 11) where that is positive.  The paper sets ω = 0 elsewhere, which
 stalls the stream whenever the goal is more than one transition away; we
 floor it at ``goal_floor`` times the smallest positive P(· | r) and multiply
 by ``exp(−g_t / goal_tau)``, where ``g_t`` is the playing time (frames) from
-taking ``t`` until a subsequence *showing* label ``r`` can start (0 for such
-subsequences; shortest route over the cluster graph otherwise).  So the
-walk keeps moving towards the goal through intermediate states (the
-candle's right → still → left), prefers the quickest route, and inside a
-mixed cluster picks the start point whose frames carry the requested label.
+taking ``t`` until a subsequence *showing* label ``r`` (at its middle frame)
+can start (0 for such subsequences; shortest route over the cluster graph
+otherwise); a subsequence that shows ``r`` is further weighted by
+``s_t^share_weight``, the share ``s_t`` of its frames that carry ``r``
+(floored at ``SHARE_FLOOR``).  So the walk keeps moving
+towards the goal through intermediate states (the candle's right → still →
+left), prefers the quickest route, inside a mixed cluster picks the start
+point whose frames carry the requested label, and once there keeps to the
+subsequences that show it throughout (a walker told to turn left keeps
+turning, rather than showing a moment of a turn and walking on straight).
 
 Lookahead (trellis over cluster states, m levels): with the cluster-level
 step probabilities ``Q[k, l] = Σ_{t: k→l} q_t``, the Viterbi values
@@ -46,6 +51,8 @@ from .errors import MimicError
 #: Deepest trellis: the tables are cached per (command, lookahead), and beyond a few levels the
 #: Viterbi values no longer change the choice (the walk's horizon is seconds, not minutes).
 MAX_LOOKAHEAD = 12
+#: The smallest label share the share term counts (a subsequence without the label is not -inf).
+SHARE_FLOOR = 0.05
 
 
 class Planner:
@@ -68,7 +75,7 @@ class Planner:
         Scalar speed per frame for velocity interpolation (§IX-A).
     lookahead : int in 1 .. MAX_LOOKAHEAD
     blend_frames : int >= 0
-    pdf_weight, goal_floor, goal_tau : float
+    pdf_weight, goal_floor, goal_tau, share_weight : float
         See the module docstring; ``use_pdf=False`` / ``use_transitions=False``
         switch the two terms off (ablations).
     """
@@ -77,7 +84,7 @@ class Planner:
                  clip_starts, clip_stops, speed=None, *, lookahead: int = 3, blend_frames: int = 6,
                  pdf_weight: float = 1.0, goal_floor: float = 1e-2, goal_tau: float = 15.0,
                  use_pdf: bool = True, use_transitions: bool = True,
-                 uniform: bool = False, waypoint_cut=None, exit_margin: float = 15.0):
+                 uniform: bool = False, waypoint_cut=None, exit_margin: float = 15.0, share_weight: float = 3.0):
         self.cut_frames = np.asarray(cut_frames, dtype=np.int64)
         self.cut_cluster = np.asarray(cut_cluster, dtype=np.int64)
         self.cut_logp = np.asarray(cut_logp, dtype=np.float64)
@@ -100,6 +107,7 @@ class Planner:
         self.goal_tau = float(goal_tau)
         self.waypoint_cut = None if waypoint_cut is None else np.asarray(waypoint_cut, dtype=np.int64)
         self.exit_margin = float(exit_margin)
+        self.share_weight = float(share_weight)
         self.n_clusters = int(self.P.shape[0])
         self.n_symbols = int(self.W.shape[0])
         self._build_triplets()
@@ -145,6 +153,15 @@ class Planner:
         self._cache[key] = np.where(shows, 0.0, dur + D[self.t_to])
         return self._cache[key]
 
+    def label_share(self, command: int) -> np.ndarray:
+        """Per triplet, the share of its frames (start included, end excluded) that carry label ``command``."""
+        key = ("share", int(command))
+        if key not in self._cache:
+            c = np.concatenate([[0], np.cumsum(self.frame_labels == command, dtype=np.int64)])
+            s, e = self.cut_frames[self.t_start], self.cut_frames[self.t_end]
+            self._cache[key] = (c[e] - c[s]) / np.maximum(e - s, 1)
+        return self._cache[key]
+
     def cluster_goal_time(self, command: int) -> np.ndarray:
         """Best goal time over each cluster's triplets (inf for clusters without any)."""
         key = ("cgoal", int(command))
@@ -173,6 +190,8 @@ class Planner:
             lp += np.log(np.maximum(w[self.t_to], floor))          # eq. 10–11, floored
             g = self.goal_time(command)
             lp += np.where(np.isfinite(g), -g / self.goal_tau, -(len(self.frame_labels) / self.goal_tau))
+            if self.share_weight:  # among the subsequences that show the label: the purer, the better
+                lp += np.where(g == 0, self.share_weight * np.log(np.maximum(self.label_share(command), SHARE_FLOOR)), 0.0)
         return lp
 
     def _normalised(self, lp: np.ndarray) -> np.ndarray:

@@ -96,6 +96,8 @@ def model_path(fmt: str) -> Path:
     if fmt == "none":
         fs = fixture_models.styles_frameset()
         fs.speed = np.abs(np.sin(np.arange(fs.n_frames) / 10.0)).astype(np.float32)   # every optional array
+        fs.contacts = (np.arange(fs.n_frames)[:, None] // np.array([[7, 11]]) % 2).astype(bool)
+        fs.contact_names = ["left_foot", "right_foot"]
         MotionModel(seed=1).fit(fs).save(path)
         return path
     files = inputs()

@@ -51,10 +51,10 @@ def test_other_rest_offsets_are_retargeted_to_one_skeleton_with_one_warning(caps
     lowered by the change of its rest height above the feet, so the feet keep their floor."""
     fs = read_inputs([ACTED, GENUINE])
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 2 and err[0].startswith("mimic: warning: idle_genuine_003_reactidle_mit.bvh has "
+    # (on the acted file's bones the genuine feet stand 2 cm, 1.2 % of body height, above the acted floor:
+    # the file is moved to one floor without a warning of its own, a shift that small is routine)
+    assert len(err) == 1 and err[0].startswith("mimic: warning: idle_genuine_003_reactidle_mit.bvh has "
                                                "other rest offsets than idle_acted"), err
-    # ... and on the acted file's bones the genuine feet stand 2 cm above the acted floor: one floor
-    assert err[1].startswith("mimic: warning: idle_genuine_003_reactidle_mit.bvh stands on another floor")
     assert "brought to idle_acted_003_reactidle_mit.bvh's rest skeleton" in err[0]
     assert "the travel joint moves -0.06" in err[0]
     sk0 = Skeleton.from_meta(fs.source_meta["skeleton"])
@@ -101,7 +101,7 @@ def test_rest_offsets_without_position_channels_keep_the_feet_on_the_floor(tmp_p
     fs = read_inputs([tmp_path / "a.bvh", tmp_path / "b.bvh"])
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 2 and "the travel joint moves -0.6" in err[0], err
-    assert err[1].startswith("mimic: warning: b.bvh stands on another floor than a.bvh (+0.6")
+    assert err[1].startswith("mimic: warning: b.bvh stands on another floor than a.bvh (+0.6")   # 2.9 % of body height
     rig = Rig.from_meta(skel, fs.source_meta["rig"])
     Pa = rig.positions(fs.source["channels"][: fs.clip_stops[0]])
     Pb = rig.positions(fs.source["channels"][fs.clip_starts[1]:])
@@ -110,6 +110,27 @@ def test_rest_offsets_without_position_channels_keep_the_feet_on_the_floor(tmp_p
     assert np.median(own_b[:, feet, 1]) < np.median(Pa[:, feet, 1]) - 0.5        # b's own floor is lower
     assert abs(np.median(Pb[:, feet, 1]) - np.median(Pa[:, feet, 1])) < 0.05      # merged, one floor
     np.testing.assert_allclose(Pb[:, 0, [0, 2]], own_b[:, 0, [0, 2]], atol=1e-9)    # the path is the same
+
+
+@pytest.mark.parametrize("share, warned", [(0.015, False), (0.05, True)])
+def test_a_file_over_another_floor_is_moved_to_the_first_files_and_a_large_move_is_reported(tmp_path, capsys,
+                                                                                             share, warned):
+    skel, ch, ft = read_bvh(DATA / "142_02.bvh")
+    rig = BVHAdapter().read(DATA / "142_02.bvh")
+    height = rig.source_meta["rig"]["body_height"]
+    raised = ch.copy()
+    raised[:, 1] += share * height                    # Y up: the whole take recorded over a higher floor
+    write_bvh(tmp_path / "a.bvh", skel, ch, ft)
+    write_bvh(tmp_path / "b.bvh", skel, raised, ft)
+    capsys.readouterr()
+    fs = read_inputs([tmp_path / "a.bvh", tmp_path / "b.bvh"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ([f"mimic: warning: b.bvh stands on another floor than a.bvh ({-share * height:+.4g} to it, "
+                    f"{share:.1%} of body height): it is moved down by that, so every file shares one floor"]
+                   if warned else [])
+    b = fs.source["channels"][fs.clip_starts[1]:]
+    np.testing.assert_allclose(b[:, 1], ch[:, 1], atol=1e-6)          # back on a's floor
+    np.testing.assert_allclose(b[:, 3:], ch[:, 3:], atol=0)            # rotations as they were
 
 
 def test_files_are_read_with_the_first_files_rig(tmp_path):

@@ -49,6 +49,53 @@ def _break_skeleton(v, ctx) -> dict:
 
 
 SKELETON = Rule("a usable hierarchy", _skeleton_problem, _break_skeleton)
+
+#: The up axes a rig may have (``Rig.up``): the file axis that points up, with its sign.
+UP_AXES = ("x", "y", "z", "-x", "-y", "-z")
+
+
+def _rig_problem(v, ctx) -> str | None:
+    """Why a stored rig reading cannot be used on the model's skeleton (None: it can)."""
+    try:
+        sk = Skeleton.from_meta(ctx.meta["skeleton"])
+    except (KeyError, MimicError):
+        return None                                   # the skeleton's own check reports it
+    try:
+        rig = Rig.from_meta(sk, v)
+    except MimicError as exc:
+        return f"is not a usable rig ({str(exc).split('(', 1)[-1].rstrip(')')})"
+    J = sk.n_joints
+    joints = [rig.travel, *rig.absolute, *rig.ignored] + [j for lg in rig.legs for j in (lg.hip, lg.knee, lg.ankle, lg.toe)]
+    if any(not (0 <= j < J) and not (j == -1) for j in joints) or not (0 <= rig.travel < J):
+        return f"names a joint outside the skeleton's {J}"
+    if rig.up not in UP_AXES:
+        return f"has up axis {rig.up[:8]!r}, not one of {', '.join(UP_AXES)}"
+    vecs = np.array([rig.forward, rig.local_up], dtype=np.float64)
+    if vecs.shape != (2, 3) or not np.all(np.isfinite(vecs)) or np.any(np.abs(np.linalg.norm(vecs, axis=1) - 1) > 1e-6):
+        return "has a forward or local up axis that is not a unit 3-vector"
+    if not (np.isfinite(rig.body_height) and rig.body_height > 0):
+        return "has a body height that is not a positive number"
+    return None
+
+
+def _break_rig(v, ctx) -> dict:
+    return {**v, "travel": 10 ** 6}
+
+
+RIG = Rule("a rig reading of the skeleton", _rig_problem, _break_rig)
+
+
+def _floor_problem(v, ctx) -> str | None:
+    if not all(x is None or (isinstance(x, (int, float)) and not isinstance(x, bool) and np.isfinite(x)
+                             and abs(x) < 1e9) for x in v):
+        return "must hold finite heights (or null)"
+    feet = (ctx.meta.get("rig") or {}).get("feet", [])
+    if v and len(v) != len(feet):
+        return f"must hold one height per contact joint ({len(feet)}), not {len(v)}"
+    return None
+
+
+_FLOOR = Rule("heights per contact joint", _floor_problem, lambda v, ctx: ["high"])
 _length = number(float)
 
 #: The BVH adapter's source payload (see :mod:`.features`) and ``source_meta``, checked when a model loads.
@@ -64,12 +111,18 @@ SOURCE_SCHEMA = Schema(
         MetaSpec("skeleton", type=dict, rule=SKELETON),
         MetaSpec("frame_time", number=number(float, 0.001, 1.0)),
         MetaSpec("file_frame_time", number=number(float, 0.001, 1.0)),
-        MetaSpec("up", type=str, rule=one_of("y", "z")),
+        MetaSpec("up", type=str, rule=one_of(*UP_AXES)),
         MetaSpec("file", type=str),
         MetaSpec("features", type=dict, fields=tuple(
             [MetaSpec(k, type=list) for k in ("positions", "root_velocity", "yaw_rate")]
+            + [MetaSpec("joints", type=list, optional=True)]
             + [MetaSpec(k, number=number(float, 0)) for k in ("tau_s", "velocity_scale", "yaw_rate_scale",
                                                                "rest_radius")])),
+        # a model fitted before rigs were read from the data has neither (the root travels, Y or Z up)
+        MetaSpec("rig", type=dict, rule=RIG, optional=True),
+        MetaSpec("contacts", type=dict, optional=True, fields=(
+            MetaSpec("per_file", type=list),
+            MetaSpec("floor", type=list, rule=_FLOOR, optional=True))),
     ),
     sizes={"n_channels": ("meta", "skeleton", lambda v: Skeleton.from_meta(v).n_channels),
            "n_joints": ("meta", "skeleton", lambda v: len(v["names"]))},

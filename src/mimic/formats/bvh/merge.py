@@ -16,8 +16,9 @@
 * Files recorded over another floor (their contact joints' 2nd-percentile
   height differs from the first file's by more than 1 % of body height)
   are moved up or down, travel joint and all, to the first file's floor,
-  with a one-line warning: a floor that moves with every switch of file is
-  what an animator sees first.
+  with a one-line warning when the move is over 2 % (smaller ones are
+  routine between takes of one session): a floor that moves with every
+  switch of file is what an animator sees first.
 * Every file is read with the first file's reading of the rig (travel
   joint, up and forward axes, feet) and with position-channel roles found
   over all files together, so features of all files compare.
@@ -33,6 +34,11 @@ from .features import analyse, floor_of
 from .rig import Rig, classify_positions, rest_size
 
 __all__ = ["combine", "layout_difference"]
+
+#: Files whose floor differs from the first file's by more than this share of body height are moved to it.
+FLOOR_MOVE_SHARE = 0.01
+#: ... and above this share the move is reported (one warning line); smaller moves are routine.
+FLOOR_WARN_SHARE = 0.02
 
 
 def layout_difference(a: Skeleton, b: Skeleton) -> str | None:
@@ -193,7 +199,7 @@ def _one_floor(parts, chans, changed, s0: Skeleton, rig0: Rig) -> None:
     for k in range(1, len(parts)):
         fk = _floor_level(rig0, chans[k])
         d = f0 - fk
-        if abs(d) <= 0.01 * rig0.body_height:
+        if abs(d) <= FLOOR_MOVE_SHARE * rig0.body_height:
             continue
         u = up
         if p >= 0:
@@ -202,9 +208,10 @@ def _one_floor(parts, chans, changed, s0: Skeleton, rig0: Rig) -> None:
         chans[k] = np.array(chans[k], dtype=np.float64, copy=True)
         chans[k][:, cols] += d * u
         changed[k] = True
-        warn(f"{parts[k].source_meta['file']} stands on another floor than {parts[0].source_meta['file']} "
-             f"({d:+.4g} to it, {abs(d) / rig0.body_height:.1%} of body height): it is moved "
-             f"{'up' if d > 0 else 'down'} by that, so every file shares one floor")
+        if abs(d) > FLOOR_WARN_SHARE * rig0.body_height:          # a small shift is routine: moved quietly
+            warn(f"{parts[k].source_meta['file']} stands on another floor than {parts[0].source_meta['file']} "
+                 f"({d:+.4g} to it, {abs(d) / rig0.body_height:.1%} of body height): it is moved "
+                 f"{'up' if d > 0 else 'down'} by that, so every file shares one floor")
 
 
 def _with_meta(fs: FrameSet, meta: dict) -> FrameSet:
