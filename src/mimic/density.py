@@ -18,9 +18,9 @@ the exact sum to float64 precision; ``tolerance = ε > 0`` gives
 
 **Exact** (:meth:`PoseDensity.log_pdf_exact`): squared distances to every
 kernel by blocked BLAS (``‖q‖² + ‖w‖² − 2 q·w``, blocks sized by memory),
-then a log-sum-exp per query over the terms within ``2τ`` of the largest
-(the others are not exponentiated at all: they would underflow towards
-subnormals, which costs about 40× per term).
+in tiles that stay in cache, with an online log-sum-exp per query (exponents
+below ``e^-700`` are raised to it: they would otherwise underflow towards
+subnormals, which costs about 40× per term, and add nothing float64 can show).
 
 **Pruned** (:meth:`PoseDensity.log_pdf`, the default path): queries come in
 groups (for P′ at the cut points: the cut-point clusters, whose points lie
@@ -60,6 +60,12 @@ __all__ = ["PoseDensity", "EXACT_NATS"]
 #: With tolerance 0, far kernels are dropped only below N e^-37 of the result: under float64 rounding.
 EXACT_NATS = 37.0
 _BLOCK_BYTES = 64 << 20            # working memory of one block of squared distances
+#: A tile of squared distances inside a block (query rows × kernel columns): small enough to stay in cache.
+_TILE_BYTES = 4 << 20
+#: Queries per task of the exact path (the tiles bound its memory, whatever the number of kernels).
+EXACT_ROWS = 512
+#: Exponents of the log-sum-exp are raised to this (e^-700 is still a normal float64; see _lse_block).
+EXP_FLOOR = -700.0
 #: Queries are evaluated in subgroups of at most this radius (a fraction of the reach): the tighter the
 #: subgroup, the fewer kernels it needs, against one selection pass over its group's candidates each.
 SUBGROUP = 0.25
@@ -138,7 +144,7 @@ class PoseDensity:
     # -- exact ---------------------------------------------------------------------
     def _exact(self, Qw, mapper, index=None, group=None, window=-1) -> np.ndarray:
         mapper = mapper or LocalMapper()
-        step = _rows(self.n_kernels_)
+        step = EXACT_ROWS
         kern = mapper.share((self.white_, self.sq_))
         starts = range(0, len(Qw), step)
         items = [(Qw[a:a + step], None if index is None else index[a:a + step]) for a in starts]
@@ -224,40 +230,53 @@ def _rows(width: int) -> int:
     return max(1, min(4096, _BLOCK_BYTES // (8 * max(width, 1))))
 
 
-def _lse_block(Qw: np.ndarray, K: np.ndarray, sqk: np.ndarray, tau: float, index=None, cols=None,
+def _lse_block(Qw: np.ndarray, K: np.ndarray, sqk: np.ndarray, index=None, cols=None,
                group=None, window: int = -1) -> tuple[np.ndarray, np.ndarray]:
     """``(log Σ_j exp(-‖q - k_j‖²/2), min_j ‖q - k_j‖²)`` for a block of whitened queries.
 
-    Squared distances by one float64 product, ``‖k‖² − 2 q·k`` (the row's
-    ``‖q‖²`` is the same for every kernel, so it is added to the row's
-    minimum only); only the terms within ``2τ`` of a row's smallest squared
-    distance are exponentiated (the rest would underflow towards
-    subnormals, which costs about 40× per term): a term left out is below
-    ``e^-τ`` of the largest, so all of them together below ``N e^-τ`` of the
-    result (``τ`` as in the module docstring).  Kernels of a query's own pass
-    (``index``, ``cols``, ``group``, ``window``) are left out.
+    The kernels are taken in tiles of columns (a tile of squared distances is
+    about ``_TILE_BYTES``, so it stays in cache through the passes over it),
+    with an online log-sum-exp: per query the smallest squared distance so
+    far ``m`` and the sum of ``exp(-(d² − m)/2)``, rescaled when ``m`` drops.
+    Squared distances come from one float64 product per tile,
+    ``‖k‖² − 2 q·k`` (the row's ``‖q‖²`` is the same for every kernel, so it
+    is added to the row's minimum only).  Exponents below ``EXP_FLOOR`` are
+    raised to it: such a term is below ``e^-700`` of the largest (at most
+    ``N e^-700`` together, far under float64 rounding), and an exponent that
+    underflows to subnormals costs about 40× per term.  Kernels of a query's
+    own pass (``index``, ``cols``, ``group``, ``window``) are left out.
     """
-    d2 = (-2.0 * Qw) @ K.T
-    d2 += sqk[None, :]
-    if index is not None:
-        _exclude(d2, index, cols, group, window)
-    m = d2.min(axis=1)
-    thr = m + 2.0 * tau
-    thr[~np.isfinite(thr)] = -np.inf                 # every kernel of the row was left out
-    rows, hit = np.nonzero(d2 <= thr[:, None])
-    w = np.exp(-0.5 * (d2[rows, hit] - m[rows]))
+    nq = len(Qw)
+    m = np.full(nq, np.inf)
+    s = np.zeros(nq)
+    A = -2.0 * Qw
+    kt = max(64, _TILE_BYTES // (8 * max(nq, 1)))
+    for c0 in range(0, len(K), kt):
+        d2 = A @ K[c0:c0 + kt].T
+        d2 += sqk[None, c0:c0 + kt]
+        if index is not None:
+            _exclude(d2, index, cols[c0:c0 + kt], group, window)
+        low = np.minimum(m, d2.min(axis=1))
+        ref = np.where(np.isfinite(low), low, 0.0)          # rows with every kernel left out so far
+        with np.errstate(invalid="ignore"):
+            s *= np.exp(np.maximum(-0.5 * (m - ref), EXP_FLOOR))
+        d2 -= ref[:, None]
+        d2 *= -0.5
+        np.maximum(d2, EXP_FLOOR, out=d2)
+        np.exp(d2, out=d2)
+        s += d2.sum(axis=1)
+        m = low
     full = np.maximum(m + np.einsum("ij,ij->i", Qw, Qw), 0.0)     # the smallest squared distance itself
     with np.errstate(divide="ignore"):
-        lse = np.log(np.bincount(rows, weights=w, minlength=len(Qw))) - 0.5 * full
+        lse = np.log(s) - 0.5 * full
     return lse, full
 
 
 def _exact_task(item, kernels, group, window) -> np.ndarray:
-    """Log-sum-exp over every kernel for one block of whitened queries (exact: τ = log N + 37)."""
+    """Log-sum-exp over every kernel for one block of whitened queries."""
     Qw, index = item
     white, sq = kernels
-    tau = math.log(len(white)) + EXACT_NATS
-    return _lse_block(Qw, white, sq, tau, index, np.arange(len(white)), group, window)[0]
+    return _lse_block(Qw, white, sq, index, np.arange(len(white)), group, window)[0]
 
 
 def _candidates(kernels, centres: np.ndarray, lim2: np.ndarray) -> list[np.ndarray]:
@@ -308,11 +327,11 @@ def _group_values(Qw, index, cands, kernels, n_kernels: int, reach: float, tau: 
         if cols.size == 0:
             continue
         every = cols.size == n_kernels               # nothing left out: the sum is exact as it is
-        step = _rows(cols.size)
+        step = EXACT_ROWS
         Kc, sqc = K[cols], sqk[cols]
         for a in range(0, rows_all.size, step):
             rows = rows_all[a:a + step]
-            lse, d1 = _lse_block(Qw[rows], Kc, sqc, tau, None if index is None else index[rows],
+            lse, d1 = _lse_block(Qw[rows], Kc, sqc, None if index is None else index[rows],
                                  cands[cols], group, window)
             good = every | (np.sqrt(d1 + 2.0 * tau) <= reach)
             values[rows[good]] = lse[good]
