@@ -1,6 +1,7 @@
 """Segmentation: cut points, thinning, pruning, mirrored poses, CLARA path, θ scale."""
 import numpy as np
 import pytest
+from hypothesis import given, settings, strategies as st
 
 from mimic.dynamics import augment_with_velocity
 from mimic.errors import MimicError
@@ -218,3 +219,44 @@ def test_largest_jump_in_blocks_and_with_a_limit_agrees_with_the_brute_force():
     assert largest_jump(Z, cut, cl, limit=10 * brute) == pytest.approx(brute, rel=1e-9)
     low = largest_jump(Z, cut, cl, limit=0.5 * brute, block=3)        # stops at the first pair over the limit
     assert 0.5 * brute < low <= brute * (1 + 1e-9)
+
+
+def _thin_oracle(cand, near_dist, clip_of, clip_starts, clip_stops, min_gap):
+    """The min-gap thinning written plainly: every candidate in order of distance, kept if no kept one is near."""
+    taken = np.zeros(len(clip_of), dtype=bool)
+    keep = []
+    for i in cand[np.argsort(near_dist[cand], kind="stable")]:
+        c = clip_of[i]
+        a, b = max(int(clip_starts[c]), i - min_gap + 1), min(int(clip_stops[c]), i + min_gap)
+        if not taken[a:b].any():
+            taken[i] = True
+            keep.append(i)
+    return np.sort(np.asarray(keep, dtype=np.int64))
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 10_000), st.integers(2, 9))
+def test_cut_point_thinning_matches_the_plain_greedy(seed, min_gap):
+    from mimic.segmentation import _cut_points
+
+    rng = np.random.default_rng(seed)
+    n = 400
+    clip_starts, clip_stops = np.array([0, 150, 260]), np.array([150, 260, 400])
+    clip_of = np.repeat(np.arange(3), clip_stops - clip_starts)
+    near_idx = rng.integers(0, 4, n)
+    near_dist = rng.random(n)
+    theta = 0.6
+    cf, cc, cd = _cut_points(near_idx, near_dist, np.arange(4), clip_of, clip_starts, clip_stops, theta,
+                             min_gap, min_cluster_size=1)
+    # the runs' closest frames, then the oracle's thinning
+    inside = near_dist < theta
+    brk = np.ones(n, dtype=bool)
+    brk[1:] = ~inside[1:] | ~inside[:-1] | (near_idx[1:] != near_idx[:-1]) | (clip_of[1:] != clip_of[:-1])
+    run = np.cumsum(brk) - 1
+    best = {}
+    for i in np.flatnonzero(inside):
+        if run[i] not in best or near_dist[i] < near_dist[best[run[i]]]:
+            best[run[i]] = i
+    want = _thin_oracle(np.array(sorted(best.values())), near_dist, clip_of, clip_starts, clip_stops, min_gap)
+    np.testing.assert_array_equal(cf, want)
+    np.testing.assert_array_equal(cc, near_idx[want])

@@ -54,6 +54,7 @@ from .ops.parallel import LocalMapper
 
 _BLOCK = 2048
 WAYPOINT_RADIUS = 1.0   # waypoints lie within this share of θ of a cut point
+_TILE_BYTES = 2 << 20   # a tile of frame-to-cut-point distances in the waypoint search (stays in cache)
 #: Largest slope of the transition decay (the quintic h0 of mimic.ops.inertialize, at half-way): 15/8.
 DECAY_SLOPE = 1.875
 
@@ -72,25 +73,32 @@ def largest_jump(Z: np.ndarray, cut_frames: np.ndarray, cut_cluster: np.ndarray,
                  block: int = 1024) -> float:
     """The largest distance between two cut points of one cluster: the largest jump a transition can make.
 
-    Built per cluster in row blocks of ``block`` cut points (memory ``block`` × cluster size).  With
-    ``limit``, the search stops at the first pair further apart than ``limit`` and returns that distance
-    (a lower bound of the largest: enough to know the budget is exceeded).
+    Exact, by pruning: a cluster whose cut points all lie within ``r`` of their mean cannot hold two
+    further apart than ``2r``, so clusters are taken in decreasing ``2r`` and the search stops once that
+    bound is no more than the largest distance found.  A cluster is searched in row blocks of ``block``
+    cut points (memory ``block`` × cluster size).  With ``limit``, the search stops at the first pair
+    further apart than ``limit`` and returns that distance (a lower bound of the largest: enough to know
+    the budget is exceeded).
     """
-    worst2 = 0.0
     order = np.argsort(cut_cluster, kind="stable")
     bounds = np.flatnonzero(np.diff(cut_cluster[order])) + 1
-    lim2 = None if limit is None else float(limit) ** 2
-    for members in np.split(cut_frames[order], bounds):
-        if len(members) < 2:
-            continue
-        X = Z[members].astype(np.float64)
+    groups = [g for g in np.split(cut_frames[order], bounds) if len(g) > 1]
+    if not groups:
+        return 0.0
+    X_of = [Z[g].astype(np.float64) for g in groups]
+    reach = np.array([2.0 * np.sqrt(((X - X.mean(axis=0)) ** 2).sum(axis=1).max()) for X in X_of])
+    worst = 0.0
+    for k in np.argsort(-reach, kind="stable"):
+        if reach[k] <= worst:
+            break
+        X = X_of[k]
         sq = np.einsum("ij,ij->i", X, X)
         for a in range(0, len(X), block):
             d2 = sq[a:a + block, None] + sq[None, :] - 2.0 * (X[a:a + block] @ X.T)
-            worst2 = max(worst2, float(d2.max()))
-            if lim2 is not None and worst2 > lim2:
-                return float(np.sqrt(worst2))
-    return float(np.sqrt(max(worst2, 0.0)))
+            worst = max(worst, float(np.sqrt(max(d2.max(), 0.0))))
+            if limit is not None and worst > limit:
+                return worst
+    return worst
 
 
 @dataclass
@@ -261,9 +269,17 @@ def _cut_points(near_idx: np.ndarray, near_dist: np.ndarray, medoid_cluster: np.
     cand = cand[order][first]                       # closest frame of each run
     # thin cut points closer than min_gap frames within a clip, keeping the closer one
     if min_gap > 1 and len(cand) > 1:
+        # greedy by distance; a candidate with no other within min_gap - 1 frames of its clip is kept
+        # whatever the order and blocks nobody, so the greedy loop runs over the others only
+        cand = np.sort(cand)
+        near = (np.diff(cand) < min_gap) & (clip_of[cand[1:]] == clip_of[cand[:-1]])
+        alone = np.ones(len(cand), dtype=bool)
+        alone[1:] &= ~near
+        alone[:-1] &= ~near
         taken = np.zeros(n, dtype=bool)
-        keep = []
-        for i in cand[np.argsort(near_dist[cand], kind="stable")]:
+        keep = list(cand[alone])
+        rest = cand[~alone]
+        for i in rest[np.argsort(near_dist[rest], kind="stable")]:
             c = clip_of[i]
             a = max(int(clip_starts[c]), i - min_gap + 1)
             b = min(int(clip_stops[c]), i + min_gap)
@@ -312,17 +328,24 @@ def _waypoints(Z: np.ndarray, cut_frames: np.ndarray, theta_abs: float, frame_cl
 
 
 def _waypoint_task(item, Z: np.ndarray, cut_frames: np.ndarray, radius: float):
-    """One cluster: which of its frames lie within ``radius`` of one of its cut points, and the nearest."""
+    """One cluster: which of its frames lie within ``radius`` of one of its cut points, and the nearest.
+
+    Frames go in tiles of about ``_TILE_BYTES`` of distances (they stay in cache); the nearest cut point
+    is the argmin of ``‖y‖² − 2 f·y`` (a frame's own ``‖f‖²`` is added to its minimum only).
+    """
     frames, cuts = item
     Y = Z[cut_frames[cuts]].astype(np.float64)
     sqY = np.einsum("ij,ij->i", Y, Y)
-    step = max(1, (16 << 20) // (8 * len(cuts)))
+    Ym2 = -2.0 * Y
+    step = max(16, _TILE_BYTES // (8 * len(cuts)))
     hit, near_cut = [], []
     for a in range(0, len(frames), step):
         f = frames[a:a + step]
-        d2 = _sq_dist_block(Z[f].astype(np.float64), Y, sqY)
+        F = Z[f].astype(np.float64)
+        d2 = F @ Ym2.T
+        d2 += sqY
         j = d2.argmin(axis=1)
-        ok = d2[np.arange(len(f)), j] < radius * radius
+        ok = d2[np.arange(len(f)), j] + np.einsum("ij,ij->i", F, F) < radius * radius
         hit.append(np.flatnonzero(ok) + a)
         near_cut.append(cuts[j[ok]])
     return (np.concatenate(hit) if hit else np.zeros(0, np.int64),
