@@ -175,7 +175,7 @@ def check_readers(path: Path, n_bones: int, n_frames: int) -> dict:
         fr = line.split("frames=")[1].split()[0] if line else ""
         first, last = (int(x) for x in fr.split("-")) if fr else (0, -1)
         # Blender's importer sets the scene to frames 1 .. n+1 for n frames (it does so for the source files too)
-        out["blender"] = {"bones": bones, "frames": fr, "ok": bones == n_bones and last - first == n_frames}
+        out["blender"] = {"bones": bones, "frames": fr, "ok": bones == n_bones and last - first + 1 == n_frames}
     return out
 
 

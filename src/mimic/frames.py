@@ -194,7 +194,10 @@ def concat_clips(parts: list[FrameSet]) -> FrameSet:
     for key in parts[0].source:
         arrs = [p.source[key] for p in parts]
         if all(a.shape[:1] == (p.n_frames,) for a, p in zip(arrs, parts)):
-            source[key] = np.concatenate(arrs, axis=0)
+            # a lazy payload (frames left in their files) joins without being read: its type's concat
+            joined = getattr(type(arrs[0]), "concat", None)
+            source[key] = joined(arrs) if joined is not None and all(type(a) is type(arrs[0]) for a in arrs) \
+                else np.concatenate(arrs, axis=0)
         else:
             source[key] = arrs[0]
     speed = None

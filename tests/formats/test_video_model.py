@@ -239,3 +239,24 @@ def test_render_progress_counts_every_frame_and_changes_no_byte(short_copy, tmp_
     for stage in stages:
         assert [d for s, d, _ in calls if s == stage and d is not None] == list(range(1, len(tl) + 1))
         assert {t for s, d, t in calls if s == stage and d is not None} == {len(tl)}
+
+
+def test_lazily_read_videos_join_without_decoding_and_show_the_same_frames(tmp_path):
+    """Two videos read lazily (frames left in their files) join into one frame set whose payload is still
+    lazy; every frame it shows is the eagerly read one, and a model fits on it."""
+    from mimic import MotionModel
+    from mimic.formats import read_inputs
+    from mimic.formats.video import LazyFrames, read_video_lazily
+    from mimic.frames import concat_clips
+
+    data = Path(__file__).resolve().parents[2] / "src" / "mimic" / "data" / "video"
+    paths = [data / "water_stream_mdn_cc0.webm", data / "flower_bloom_mdn_cc0.webm"]
+    lazy = concat_clips([read_video_lazily(p, size=(24, 16)) for p in paths])
+    frames = lazy.source["frames"]
+    assert isinstance(frames, LazyFrames) and not frames._cache             # nothing decoded by the join
+    eager = read_inputs(paths, size=(24, 16))
+    assert len(frames) == eager.n_frames and list(lazy.clip_stops) == list(eager.clip_stops)
+    for i in (0, int(eager.clip_stops[0]) - 1, int(eager.clip_stops[0]), eager.n_frames - 1):
+        np.testing.assert_array_equal(frames[i], eager.source["frames"][i])
+    m = MotionModel(seed=0, energy=0.9).fit(lazy)
+    assert m.info()["frames"] == eager.n_frames

@@ -858,6 +858,14 @@ class LazyFrames:
     def __len__(self) -> int:
         return self.shape[0]
 
+    @classmethod
+    def concat(cls, parts: list["LazyFrames"]) -> "LazyFrames":
+        """The frames of several lazy sequences of one frame size, in order (none of them decoded)."""
+        H, W = parts[0].shape[1:3]
+        if any(p.shape[1:3] != (H, W) for p in parts):
+            raise MimicError("inputs have different frame sizes; give --size")
+        return cls([c for p in parts for c in p.clips], H, W, keep=parts[0].keep)
+
     def __getitem__(self, i):
         i = int(i)
         if not 0 <= i < len(self):
