@@ -32,6 +32,11 @@ _GRAM_MAX_ROWS = 8192
 _BLOCK_COLS = 4096
 
 
+#: Tasks of one back-projection pass of the out-of-core PCA (each sums a run of blocks): bounds how
+#: many D × (k + 20) partial sums are held at once.
+BACK_TASKS = 8
+
+
 class PoseSpace:
     """PCA projection into pose space.
 
@@ -205,12 +210,12 @@ class PoseSpace:
             for _ in range(POWER_ITERATIONS):
                 Q = np.linalg.qr(Y)[0]
                 parts = [Q[a:b] for a, b in zip(cuts[:-1], cuts[1:])]
-                W = sum(mapper.map(_back_task, list(zip(blocks.blocks, parts)), mean=mean))   # Xcᵀ Q: D × ℓ
+                W = _back_projection(mapper, blocks.blocks, parts, mean)                  # Xcᵀ Q: D × ℓ
                 Qw = np.linalg.qr(W)[0]
                 Y = np.concatenate(mapper.map(_range_task, blocks.blocks, mean=mean, omega=Qw.astype(np.float32)))
             Q = np.linalg.qr(Y)[0]
             parts = [Q[a:b] for a, b in zip(cuts[:-1], cuts[1:])]
-            B = sum(mapper.map(_back_task, list(zip(blocks.blocks, parts)), mean=mean)).T          # Qᵀ Xc: ℓ × D
+            B = _back_projection(mapper, blocks.blocks, parts, mean).T                     # Qᵀ Xc: ℓ × D
             _, S, Vt = np.linalg.svd(B, full_matrices=False)
             lam = (S[:k] ** 2) / (n - 1)
             if lam.sum() >= float(self.energy) * total - 1e-9 * total or k >= min(n - 1, D) \
@@ -263,6 +268,31 @@ def _range_task(block, mean: np.ndarray, omega: np.ndarray) -> np.ndarray:
     """``(X_b − μ) Ω`` for one block (float32 products, float64 result)."""
     B = np.asarray(block, dtype=np.float32)
     return (B @ omega - mean.astype(np.float32) @ omega).astype(np.float64)
+
+
+def _back_projection(mapper, blocks, parts, mean: np.ndarray) -> np.ndarray:
+    """``Σ_b (X_b − μ)ᵀ Q_b`` (D × ℓ) in at most ``BACK_TASKS`` tasks, each summing a run of blocks in order:
+    at most that many D × ℓ partial sums exist at once, whatever the number of blocks (and the runs
+    depend only on the number of blocks, so every mapper sums in the same order)."""
+    items = list(zip(blocks, parts))
+    size = -(-len(items) // BACK_TASKS)
+    runs = [items[a:a + size] for a in range(0, len(items), size)]
+    out = None
+    for r in mapper.map(_back_run_task, runs, mean=mean):
+        out = r if out is None else out + r
+    return out
+
+
+def _back_run_task(run, mean: np.ndarray) -> np.ndarray:
+    """The sum of :func:`_back_task` over a run of (block, rows of Q), in order."""
+    out = None
+    for item in run:
+        r = _back_task(item, mean)
+        if out is None:
+            out = r
+        else:
+            out += r
+    return out
 
 
 def _back_task(item, mean: np.ndarray) -> np.ndarray:
