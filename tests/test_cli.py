@@ -256,6 +256,7 @@ def test_every_command_has_quiet_and_verbose():
         assert opts["-q"].is_flag and opts["-v"].is_flag
 
 
+@pytest.mark.slow
 def test_quiet_prints_nothing_and_verbose_adds_the_stage_times(model, tmp_path, monkeypatch):
     import re
 
@@ -299,6 +300,7 @@ def progress_lines(stderr: str) -> list[tuple[float, str]]:
     return [(float(t), rest) for t, rest in re.findall(PROGRESS_LINE, stderr, re.M)]
 
 
+@pytest.mark.slow
 def test_plain_progress_lines_name_the_stage_and_count_frames(model, tmp_path, monkeypatch):
     import re
 

@@ -155,16 +155,19 @@ def forbidden(root: Path) -> list[str]:
 
 # --------------------------------------------------------------------------- the rules, on the real tree
 
+@pytest.mark.slow
 def test_no_import_cycles():
     g, _ = graph(SRC)
     assert len(g) > 40                                  # the whole tree was read
     assert cycles(g) == []
 
 
+@pytest.mark.slow
 def test_no_module_imports_another_modules_private_names():
     assert private_imports(SRC) == []
 
 
+@pytest.mark.slow
 def test_stages_formats_and_matplotlib_rules():
     g, _ = graph(SRC)
     assert {f"mimic.{s}" for s in STAGES} <= set(g)
@@ -183,6 +186,7 @@ def add_line(path: Path, line: str) -> None:
     path.write_text(path.read_text() + "\n\n" + line + "\n")
 
 
+@pytest.mark.slow
 def test_a_deliberate_cycle_is_found(tmp_path):
     root = copy_tree(tmp_path)
     add_line(root / "mimic" / "frames.py", "def _late():\n    from .model import MotionModel  # noqa")
@@ -205,12 +209,14 @@ def test_a_two_module_cycle_in_a_tiny_package(tmp_path):
     ("formats/c3d.py", "from ..model import MotionModel", "mimic.formats.c3d imports mimic.model"),
     ("timeline.py", "import matplotlib.pyplot as plt", "mimic.timeline:"),
 ])
+@pytest.mark.slow
 def test_a_deliberate_breach_is_found(tmp_path, module, line, expected):
     root = copy_tree(tmp_path)
     add_line(root / "mimic" / module, line)
     assert any(b.startswith(expected) for b in forbidden(root)), forbidden(root)
 
 
+@pytest.mark.slow
 def test_a_private_import_is_found(tmp_path):
     root = copy_tree(tmp_path)
     add_line(root / "mimic" / "model.py", "from .segmentation import _cut_points")

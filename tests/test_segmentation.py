@@ -81,6 +81,7 @@ def test_segment_end_to_end_is_scale_invariant_and_seeded():
     assert np.all(a.cut_dist < a.theta_abs)
 
 
+@pytest.mark.slow
 def test_sampled_fasterpam_costs_within_a_few_per_cent_of_fasterpam_on_every_frame():
     import kmedoids
 

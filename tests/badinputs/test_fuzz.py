@@ -155,6 +155,7 @@ def _write(edit, path: Path) -> Path:
     return path
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("fmt", ["none", "bvh"])
 @FAST
 @given(data=st.data())

@@ -79,6 +79,7 @@ def test_cli_evaluate_table_and_errors(synthesized, cli):
 
 # --------------------------------------------------------------------------- plots
 
+@pytest.mark.slow
 def test_cli_plot_writes_the_pngs(synthesized, cli, monkeypatch):
     pytest.importorskip("matplotlib")
     d = synthesized
@@ -138,6 +139,7 @@ def loaded_models(synthesized):
 from hypothesis import given, settings, strategies as st  # noqa: E402
 
 
+@pytest.mark.slow
 @settings(max_examples=20, deadline=None)
 @given(seed=st.integers(0, 2 ** 31 - 1), crossfade=st.booleans(), n_cmds=st.integers(0, 4))
 def test_evaluate_reads_every_timeline_synth_writes(loaded_models, tmp_path_factory, seed, crossfade, n_cmds):

@@ -71,6 +71,7 @@ def test_formats_dpi_and_repeatable_bytes(model, timeline, tmp_path, fmt, magic)
         assert abs(w2 / w1 - 2.0) < 0.02
 
 
+@pytest.mark.slow
 def test_bad_format_and_dpi(model, tmp_path, cli):
     with pytest.raises(MimicError, match="--format"):
         mp.plot_model(model, tmp_path, fmt="jpeg")

@@ -89,6 +89,7 @@ def test_odd_whitespace_and_channel_layout():
     assert np.allclose(P[1], [[0, 0, 0], [0, 1, -1], [0, 2, -1]], atol=1e-12)
 
 
+@pytest.mark.slow
 def test_fk_matches_bvhio_on_cmu_file():
     bvhio = pytest.importorskip("bvhio")
     skel, ch, _ = read_bvh(WALK)
@@ -520,6 +521,7 @@ def test_render_at_scale_reproduces_unblended_source_frames(walk):
     assert np.any(np.abs(ch[~plain][:, 6:] - fs.source["channels"][pos[~plain]][:, 6:]) > 1e-3)   # blends differ
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("suffix", [".bvh", ".glb"])
 def test_render_progress_reaches_every_frame_and_changes_no_byte(walk, suffix, tmp_path):
     """Rendering tells progress its stages and how far each is; the file is the one written without it."""

@@ -221,6 +221,7 @@ def test_bvh_adapter_renders_glb_like_bvh(tmp_path):
     assert doc.animations[0].extras["labels"] == [fs.label_names[0]] * T
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not SHARED_MOCAP.is_dir(), reason="../shared/data/mocap is not present (dev data)")
 def test_every_shared_mocap_set_exports(tmp_path):
     """Every rig of ../shared/data/mocap (CMU, ReActIdle: 6-channel joints, mixed orders, metres)."""

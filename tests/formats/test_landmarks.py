@@ -189,6 +189,7 @@ def face_model(tmp_path_factory):
     return model
 
 
+@pytest.mark.slow
 def test_cli_fit_and_synth_with_audio_give_mp4_with_matching_audio_and_npz(face_model, tmp_path):
     import av
 

@@ -411,6 +411,7 @@ def fire_model(tmp_path_factory):
     return model
 
 
+@pytest.mark.slow
 def test_cli_fit_synth_bundled_fire(cli, fire_model, tmp_path):
     out, csv, pngs = tmp_path / "out.mp4", tmp_path / "t.csv", tmp_path / "pngs"
     r = cli("synth", fire_model, "-o", out, "--seconds", 20, "--timeline", csv, "--frames", pngs)
@@ -434,6 +435,7 @@ def test_cli_fit_synth_bundled_fire(cli, fire_model, tmp_path):
         assert p.returncode == 0 and p.stdout.strip() == "h264,64,62,600"
 
 
+@pytest.mark.slow
 def test_cli_model_is_self_contained_and_deterministic(cli, fire_model, tmp_path):
     with np.load(fire_model, allow_pickle=False) as z:   # the video is embedded as its file
         assert "source/frames" not in z.files and z["source/encoded"].tobytes() == BUNDLED.read_bytes()
@@ -449,6 +451,7 @@ def test_cli_model_is_self_contained_and_deterministic(cli, fire_model, tmp_path
     assert digest(a) != digest(c)
 
 
+@pytest.mark.slow
 def test_cli_fit_is_deterministic(cli, fire_model, tmp_path):
     """A second fit with the same arguments and seed gives the same model and the same video bytes."""
     m = tmp_path / "again.npz"
@@ -477,6 +480,7 @@ def test_cli_synth_frames_errors(cli, fire_model, tmp_path):
     assert no_temp_files(tmp_path)
 
 
+@pytest.mark.slow
 def test_cli_auto_labels_and_commands(cli, tmp_path):
     m = tmp_path / "m.npz"
     r = cli("fit", BUNDLED, "-o", m, "--size", "48x46", "--energy", "0.8", "--theta", "0.7",

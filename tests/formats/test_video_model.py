@@ -83,6 +83,7 @@ def test_narrow_frames_keep_their_basis(short_copy, tmp_path):
     np.testing.assert_array_equal(back.pose_space_.components_, m.pose_space_.components_)
 
 
+@pytest.mark.slow
 def test_several_clips_and_an_image_folder(short_copy, tmp_path):
     """Two videos are stored as their files, one after the other; a folder as its uint8 frames."""
     frames = read_video_frames(short_copy, size=WIDE)[0]
@@ -141,6 +142,7 @@ def test_a_clip_that_decodes_to_other_frames_is_refused(short_copy, tmp_path):
 
 # --------------------------------------------------------------------------- --reference-sources
 
+@pytest.mark.slow
 def test_reference_sources(cli, tmp_path):
     src = Path(shutil.copy(SHORT, tmp_path / "in.mp4"))
     embedded, ref = tmp_path / "e.npz", tmp_path / "r.npz"
@@ -241,6 +243,7 @@ def test_render_progress_counts_every_frame_and_changes_no_byte(short_copy, tmp_
         assert {t for s, d, t in calls if s == stage and d is not None} == {len(tl)}
 
 
+@pytest.mark.slow
 def test_lazily_read_videos_join_without_decoding_and_show_the_same_frames(tmp_path):
     """Two videos read lazily (frames left in their files) join into one frame set whose payload is still
     lazy; every frame it shows is the eagerly read one, and a model fits on it."""

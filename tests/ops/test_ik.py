@@ -1,5 +1,6 @@
 """mimic.ops.ik: two-bone IK on hand-computed legs, out of reach, and as a property over random legs."""
 import numpy as np
+import pytest
 from hypothesis import given, settings, strategies as st
 
 from mimic.ops.ik import axis_angle_R, rotation_between, two_bone_ik
@@ -103,6 +104,7 @@ def test_a_hinge_axis_bends_a_nearly_straight_leg_the_same_way_every_time():
         assert b2[2] > 0.5                       # the knee forward, ankle behind: the same side each time
 
 
+@pytest.mark.slow
 @settings(max_examples=100, deadline=None)
 @given(vec, vec, vec, vec, vec)
 def test_about_any_hinge_the_target_is_reached_where_the_hinge_circle_allows(a, db, dc, dt, ax):

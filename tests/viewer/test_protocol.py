@@ -200,6 +200,7 @@ def test_page_static_files_and_schema_are_served(client):
     assert client.get("/static/../server.py").status_code == 404
 
 
+@pytest.mark.slow
 def test_session_hello_frames_and_a_command(client, model):
     with client.websocket_connect("/ws?seed=5") as ws:
         h = hello(ws)
@@ -220,6 +221,7 @@ def test_session_hello_frames_and_a_command(client, model):
         assert all(b.index > a.index for a, b in zip(frames, frames[1:]))
 
 
+@pytest.mark.slow
 def test_bad_messages_get_an_error_and_nothing_else_breaks(client):
     with client.websocket_connect("/ws") as bad, client.websocket_connect("/ws") as good:
         hello(bad)
@@ -252,6 +254,7 @@ def test_bad_messages_get_an_error_and_nothing_else_breaks(client):
         assert not [m for m in seen if m.type == "error"]
 
 
+@pytest.mark.slow
 def test_rate_limit_refuses_a_flood(server):
     server.options.control_rate = (5.0, 10.0)
     with TestClient(server.app) as c, c.websocket_connect("/ws") as ws:
@@ -290,6 +293,7 @@ def test_foreign_origin_and_host_are_refused(client):
     assert client.get("/", headers={"host": "evil.example"}).status_code == 400
 
 
+@pytest.mark.slow
 def test_sessions_are_seeded(client, model):
     """A session's frames are those of a SynthesisStream with the session's seed."""
     from mimic.stream import SynthesisStream
@@ -318,6 +322,7 @@ def test_sessions_are_seeded(client, model):
             np.testing.assert_allclose(pts, ref[i], atol=1e-4)
 
 
+@pytest.mark.slow
 def test_record_and_download(client, model):
     with client.websocket_connect("/ws") as ws:
         hello(ws)
@@ -349,6 +354,7 @@ def test_non_loopback_host_needs_allow_remote():
     s.close()
 
 
+@pytest.mark.slow
 def test_cli_serve_refuses_a_remote_host(tmp_path):
     r = subprocess.run([sys.executable, "-m", "mimic.cli", "serve", str(tmp_path / "m.npz"), "--host", "0.0.0.0"],
                        capture_output=True, text=True, timeout=60)
@@ -365,6 +371,7 @@ def test_unsupported_model_format_is_a_mimic_error():
         ViewerServer(styles_model())
 
 
+@pytest.mark.slow
 def test_slow_client_gets_the_newest_frame(model):
     """A client whose socket drains slowly gets the newest frame each time, not a growing queue."""
     import asyncio
