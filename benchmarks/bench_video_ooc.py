@@ -39,12 +39,8 @@ SOURCES = ["candle_tealight.mp4", "candle_three_wick.mp4", "fire_front.mp4", "dy
            "mdn/flower_bloom_mdn_cc0.webm"]
 
 
-def _status_kb(key: str) -> int:
-    with open("/proc/self/status") as fh:
-        for line in fh:
-            if line.startswith(key + ":"):
-                return int(line.split()[1])
-    return -1
+sys.path.insert(0, str(Path(__file__).parent))
+from bench_scale import _status_kb  # noqa: E402  (one reader of /proc/self/status for the benchmarks)
 
 
 def make_inputs(data: Path, workdir: Path, shifts: int, size) -> list[Path]:
