@@ -263,17 +263,29 @@ def _plan_leg(piv: np.ndarray, aff: np.ndarray, A: np.ndarray, E: np.ndarray | N
     Al_np[:, 1] += lift
     Ed_np = np.zeros((T, 3)) if E is None else E - A                # ankle -> toe, as animated
     has_toe = E is not None
-    # the next frame from each one on that may need anything: a changed frame, a contact or a floor lift
-    busy = aff | (piv != NONE) | (lift > 0)
-    idx = np.where(busy, np.arange(T), T)
+    # the pivot each frame asks for, on this leg (no toe: a toe or flat contact is the heel's or none)
+    pm = piv if has_toe else np.where(piv == TOE, NONE, np.where(piv == FLAT, ANKLE, piv))
+    # quiet frames: played as they are, nothing lifted, and a contact that the floor would not move; while
+    # no lock is held or released the output there is the animation, so runs of them are skipped whole
+    bind = np.zeros(T, dtype=bool)
+    if floor_a is not None:
+        bind |= A[:, 1] < floor_a
+    if has_toe and floor_e is not None:
+        bind |= A[:, 1] + Ed_np[:, 1] < floor_e
+    quiet = ~aff & (lift <= 0) & ~(bind & (pm != NONE))
+    idx = np.where(quiet, T, np.arange(T))
     next_busy = np.minimum.accumulate(idx[::-1])[::-1].tolist()
+    free = pm == NONE                                   # ends a given-up lock
+    unrolled = (pm != ANKLE) & (pm != FLAT)             # ends a roll onto the toe
+    c_free = np.concatenate([[0], np.cumsum(free)]).tolist()
+    c_unrolled = np.concatenate([[0], np.cumsum(unrolled)]).tolist()
     Al, Al0, Ed = Al_np.tolist(), A.tolist(), Ed_np.tolist()
     Gl = G.reshape(T, 9).tolist()
     H = hip.tolist()
     pivl, affl = piv.tolist(), aff.tolist()
-    tgt = [None] * T
-    rvl = [None] * T
-    active = [False] * T
+    tgt = A.astype(np.float64, copy=True)               # quiet frames keep these: the animation, no rotation
+    rvl = np.zeros((T, 3))
+    active = np.zeros(T, dtype=bool)
     states = [None] * T
     st = _as_lists(st)
     fa = floor_a
@@ -297,19 +309,28 @@ def _plan_leg(piv: np.ndarray, aff: np.ndarray, A: np.ndarray, E: np.ndarray | N
             p = TOE                                        # rolled onto the toe: the toe stays the pivot
         engaged = st.pivot != NONE
         releasing = st.pos_release is not None or st.rot_release is not None
-        if not engaged and not releasing and p == NONE and next_busy[t] > t:
-            # plain frames with nothing to hold or release: the output is the animation
+        if not engaged and not releasing and next_busy[t] > t:
+            # quiet frames with nothing to hold or release: the output is the animation (prefilled); only the
+            # state moves on (a free frame ends a given-up lock, a frame off heel and flat ends a roll)
             nxt = next_busy[t]
-            rng = range(t, nxt) if keep_states else range(T - 1, T) if nxt == T else range(0)
-            for i in rng:
-                st.last_target, st.last_offset, st.last_rot = Al0[i], _ZERO, _ZERO
-                st.last_toe_vec, st.last_foot = Ed[i], Gl[i]
-                states[i] = _frozen(st)
-            for i in range(t, nxt):
-                tgt[i] = Al0[i]
-                rvl[i] = _ZERO
-            st.last_target, st.last_offset, st.last_rot = Al0[nxt - 1], _ZERO, _ZERO
-            st.last_toe_vec, st.last_foot = Ed[nxt - 1], Gl[nxt - 1]
+            if keep_states:
+                for i in range(t, nxt):
+                    if free[i]:
+                        st.given_up = False
+                    if unrolled[i]:
+                        st.rolled = False
+                    st.last_target, st.last_offset, st.last_rot = Al0[i], _ZERO, _ZERO
+                    st.last_toe_vec, st.last_foot = Ed[i], Gl[i]
+                    states[i] = _frozen(st)
+            else:
+                if c_free[nxt] > c_free[t]:
+                    st.given_up = False
+                if c_unrolled[nxt] > c_unrolled[t]:
+                    st.rolled = False
+                st.last_target, st.last_offset, st.last_rot = Al0[nxt - 1], _ZERO, _ZERO
+                st.last_toe_vec, st.last_foot = Ed[nxt - 1], Gl[nxt - 1]
+                if nxt == T:
+                    states[T - 1] = _frozen(st)
             t = nxt
             continue
         prev_ankle = st.last_target                     # the previous frame's output (None before any)
@@ -415,7 +436,7 @@ def _plan_leg(piv: np.ndarray, aff: np.ndarray, A: np.ndarray, E: np.ndarray | N
         if keep_states or t == T - 1:
             states[t] = _frozen(st)
         t += 1
-    return np.array(tgt, dtype=np.float64), np.array(rvl, dtype=np.float64), np.array(active, dtype=bool), states
+    return tgt, rvl, active, states
 
 
 def _as_lists(st: LegState) -> LegState:
