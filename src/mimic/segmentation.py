@@ -276,15 +276,16 @@ def _cut_points(near_idx: np.ndarray, near_dist: np.ndarray, medoid_cluster: np.
         alone = np.ones(len(cand), dtype=bool)
         alone[1:] &= ~near
         alone[:-1] &= ~near
-        taken = np.zeros(n, dtype=bool)
-        keep = list(cand[alone])
+        keep = cand[alone].tolist()
         rest = cand[~alone]
-        for i in rest[np.argsort(near_dist[rest], kind="stable")]:
-            c = clip_of[i]
-            a = max(int(clip_starts[c]), i - min_gap + 1)
-            b = min(int(clip_stops[c]), i + min_gap)
-            if not taken[a:b].any():
-                taken[i] = True
+        order = rest[np.argsort(near_dist[rest], kind="stable")]
+        c = clip_of[order]
+        lo = np.maximum(clip_starts[c], order - min_gap + 1).tolist()
+        hi = np.minimum(clip_stops[c], order + min_gap).tolist()
+        taken = bytearray(n)                             # plain bytes: the loop runs a million times at 1M frames
+        for i, a, b in zip(order.tolist(), lo, hi):
+            if 1 not in taken[a:b]:
+                taken[i] = 1
                 keep.append(i)
         cand = np.sort(np.asarray(keep, dtype=np.int64))
     cc = cl[cand]
