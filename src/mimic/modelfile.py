@@ -34,7 +34,7 @@ WIDE_FEATURES = 4096
 RECOMPUTABLE = ("pca_components",)
 
 #: Version of the file layout; a file of another version is refused with a clear message.
-FORMAT_VERSION = 2
+FORMAT_VERSION = 3
 LIBRARY = "mimic"
 SOURCE_PREFIX = "source/"
 
