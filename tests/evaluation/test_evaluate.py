@@ -150,7 +150,9 @@ def test_evaluate_reads_every_timeline_synth_writes(loaded_models, tmp_path_fact
 
     model = loaded_models[1 if crossfade else 0]
     rng = np.random.default_rng(seed)
-    cmds = [(float(rng.uniform(0, 6)), model.label_names_[int(rng.integers(len(model.label_names_)))])
+    # command times on the output's frames (a time after the last frame, e.g. 5.98 s at 30 fps, is refused)
+    names = model.label_names_
+    cmds = [(float(rng.integers(0, int(6.0 * model.fps_))) / model.fps_, names[int(rng.integers(len(names)))])
             for _ in range(n_cmds)]
     tl = model.synthesize(6.0, cmds, seed=seed)
     d = tmp_path_factory.mktemp("rt")
