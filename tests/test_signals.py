@@ -15,8 +15,10 @@ DATA = Path(str(resources.files("mimic") / "data" / "cmu"))
 WALKS = [DATA / f for f in ("142_02.bvh", "142_03.bvh", "142_08.bvh", "142_09.bvh", "142_11.bvh")]
 
 
-def start(*args, tmp: Path) -> subprocess.Popen:
+def start(*args, tmp: Path, progress: str | None = None) -> subprocess.Popen:
     env = dict(os.environ, PYTHONPATH=str(ROOT / "src"), TMPDIR=str(tmp), MIMIC_CACHE=str(tmp / "cache"))
+    if progress is not None:
+        env["MIMIC_PROGRESS"] = progress
     return subprocess.Popen([sys.executable, "-m", "mimic", *map(str, args)], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, env=env, cwd=tmp)
 
@@ -59,18 +61,52 @@ def record(url: str) -> None:
         raise AssertionError("the recording never finished")
 
 
+def _long_walks(tmp: Path, copies: int = 40) -> list[Path]:
+    """Two walks played ``copies`` times over (about 38k frames): a fit that lasts several seconds."""
+    import numpy as np
+
+    from mimic.formats.bvh import read_bvh, write_bvh
+
+    out = []
+    for p in WALKS[:2]:
+        skel, ch, ft = read_bvh(p)
+        q = tmp / f"long_{p.name}"
+        write_bvh(q, skel, np.tile(ch, (copies, 1)), ft)
+        out.append(q)
+    return out
+
+
+def wait_for_stderr_line(proc: subprocess.Popen, needle: str, timeout: float = 60.0) -> str:
+    """Read stderr until a line containing ``needle`` (bounded in time); the line."""
+    t_end = time.monotonic() + timeout
+    while time.monotonic() < t_end:
+        ready, _, _ = select.select([proc.stderr], [], [], 0.5)
+        if ready:
+            line = proc.stderr.readline()
+            if needle in line:
+                return line
+            if not line and proc.poll() is not None:
+                break
+    proc.kill()
+    raise AssertionError(f"the process never printed {needle!r} on stderr")
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)], ids=["SIGINT", "SIGTERM"])
 def test_an_interrupted_fit_leaves_no_model(tmp_path, sig, code):
+    """The signal arrives inside the fit: after its first progress line (the command is running), on a fit
+    that lasts longer than that (not after a fixed sleep, which a fast machine outruns)."""
     out = tmp_path / "out"
     out.mkdir()
-    proc = start("fit", *WALKS, "--labels", DATA / "labels.csv", "-o", out / "m.npz", tmp=tmp_path)
-    time.sleep(2.0)                       # inside the fit: reading the walks and k-medoids take longer
+    inputs = _long_walks(tmp_path)
+    proc = start("fit", *inputs, "-o", out / "m.npz", tmp=tmp_path, progress="lines")
+    wait_for_stderr_line(proc, " s, ")                # a heartbeat: "mimic: 2.0 s, <stage> …"
     assert proc.poll() is None, "the fit ended before it could be interrupted"
     proc.send_signal(sig)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == code, err
-    assert err == "mimic: interrupted\n"
+    lines = err.splitlines()
+    assert lines[-1] == "mimic: interrupted" and all(" s, " in ln for ln in lines[:-1]), err
     assert list(out.iterdir()) == []      # no model, no temporary
 
 
