@@ -23,19 +23,21 @@ def start(*args, tmp: Path, progress: str | None = None) -> subprocess.Popen:
                             stderr=subprocess.PIPE, text=True, env=env, cwd=tmp)
 
 
-def wait_for_line(proc: subprocess.Popen, needle: str, timeout: float = 60.0) -> str:
-    """Read stdout until a line containing ``needle`` (bounded in time); the line."""
+def wait_for_line(proc: subprocess.Popen, needle: str, timeout: float = 60.0, stream: str = "stdout") -> str:
+    """Read ``stream`` (stdout or stderr) until a line containing ``needle`` (bounded in time); the line."""
+    pipe = getattr(proc, stream)
     t_end = time.monotonic() + timeout
     while time.monotonic() < t_end:
-        ready, _, _ = select.select([proc.stdout], [], [], 0.5)
+        ready, _, _ = select.select([pipe], [], [], 0.5)
         if ready:
-            line = proc.stdout.readline()
+            line = pipe.readline()
             if needle in line:
                 return line
             if not line and proc.poll() is not None:
                 break
     proc.kill()
-    raise AssertionError(f"the process never printed {needle!r}: {proc.stderr.read()}")
+    rest = proc.stderr.read() if stream == "stdout" else ""
+    raise AssertionError(f"the process never printed {needle!r} on {stream}: {rest}")
 
 
 def record(url: str) -> None:
@@ -76,21 +78,6 @@ def _long_walks(tmp: Path, copies: int = 40) -> list[Path]:
     return out
 
 
-def wait_for_stderr_line(proc: subprocess.Popen, needle: str, timeout: float = 60.0) -> str:
-    """Read stderr until a line containing ``needle`` (bounded in time); the line."""
-    t_end = time.monotonic() + timeout
-    while time.monotonic() < t_end:
-        ready, _, _ = select.select([proc.stderr], [], [], 0.5)
-        if ready:
-            line = proc.stderr.readline()
-            if needle in line:
-                return line
-            if not line and proc.poll() is not None:
-                break
-    proc.kill()
-    raise AssertionError(f"the process never printed {needle!r} on stderr")
-
-
 @pytest.mark.slow
 @pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)], ids=["SIGINT", "SIGTERM"])
 def test_an_interrupted_fit_leaves_no_model(tmp_path, sig, code):
@@ -100,7 +87,7 @@ def test_an_interrupted_fit_leaves_no_model(tmp_path, sig, code):
     out.mkdir()
     inputs = _long_walks(tmp_path)
     proc = start("fit", *inputs, "-o", out / "m.npz", tmp=tmp_path, progress="lines")
-    wait_for_stderr_line(proc, " s, ")                # a heartbeat: "mimic: 2.0 s, <stage> …"
+    wait_for_line(proc, " s, ", stream="stderr")       # a heartbeat: "mimic: 2.0 s, <stage> …"
     assert proc.poll() is None, "the fit ended before it could be interrupted"
     proc.send_signal(sig)
     _, err = proc.communicate(timeout=120)
