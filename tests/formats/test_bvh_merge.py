@@ -145,3 +145,32 @@ def test_files_are_read_with_the_first_files_rig(tmp_path):
     assert fs.source_meta["rig"] == BVHAdapter().read(tmp_path / "a.bvh").source_meta["rig"]
     with pytest.raises(MimicError, match="different skeletons"):
         read_inputs([tmp_path / "a.bvh", GENUINE])
+
+
+@pytest.mark.parametrize("corrupt, why", [
+    (lambda r: r.update(travel=10 ** 6), "names a joint outside the skeleton"),
+    (lambda r: r["legs"][0].update(knee=-7), "names a joint outside the skeleton"),
+    (lambda r: r.update(up="w"), "has up axis 'w'"),
+    (lambda r: r.update(forward=[1.0, 0.0]), "not a unit 3-vector"),
+    (lambda r: r.update(local_up=[0.0, 2.0, 0.0]), "not a unit 3-vector"),
+    (lambda r: r.update(forward=["a", 0.0, 1.0]), "is not a usable rig"),
+    (lambda r: r.update(body_height=float("nan")), "body height"),
+    (lambda r: r.pop("legs"), "is not a usable rig"),
+])
+def test_a_damaged_rig_in_a_model_file_is_one_line_naming_it(tmp_path, corrupt, why):
+    """The rig reading a BVH model stores is checked on load: a damaged one is a MimicError naming
+    source_meta 'rig', never a traceback from the renderer."""
+    import json
+
+    from mimic import MotionModel
+
+    MotionModel(seed=0).fit(read_inputs([DATA / "142_02.bvh"])).save(tmp_path / "m.npz")
+    with np.load(tmp_path / "m.npz", allow_pickle=False) as z:
+        data = {k: z[k] for k in z.files}
+    meta = json.loads(bytes(data["meta_json"]).decode())
+    corrupt(meta["source_meta"]["rig"])
+    data["meta_json"] = np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8)
+    np.savez(tmp_path / "bad.npz", **data)
+    with pytest.raises(MimicError, match="source_meta 'rig'") as err:
+        MotionModel.load(tmp_path / "bad.npz")
+    assert why in str(err.value) and "\n" not in str(err.value)

@@ -70,8 +70,10 @@ def _rig_problem(v, ctx) -> str | None:
         return f"names a joint outside the skeleton's {J}"
     if rig.up not in UP_AXES:
         return f"has up axis {rig.up[:8]!r}, not one of {', '.join(UP_AXES)}"
+    if len(rig.forward) != 3 or len(rig.local_up) != 3:
+        return "has a forward or local up axis that is not a unit 3-vector"
     vecs = np.array([rig.forward, rig.local_up], dtype=np.float64)
-    if vecs.shape != (2, 3) or not np.all(np.isfinite(vecs)) or np.any(np.abs(np.linalg.norm(vecs, axis=1) - 1) > 1e-6):
+    if not np.all(np.isfinite(vecs)) or np.any(np.abs(np.linalg.norm(vecs, axis=1) - 1) > 1e-6):
         return "has a forward or local up axis that is not a unit 3-vector"
     if not (np.isfinite(rig.body_height) and rig.body_height > 0):
         return "has a body height that is not a positive number"
