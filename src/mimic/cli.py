@@ -582,6 +582,8 @@ def _fit(inputs, fps, labels, audio, points, audio_classes, size, auto_labels, p
         if any(adapter_for_path(p).name != "bvh" for p in inputs):
             raise MimicError("--feet applies to BVH inputs only")
         vopts["feet"] = [f.strip() for f in feet.split(",") if f.strip()]
+        if not vopts["feet"]:
+            raise MimicError(f"--feet needs joint names, NAME,NAME; got {feet[:40]!r}")
     if audio:
         from .inputs.audio import read_with_audio
         if labels is not None:

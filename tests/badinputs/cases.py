@@ -367,6 +367,8 @@ def _landmark_cases():
     case("landmarks", "points-contour44-on-6-points", fit_lm("t.npy", lambda: _npy_bytes(_lm_track()),
                                                              extra=("--fps", "25", "--points", "contour44")))
     case("landmarks", "points-on-bvh", fit_bvh(bvh_text(), extra=("--points", "all")))
+    case("bvh", "feet-unknown-joint", fit_bvh(bvh_text(), extra=("--feet", "Nope,Nada")))
+    case("bvh", "feet-no-names", fit_bvh(bvh_text(), extra=("--feet", " , ")))
     case("landmarks", "coincident-points", fit_lm("t.npy", lambda: _npy_bytes(np.ones((30, 4, 2))), extra=("--fps", "25")))
     case("landmarks", "output-is-the-input", lambda env: ["fit", env.write("t.npz", _npz_bytes(
         landmarks_px=_lm_track(), fps=np.float64(25))), "-o", env.d / "t.npz"])
