@@ -24,7 +24,8 @@ segment
     point, carries its own blended entry and ends at a cut point.
 committed
     A segment of which at least one frame has been shown.  It is never
-    changed again, so its frames may be rendered ahead.
+    changed again. Planned segments after it change only when a command
+    drops them, so a view may render them ahead and roll back on a re-plan.
 buffer
     Planned frames ``>= head``.  At least ``horizon`` frames are kept
     planned; at most ``horizon`` plus one subsequence.
@@ -180,6 +181,11 @@ class SynthesisStream:
         while self.buffered < self.horizon:
             self._plan_one()
 
+    def plan_ahead(self, n: int) -> None:
+        """Keep at least ``n`` frames planned (more than the horizon: a view rendering far ahead)."""
+        while self.buffered < n:
+            self._plan_one()
+
     # -- control
     def request(self, label: int, now: float | None = None) -> Request:
         """Request ``label`` (-1 clears the request) and re-plan from the next transition.
@@ -317,13 +323,13 @@ class ViewStream:
         When the clock is this far ahead of the stream (a stalled loop), the
         clock is moved instead of synthesizing the backlog.
     render_batch : int
-        Frames rendered ahead in one call, inside the committed segment.
+        Frames rendered in one call: the due ones plus planned frames ahead.
     record_limit_s : float
         Longest recording kept (older frames are dropped).
     """
 
     def __init__(self, model, view, seed: int = 0, horizon_s: float = 0.5, lookahead: int | None = None,
-                 rate: float | None = None, max_catchup_s: float = 1.0, render_batch: int = 16,
+                 rate: float | None = None, max_catchup_s: float = 1.0, render_batch: int = 64,
                  record_limit_s: float = 600.0):
         self.model = model
         self.stream = SynthesisStream(model, seed=seed, horizon_s=horizon_s, lookahead=lookahead)
@@ -395,9 +401,10 @@ class ViewStream:
             last, self._state = self._raw.popleft()
         rest = n - have
         if rest:
-            # render the rest of the chunk plus frames ahead inside the committed segment
+            # render the rest of the chunk plus planned frames ahead (a re-plan rolls those back)
             start = self.stream.head - rest
-            ahead = max(0, min(self.stream.committed_until(), start + max(self.render_batch, rest)) - self.stream.head)
+            self.stream.plan_ahead(self.render_batch)
+            ahead = max(0, min(self.stream.planned_until, start + max(self.render_batch, rest)) - self.stream.head)
             tl = chunk if have == 0 else chunk.slice(have, n)
             if ahead:
                 tl = Timeline.concat([tl, self.stream.peek(ahead)])
@@ -409,9 +416,10 @@ class ViewStream:
     def request(self, label: int, now: float) -> Request:
         """Re-plan for ``label``.
 
-        Frames rendered ahead lie in the subsequence on screen; if the
-        re-plan leaves it early (a waypoint exit), those past the new end
-        are dropped and the view is rolled back to the last one kept.
+        Frames rendered ahead may reach past the subsequence on screen, into
+        planned segments the re-plan drops (or past a waypoint exit that leaves
+        the shown one early): those are dropped and the view is rolled back to
+        the last frame kept.
         """
         req = self.stream.request(label, now=now)
         keep = max(0, self.stream.committed_until() - self.stream.head)

@@ -56,7 +56,7 @@ def test_naive_chunking_would_jump(bvh_model):
 
 
 def _render_ahead_run(bvh_model, seed):
-    vs = ViewStream(bvh_model, MocapView(bvh_model.source()), seed=seed, render_batch=64)   # renders the whole shown subsequence ahead
+    vs = ViewStream(bvh_model, MocapView(bvh_model.source()), seed=seed, render_batch=64)   # renders past the shown subsequence, into planned segments a command drops
     rng = np.random.default_rng(2)
     t, got = 0.0, {}
     vs.start(t)
