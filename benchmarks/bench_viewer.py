@@ -114,31 +114,36 @@ async def light_session(url: str, seconds: float, seed: int, start_by: float = 0
                 out["error_codes"].append(getattr(hello, "code", hello.type))
                 return out
             out["connected"] = True
-            t_end = time.monotonic() + seconds
-            next_cmd, k = (time.monotonic() + command_every, seed) if command_every else (float("inf"), 0)
-            while True:
-                left = t_end - time.monotonic()
-                if left <= 0:
-                    break
-                if time.monotonic() >= next_cmd and hello.requestable:
-                    label = hello.requestable[k % len(hello.requestable)]
+
+            async def commands():
+                k = seed
+                while hello.requestable:
+                    await asyncio.sleep(command_every)
+                    await ws.send(M.Command(label=hello.requestable[k % len(hello.requestable)], source="api").to_json())
                     k += 1
-                    await ws.send(M.Command(label=label, source="api").to_json())
-                    next_cmd = time.monotonic() + command_every
-                try:
-                    data = await asyncio.wait_for(ws.recv(), timeout=min(left, max(0.01, next_cmd - time.monotonic())))
-                except asyncio.TimeoutError:
-                    continue
-                if isinstance(data, bytes):
-                    now = time.monotonic()
-                    out["frames"] += 1
-                    t_first = t_first or now
-                    t_last = now
-                else:
-                    msg = M.parse_server(data)
-                    if msg.type == "error":
-                        out["errors"] += 1
-                        out["error_codes"].append(msg.code)
+
+            sender = asyncio.create_task(commands()) if command_every else None
+            try:
+                # one deadline for the whole session (no timer per message: the client stays light)
+                async with asyncio.timeout(seconds):
+                    async for data in ws:
+                        if isinstance(data, bytes):
+                            now = time.monotonic()
+                            out["frames"] += 1
+                            t_first = t_first or now
+                            t_last = now
+                        else:
+                            msg = M.parse_server(data)
+                            if msg.type == "error":
+                                out["errors"] += 1
+                                out["error_codes"].append(msg.code)
+                    out["errors"] += 1                # the server closed the session before the end
+                    out["error_codes"].append("closed_early")
+            except TimeoutError:
+                pass
+            finally:
+                if sender is not None:
+                    sender.cancel()
     except Exception as exc:          # a refused or dropped connection is an error of the run, counted
         out["errors"] += 1
         out["error_codes"].append(type(exc).__name__)
@@ -154,9 +159,10 @@ def load_test(model_path: Path, clients: int, seconds: float) -> dict:
         rss0 = srv.rss_mb()
         cpu0 = srv.cpu_s()
         load0 = loadavg()
-        t0 = time.monotonic()
+        t0, c0 = time.monotonic(), time.process_time()
         rs = asyncio.run(_gather(srv.url, clients, seconds, start_by=min(5.0, seconds / 4)))
         wall = time.monotonic() - t0
+        client_cpu = time.process_time() - c0
         cpu = srv.cpu_s() - cpu0
         rss1 = srv.rss_mb()
     finally:
@@ -167,7 +173,8 @@ def load_test(model_path: Path, clients: int, seconds: float) -> dict:
             "errors": sum(r["errors"] for r in rs),
             "error_codes": sorted({c for r in rs for c in r["error_codes"]}),
             "rss_before_mb": round(rss0, 1), "rss_after_mb": round(rss1, 1),
-            "server_cpu_share": round(cpu / wall, 2), "load_before": load0, "load_after": loadavg()}
+            "server_cpu_share": round(cpu / wall, 2), "client_cpu_share": round(client_cpu / wall, 2),
+            "load_before": load0, "load_after": loadavg()}
 
 
 async def _gather(url, n, seconds, start_by):
