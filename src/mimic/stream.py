@@ -275,11 +275,13 @@ class SynthesisStream:
             if lo < hi:
                 for k in parts:
                     parts[k].append(getattr(s, k)[lo - s.start:hi - s.start])
-        pos = np.concatenate(parts["pos"])
+        # one segment (the usual clock tick): its slices as they are, no copies
+        join = (lambda v: v[0]) if len(parts["pos"]) == 1 else np.concatenate   # noqa: E731
+        pos = join(parts["pos"])
         m = self.model
-        return Timeline(fps=self.fps, pos=pos, prev_pos=np.concatenate(parts["prev"]),
-                        blend=np.concatenate(parts["blend"]).astype(np.float32),
-                        cluster=np.concatenate(parts["cluster"]).astype(np.int32),
+        return Timeline(fps=self.fps, pos=pos, prev_pos=join(parts["prev"]),
+                        blend=join(parts["blend"]).astype(np.float32, copy=False),
+                        cluster=join(parts["cluster"]).astype(np.int32, copy=False),
                         label=self.labels[np.rint(pos).astype(np.int64)].astype(np.int32),
                         command=np.full(b - a, self._ps.command, dtype=np.int32), label_names=m.label_names_,
                         clip_names=m.clip_names_, clip_starts=m.clip_starts_,
@@ -329,7 +331,7 @@ class ViewStream:
     """
 
     def __init__(self, model, view, seed: int = 0, horizon_s: float = 0.5, lookahead: int | None = None,
-                 rate: float | None = None, max_catchup_s: float = 1.0, render_batch: int = 64,
+                 rate: float | None = None, max_catchup_s: float = 1.0, render_batch: int = 128,
                  record_limit_s: float = 600.0):
         self.model = model
         self.stream = SynthesisStream(model, seed=seed, horizon_s=horizon_s, lookahead=lookahead)
