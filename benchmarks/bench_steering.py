@@ -2,8 +2,8 @@
 
 Run:  python benchmarks/bench_steering.py [--seeds 8] [--json FILE]
 
-For each configuration (with / without ``--mirror``, θ automatic or fixed) the five bundled walks are
-read with ``--auto-labels heading:3`` and fitted once (seed 0); then for every seed, 60 s with the
+For each configuration (with / without mirroring, θ automatic or fixed) the five bundled walks are
+read with ``--auto-labels heading:3`` (which mirrors by default) and fitted once (seed 0); then for every seed, 60 s with the
 commands left, straight, right in turn every 5 s (the cycle starts at a different command per seed),
 rendered and measured with ``mimic evaluate``'s functions:
 
@@ -24,12 +24,14 @@ from pathlib import Path
 
 import numpy as np
 
-CONFIGS = [("no mirror, θ auto", False, "auto"), ("no mirror, θ 0.4", False, 0.4), ("mirror, θ auto", True, "auto"),
-           ("mirror, θ 0.35", True, 0.35), ("mirror, θ 0.4", True, 0.4), ("mirror, θ 0.45", True, 0.45),
-           ("mirror, θ 0.5", True, 0.5)]
+CONFIGS = [("no mirror, θ auto", False, "auto", {}), ("no mirror, θ 0.4", False, 0.4, {}),
+           ("**mirror, θ auto (the defaults)**", True, "auto", {}),
+           ("mirror, θ auto without the hold rule (min_hold 0)", True, "auto", {"min_hold": 0.0}),
+           ("mirror, θ 0.35", True, 0.35, {}), ("mirror, θ 0.4", True, 0.4, {}), ("mirror, θ 0.45", True, 0.45, {}),
+           ("mirror, θ 0.5", True, 0.5, {})]
 
 
-def run(mirror, theta, seeds):
+def run(mirror, theta, seeds, **params):
     from mimic import MotionModel
     from mimic.demo import demo_paths
     from mimic.evaluation.evaluate import evaluate
@@ -37,7 +39,7 @@ def run(mirror, theta, seeds):
 
     paths, _ = demo_paths()
     fs = read_inputs(paths, auto_labels="heading:3", mirror=mirror)
-    m = MotionModel(seed=0, theta=theta).fit(fs)
+    m = MotionModel(seed=0, theta=theta, **params).fit(fs)
     info = m.info()
     seq = ["left", "straight", "right"]
     lat, signs, on, rates = [], [], [], {}
@@ -67,8 +69,8 @@ def main(argv=None) -> int:
     out = {}
     print("| configuration | clusters | cut points | θ | reached ≤ 3 s | right sign | on label | turn rate L / S / R (deg/s) |")
     print("|---|---|---|---|---|---|---|---|")
-    for name, mirror, theta in CONFIGS:
-        r = run(mirror, theta, a.seeds)
+    for name, mirror, theta, params in CONFIGS:
+        r = run(mirror, theta, a.seeds, **params)
         out[name] = r
         t = r["turn_rate_deg_s"]
         print(f"| {name} | {r['clusters']} | {r['cut_points']} | {r['theta']} | {r['reach3']:.0%} of {r['commands']} | "

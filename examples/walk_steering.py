@@ -5,10 +5,12 @@
 
 What it does
 ------------
-1. Reads the bundled CMU walks with their left-right mirror images (``--mirror``: the walks circle
-   mostly clockwise; mirrored, every turn exists both ways) and labels every frame by its turn rate
-   (``--auto-labels heading:3``: "left", "straight", "right"; :mod:`mimic.inputs.steering`).
-2. Fits the model (θ = 0.4, see docs/steering.md for why not the automatic θ).
+1. Reads the bundled CMU walks and labels every frame by its turn rate (``--auto-labels heading:3``:
+   "left", "straight", "right"; :mod:`mimic.inputs.steering`).  Turn classes read every walk's
+   left-right mirror image too, by default: the walks circle mostly clockwise; mirrored, every turn
+   exists both ways.
+2. Fits the model with the automatic Nc and θ (the θ search keeps every label reachable and holdable;
+   docs/steering.md).
 3. Synthesizes motion while commanding left, straight, right every 5 s, as a player holding the
    arrow keys would, and measures with ``mimic evaluate``'s functions how soon each command was
    reached and whether the character then turned the commanded way.
@@ -43,11 +45,11 @@ def main(argv=None) -> int:
     seconds = a.seconds
     if a.fast:
         paths, fps, seconds = paths[2:4], 15.0, min(a.seconds, 20.0)
-    frames = read_inputs(paths, fps=fps, auto_labels="heading:3", mirror=True)
+    frames = read_inputs(paths, fps=fps, auto_labels="heading:3")      # mirrored by default
     print(f"{len(paths)} walks and their mirror images: {frames.n_frames} frames at {frames.fps:g} fps; "
           "turn classes " + ", ".join(f"{n} {np.sum(frames.labels == i)}" for i, n in enumerate(frames.label_names))
           + f" (|turn rate| threshold {frames.source_meta['steering']['heading']['thresholds_deg_s'][0]:.1f} deg/s)")
-    model = MotionModel(theta=0.4, seed=a.seed).fit(frames)
+    model = MotionModel(seed=a.seed).fit(frames)
     info = model.info()
     print(f"model: {info['clusters']} clusters, {info['cut_points']} cut points, "
           f"{info['playable_subsequences']} playable subsequences")

@@ -231,7 +231,8 @@ def test_help_is_clean_and_documents_every_parameter(command, monkeypatch):
         if p.param_type_name == "argument":
             assert f"\n  {p.metavar}" in text
             continue
-        row = ", ".join(p.opts) + ("" if p.is_flag else " " + (p.metavar or p.name.upper()))
+        row = (", ".join(p.opts) + "".join(f" / {o}" for o in p.secondary_opts)
+               + ("" if p.is_flag else " " + (p.metavar or p.name.upper())))
         assert re.search(rf"^  {re.escape(row)}(  |\n)", text, re.M), f"{row!r} not in the help of {command}"
     assert "--help  " in text or "--help\n" in text
     monkeypatch.setenv("COLUMNS", "40")                  # the same text on any terminal
@@ -241,7 +242,7 @@ def test_help_is_clean_and_documents_every_parameter(command, monkeypatch):
 def test_help_reads_like_a_finished_tool():
     fit = mimic("fit", "--help").stdout
     assert fit.startswith("Usage: mimic fit [OPTIONS] INPUT...\n")
-    assert "\n  -o, --output PATH " in fit and "\n  --mirror  " in fit and "\n  -q, --quiet  " in fit
+    assert "\n  -o, --output PATH " in fit and "\n  --mirror / --no-mirror  " in fit and "\n  -q, --quiet  " in fit
     assert "\n  --medoids INTEGER|auto " in fit and "[default: 0.95]" in fit
     assert mimic("synth", "--help").stdout.startswith("Usage: mimic synth [OPTIONS] MODEL\n")
     assert mimic("evaluate", "--help").stdout.startswith("Usage: mimic evaluate [OPTIONS] MODEL SYNTH_OUTPUT\n")

@@ -2,9 +2,10 @@
 import itertools
 
 import numpy as np
+import pytest
 from hypothesis import given, settings, strategies as st
 
-from mimic.cutgraph import clip_index, live_clusters, route_times, subsequences
+from mimic.cutgraph import clip_index, label_hold, live_clusters, route_times, subsequences
 
 
 def test_subsequences_never_cross_a_clip():
@@ -44,3 +45,38 @@ def test_route_times_match_floyd_warshall(edges, goals):
     dst = [e[1] for e in edges]
     w = [float(e[2]) for e in edges]
     np.testing.assert_allclose(route_times(6, src, dst, w, goals), floyd_warshall(6, src, dst, w, goals))
+
+
+def test_label_hold_textbook():
+    # label 0: 0 → 1 → 2 → 0 (a loop) and 2 → 3 (leaves it); label 1: 3 → 4 → 5 (a chain) and a self-loop 5 → 5
+    src = [0, 1, 2, 2, 3, 4, 5]
+    dst = [1, 2, 0, 3, 4, 5, 5]
+    lab = [0, 0, 0, 0, 1, 1, 1]
+    assert label_hold(6, src, dst, [0, 0, 0, 0, -1, -1, -1]) == 0.75           # 3 of label 0's 4 edges
+    assert label_hold(6, src, dst, lab) == pytest.approx(1 / 3)                # label 1: only the self-loop
+    assert label_hold(6, src, dst, [-1] * 7) == 1.0                             # no labels: nothing to hold
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(2, 7).flatmap(lambda n: st.tuples(
+    st.just(n), st.lists(st.tuples(st.integers(0, n - 1), st.integers(0, n - 1), st.integers(-1, 2)),
+                         min_size=1, max_size=25))))
+def test_label_hold_matches_a_reachability_oracle(case):
+    """An edge u → v of label r lies on a loop of label r exactly when u can be reached from v along label-r edges."""
+    n, edges = case
+    src, dst, lab = (np.array(x) for x in zip(*edges))
+    shares = []
+    for r in sorted(set(lab[lab >= 0].tolist())):
+        e = [(u, v) for u, v, x in edges if x == r]
+        on = 0
+        for u, v in e:
+            seen, todo = {v}, [v]
+            while todo:
+                a = todo.pop()
+                for p, q in e:
+                    if p == a and q not in seen:
+                        seen.add(q)
+                        todo.append(q)
+            on += u in seen
+        shares.append(on / len(e))
+    assert label_hold(n, src, dst, lab) == pytest.approx(min(shares) if shares else 1.0)

@@ -70,7 +70,7 @@ def _arg_usage(p) -> str:
 
 
 def _opt_name(p) -> str:
-    names = ", ".join(p.opts)
+    names = ", ".join(p.opts) + "".join(f" / {o}" for o in p.secondary_opts)     # --mirror / --no-mirror
     return names if p.is_flag else f"{names} {_metavar(p)}"
 
 
@@ -496,8 +496,9 @@ def fit(inputs: List[Path] = typer.Argument(..., metavar="INPUT", help="Input fi
                                                   "data: video by lean, sector:N or brightness:N "
                                                   "(mimic.inputs.quantise); BVH by heading:N, speed:N or "
                                                   "heading:N,speed:M (mimic.inputs.steering)."),
-        mirror: bool = typer.Option(False, "--mirror", help="BVH only: also learn from every clip mirrored left-right "
-                                    "(turns both ways; mimic.ops.mirror)."),
+        mirror: Optional[bool] = typer.Option(None, "--mirror/--no-mirror", help="BVH only: also learn from every "
+                                              "clip mirrored left-right (turns both ways; mimic.ops.mirror). "
+                                              "Default: on with heading:N labels, off otherwise."),
         reverse: bool = typer.Option(False, "--reverse", help="Video only: also learn from every clip played backwards "
                                      "(a time-lapse that opens can then close)."),
         feet: Optional[str] = typer.Option(None, "--feet", metavar="NAME,NAME", help="BVH only: the ankle joints whose "
@@ -562,7 +563,7 @@ def fit(inputs: List[Path] = typer.Argument(..., metavar="INPUT", help="Input fi
 
 
 def _fit(inputs, fps, labels, audio, points, audio_classes, size, auto_labels, params, client, prog,
-         mirror=False, reverse=False, feet=None):
+         mirror=None, reverse=False, feet=None):
     """Read the inputs (on the cluster's workers with a client) and fit the model."""
     from .formats.registry import adapter_for_path, read_inputs
     from .model import MotionModel
@@ -570,10 +571,10 @@ def _fit(inputs, fps, labels, audio, points, audio_classes, size, auto_labels, p
     prog("reading inputs")
     seed = params.get("seed", PARAMS["seed"].default)
     vopts = _video_options(inputs, size, auto_labels, labels)
-    if mirror:
+    if mirror is not None:
         if any(adapter_for_path(p).name != "bvh" for p in inputs):
-            raise MimicError("--mirror applies to BVH inputs only")
-        vopts["mirror"] = True
+            raise MimicError(f"--{'' if mirror else 'no-'}mirror applies to BVH inputs only")
+        vopts["mirror"] = mirror
     if reverse:
         if any(adapter_for_path(p).name != "video" for p in inputs):
             raise MimicError("--reverse applies to video inputs only")

@@ -43,6 +43,23 @@ def subsequences(cut_frames: np.ndarray, clip_starts: np.ndarray) -> np.ndarray:
     return np.flatnonzero(clip[1:] == clip[:-1]).astype(np.int64)
 
 
+def label_hold(n_clusters: int, src: np.ndarray, dst: np.ndarray, label: np.ndarray) -> float:
+    """How well every label can be held: over the labels, the smallest share of the subsequences showing it
+    (edges ``src[e] → dst[e]`` with ``label[e] >= 0``) that lie on a loop of subsequences all showing it.
+
+    An edge lies on such a loop when both its ends are in one strongly connected component of the graph
+    of that label's edges (a self-loop included).  1.0 without labels.
+    """
+    src, dst, label = (np.asarray(x, dtype=np.int64) for x in (src, dst, label))
+    shares = []
+    for r in np.unique(label[label >= 0]):
+        e = label == r
+        g = csr_matrix((np.ones(int(e.sum())), (src[e], dst[e])), shape=(n_clusters, n_clusters))
+        _, comp = connected_components(g, directed=True, connection="strong")
+        shares.append(float(np.mean(comp[src[e]] == comp[dst[e]])))
+    return min(shares) if shares else 1.0
+
+
 def live_clusters(n_clusters: int, src: np.ndarray, dst: np.ndarray) -> tuple[np.ndarray, bool]:
     """The live component of a cluster graph given by its edges ``src[e] → dst[e]``.
 

@@ -118,7 +118,7 @@ class MotionModel:
         seg = segment(Z, fs.clip_starts, fs.clip_stops, fs.labels, fps=fs.fps, n_medoids=self.medoids,
                       theta=self.theta, seed=self.seed, min_gap=blend_frames + 2,
                       min_cluster_size=self.min_cluster_size, target_segment_s=self.target_segment_s,
-                      max_reach_s=self.max_reach_s, max_jump=budget, progress=say, mapper=mapper)
+                      max_reach_s=self.max_reach_s, min_hold=self.min_hold, max_jump=budget, progress=say, mapper=mapper)
         say("pose-space PDF at cut points")
         dens = PoseDensity(alpha=self.alpha, tolerance=self.pdf_tolerance).fit(Z)
         cut_logp = dens.log_pdf_excluding(seg.cut_frames, fs.clip_of(), int(round(self.pdf_exclude_s * fs.fps)),

@@ -131,6 +131,8 @@ PARAMS: dict[str, Param] = {p.name: p for p in (
           low=0, low_open=True),
     Param("max_reach_s", 3.0, float, "Automatic θ: every label reachable within this playing time (s).",
           low=0, low_open=True),
+    Param("min_hold", 0.5, float, "Automatic θ: of the subsequences showing a label, at least this share lie on "
+          "a loop of subsequences that all show it, so a held command keeps being met (0: off).", low=0, high=1),
     Param("goal_tau_s", 0.25, float, "Under a command, routes to the goal are preferred by exp(-time / this) (s).",
           low=0, low_open=True),
     Param("share_weight", 3.0, float, "Under a command, of the subsequences that show the label (at their middle "

@@ -48,7 +48,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .cutgraph import live_clusters, route_times, subsequences
+from .cutgraph import label_hold, live_clusters, route_times, subsequences
 from .errors import MimicError
 from .ops.parallel import LocalMapper
 
@@ -376,6 +376,7 @@ def _graph_stats(cut_frames: np.ndarray, cut_cluster: np.ndarray, clip_starts: n
         reach = max(reach, float(np.max(d[nodes])))
     return {"coverage": float(in_big.mean()), "labels_covered": int(np.unique(lab[lab >= 0]).size),
             "n_transitions": int(a.size), "reach_frames": reach,
+            "hold": label_hold(n_clusters, a[in_big], b[in_big], lab),
             "mean_segment": float(np.mean(dur))}
 
 
@@ -403,8 +404,8 @@ def _medoid_grid(n: int) -> np.ndarray:
 def segment(Z: np.ndarray, clip_starts: np.ndarray, clip_stops: np.ndarray, labels: np.ndarray | None = None,
             *, fps: float = 30.0, n_medoids: int | str = "auto", theta: float | str = "auto",
             seed: int = 0, min_gap: int = 4, min_cluster_size: int = 2, min_coverage: float = 0.9,
-            target_segment_s: float = 0.5, max_reach_s: float = 3.0, min_cut_points: int = 8,
-            max_jump: float | None = None, progress=None, mapper=None) -> Segmentation:
+            target_segment_s: float = 0.5, max_reach_s: float = 3.0, min_hold: float = 0.5,
+            min_cut_points: int = 8, max_jump: float | None = None, progress=None, mapper=None) -> Segmentation:
     """Find medoids, cut points and clusters in pose space.
 
     Parameters
@@ -418,6 +419,11 @@ def segment(Z: np.ndarray, clip_starts: np.ndarray, clip_stops: np.ndarray, labe
     theta : float (relative to the rms radius) or "auto"
     min_gap : int
         Minimum frames between two cut points of one clip.
+    max_reach_s, min_hold : float
+        The automatic θ makes every label reachable within ``max_reach_s`` of playing time from every
+        cluster, and holdable: at least ``min_hold`` of the subsequences showing a label lie on a loop of
+        subsequences that all show it (:func:`~mimic.cutgraph.label_hold`), so a held command keeps
+        being met instead of touching its label once.
     max_jump : float or None
         The smoothness budget of the automatic θ (:func:`smoothness_budget`): a θ whose clusters hold two
         cut points further apart (:func:`largest_jump`) is not accepted (unless no θ is: then the
@@ -491,7 +497,7 @@ def segment(Z: np.ndarray, clip_starts: np.ndarray, clip_stops: np.ndarray, labe
             score = (st["labels_covered"], min(st["coverage"], min_coverage), -reach_s)
             # a graph of a handful of cut points is "connected" but only loops: ask for enough of them
             ok = (len(cf) >= need_cuts and st["coverage"] >= min_coverage and st["labels_covered"] >= n_labels
-                  and reach_s <= max_reach_s)
+                  and reach_s <= max_reach_s and st["hold"] >= min_hold)
             return ok, score, (th, mc, cf, cc, cd, st)
 
         chosen, ok = _scan_thetas(thetas, evaluate)
@@ -500,7 +506,8 @@ def segment(Z: np.ndarray, clip_starts: np.ndarray, clip_stops: np.ndarray, labe
         tries.append({"medoids": int(k), "theta": round(float(th), 4), "cut_points": int(len(cf)),
                       "coverage": round(st["coverage"], 3), "labels_covered": st["labels_covered"],
                       "mean_segment_s": round(float(seg_s), 3),
-                      "reach_s": round(float(st.get("reach_frames", np.inf) / fps), 3), "connected": ok,
+                      "reach_s": round(float(st.get("reach_frames", np.inf) / fps), 3),
+                      "hold": round(float(st.get("hold", 0.0)), 3), "connected": ok,
                       "jump": round(float(st["jump"]), 6),
                       "within_budget": None if max_jump is None else bool(st["jump"] <= max_jump)})
         tries[-1]["_cand"] = (k, med, chosen, near_idx, near_dist)

@@ -582,6 +582,9 @@ def _option_cases():
     case("options", "fit-mixed-formats", lambda env: ["fit", env.write("w.bvh", bvh_text()), models.SHORT_VIDEO,
                                                       "-o", env.out / "m.npz"])
     case("options", "fit-size-on-bvh", fit_bvh(bvh_text(), extra=("--size", "64x64")))
+    for flag in ("--mirror", "--no-mirror"):
+        case("options", f"fit-{flag[2:]}-on-video", lambda env, flag=flag: ["fit", models.SHORT_VIDEO, flag, "-o",
+                                                                            env.out / "m.npz"])
     case("options", "synth-wrong-output-format", lambda env: ["synth", env.model("bvh"), "-o", env.out / "o.c3d",
                                                               "--seconds", "2"])
     case("options", "synth-output-in-proc", lambda env: ["synth", env.model("bvh"), "-o", "/proc/x.bvh", "--seconds", "2"])

@@ -41,13 +41,15 @@ def test_root_heading_unwraps_and_reads_z_up():
 
 @pytest.mark.slow
 def test_walks_turn_the_way_they_are_told(tmp_path, cli):
-    """Must-show: fit the bundled walks with --auto-labels heading:3 (mirrored, θ 0.4), then 60 s with
-    left/straight/right commands every 5 s, for 4 seeds: ≥ 95 % of commands reached within 3 s and
+    """Must-show: fit the bundled walks with --auto-labels heading:3 and nothing else (heading classes
+    mirror by default, θ automatic), then 60 s with left/straight/right commands every 5 s, for 4 seeds: ≥ 95 % of commands reached within 3 s and
     ≥ 95 % of the turn commands turn the commanded way (mimic evaluate)."""
     files = [CMU / f for f in ("142_02.bvh", "142_03.bvh", "142_08.bvh", "142_09.bvh", "142_11.bvh")]
     model = tmp_path / "steer.npz"
-    r = cli("fit", *files, "--auto-labels", "heading:3", "--mirror", "--theta", "0.4", "-o", model, "-q")
+    r = cli("fit", *files, "--auto-labels", "heading:3", "-o", model, "--json")
     assert r.returncode == 0, r.stderr
+    info = json.loads(r.stdout)
+    assert len(info["clips"]) == 10 and info["theta_auto"], info["clips"]     # the walks and their mirror images
     seq = ["left", "straight", "right"]
     lat, signs = [], []
     for seed in range(4):

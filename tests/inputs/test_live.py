@@ -69,7 +69,9 @@ def test_describe_mocap_steering_table(tmp_path):
         p = tmp_path / f"w{k}.bvh"
         p.write_text(walk_bvh(300, 1.1, 25.0, turn, seed=k))
         paths.append(p)
-    m = MotionModel(seed=0).fit(read_inputs(paths, auto_labels="heading:3"))
+    # not mirrored: this synthetic rig's mirror image fits no θ within the smoothness budget (and the
+    # table is what is tested here)
+    m = MotionModel(seed=0).fit(read_inputs(paths, auto_labels="heading:3", mirror=False))
     d = ModelInputs(m).describe()
     table = {e["label"]: (e["turn"], e["speed"]) for e in d["steering"]["labels"]}
     usable = [n for n in m.label_names_ if n not in d["unavailable"] and n in ModelInputs(m).requestable]

@@ -161,7 +161,7 @@ def test_bvh_auto_labels_on_rig_variants(variant, tmp_path):
     """Z-up authoring and a turned start give the same labels; the mirror image swaps left and right."""
     skel, ch = phased_walk([35, -10, -45, 5, 25], seed=2)
     write_bvh(tmp_path / "a.bvh", skel, ch, 1 / FPS)
-    a = read_inputs([tmp_path / "a.bvh"], auto_labels="heading:3")
+    a = read_inputs([tmp_path / "a.bvh"], auto_labels="heading:3", mirror=False)
     la = [a.label_names[i] for i in a.labels]
     up = "y"
     if variant == "z_up":
@@ -210,3 +210,15 @@ def test_cli_fit_auto_labels_for_bvh_and_bad_combinations(tmp_path, cli):
         r = cli("fit", tmp_path / "w.bvh", *args, "-o", tmp_path / "x.npz")
         assert r.returncode == 2 and msg in r.stderr and r.stderr.count("\n") == 1, r.stderr
     assert not (tmp_path / "x.npz").exists()
+
+
+@pytest.mark.parametrize("spec, mirror, clips", [("heading:3", None, 2), ("heading:3,speed:2", None, 2),
+                                                 ("speed:2", None, 1), ("heading:3", False, 1), (None, None, 1),
+                                                 (None, True, 2)])
+def test_turn_classes_mirror_by_default(tmp_path, spec, mirror, clips):
+    """heading:N reads every clip mirrored too unless mirror=False (--no-mirror); nothing else mirrors unasked."""
+    skel, ch = phased_walk([40, -20])
+    write_bvh(tmp_path / "w.bvh", skel, ch, 1 / FPS)
+    opts = {k: v for k, v in (("auto_labels", spec), ("mirror", mirror)) if v is not None}
+    fs = read_inputs([tmp_path / "w.bvh"], **opts)
+    assert fs.n_clips == clips, fs.clip_names

@@ -566,8 +566,8 @@ def steer_model():
     from mimic.formats import read_inputs
 
     paths, _ = demo_paths()
-    fs = read_inputs(paths, auto_labels="heading:3", mirror=True)
-    return MotionModel(seed=0, theta=0.4).fit(fs)
+    fs = read_inputs(paths, auto_labels="heading:3")          # the defaults: mirrored, θ automatic
+    return MotionModel(seed=0).fit(fs)
 
 
 def _facing(poses, names):

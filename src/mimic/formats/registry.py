@@ -97,6 +97,10 @@ def read_inputs(paths, fps: float | None = None, labels_csv=None, progress=None,
         raise MimicError(f"--reverse applies to video inputs only, not {ad.name}")
     if auto is not None and labels_csv is not None:
         raise MimicError("--labels and --auto-labels both set the labels; give one of them")
+    if auto is not None and hasattr(ad, "read_defaults"):
+        for k, v in ad.read_defaults(auto).items():      # BVH: heading classes mirror unless told not to
+            if options.get(k) is None:
+                options[k] = v
     parts = []
     if progress is not None:
         progress("reading inputs", 0, len(paths))

@@ -140,7 +140,15 @@ class BVHAdapter(FormatAdapter):
     output_suffixes = (".bvh", ".glb", ".gltf")      # glTF 2.0: mimic.formats.gltf
     source_schema = SOURCE_SCHEMA
 
-    def read(self, path: Path, fps: float | None = None, up: str = "auto", feet=None, mirror: bool = False,
+    def read_defaults(self, auto_labels: str) -> dict:
+        """Reading options implied by an ``--auto-labels`` spec: turn classes (``heading:N``) learn every clip
+        mirrored too, so that every turn exists both ways (a capture that circles one way has few turns the
+        other way, and "left" could be reached but not held); ``mirror=False`` turns it off."""
+        from ...inputs.steering import parse_steering_spec
+
+        return {"mirror": any(kind == "heading" for kind, _ in parse_steering_spec(auto_labels))}
+
+    def read(self, path: Path, fps: float | None = None, up: str = "auto", feet=None, mirror: bool | None = False,
              **options) -> FrameSet:
         """Read one BVH file into a single-clip FrameSet.
 
