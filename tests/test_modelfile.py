@@ -143,3 +143,18 @@ def test_every_key_an_adapter_writes_is_declared():
             spec = declared[k]
             if spec.fields and isinstance(v, dict):
                 assert set(v) <= {f.key for f in spec.fields}, f"{name}: {k} has undeclared fields"
+
+
+def test_a_file_written_before_min_hold_loads_as_fitted_without_it(saved, tmp_path):
+    """Format-3 files written before the fit parameter min_hold existed lack it: they load, report the
+    value they were fitted with (0: no hold rule) and synthesize exactly as a file that has it."""
+    meta = meta_of(saved)
+    assert "min_hold" in meta["params"]
+    older = {**meta, "params": {k: v for k, v in meta["params"].items() if k != "min_hold"}}
+    m_old = MotionModel.load(write(tmp_path, saved, older))
+    assert m_old.min_hold == 0.0
+    new = tmp_path / "new.npz"
+    np.savez(new, **saved)
+    m_new = MotionModel.load(new)
+    a, b = m_old.synthesize(10.0, seed=3), m_new.synthesize(10.0, seed=3)
+    assert np.array_equal(a.pos, b.pos) and np.array_equal(a.prev_pos, b.prev_pos, equal_nan=True)

@@ -91,8 +91,13 @@ ARRAYS = (
 )
 
 
+#: Fit parameters added after format 3 was first written, with the value a file that lacks them was
+#: fitted with (they act during the fit only, so such a file synthesizes as it always did)
+ADDED_PARAMS = {"min_hold": 0.0}
+
+
 def _params_fields() -> tuple:
-    return tuple(MetaSpec(name, number=p) for name, p in PARAMS.items())
+    return tuple(MetaSpec(name, number=p, optional=name in ADDED_PARAMS) for name, p in PARAMS.items())
 
 
 def _report_fields() -> tuple:
@@ -321,6 +326,8 @@ def load(path: str | Path) -> tuple[dict, dict, dict]:
     with numeric_input(name):
         ctx = Context(name, meta, arrays)
         check(SCHEMA, ctx)
+        for k, v in ADDED_PARAMS.items():
+            meta["params"].setdefault(k, v)
         from .formats.registry import known_formats
 
         adapter = known_formats().get(meta["format"])
