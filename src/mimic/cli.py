@@ -380,14 +380,16 @@ def _summary(model) -> str:
 def _search_table(model) -> str:
     """The Nc / θ search of the segmentation (``-v`` of fit and info): one row per Nc tried."""
     seg = model.info()["segmentation"]
-    rows = [("", "Nc", "theta", "cut points", "coverage", "labels", "mean subseq.", "reach", "connected")]
+    rows = [("", "Nc", "theta", "cut points", "coverage", "labels", "mean subseq.", "reach", "hold", "connected")]
     for t in seg["tries"]:
         rows.append(("*" if t.get("chosen") else "", str(t["medoids"]), f"{t['theta']:.4g}", str(t["cut_points"]),
                      f"{t['coverage']:.0%}", str(t["labels_covered"]), f"{t['mean_segment_s']:.2f} s",
-                     f"{t['reach_s']:.2f} s", "yes" if t["connected"] else "no"))
+                     f"{t['reach_s']:.2f} s", f"{t['hold']:.0%}" if "hold" in t else "-",
+                     "yes" if t["connected"] else "no"))
     widths = [max(len(r[k]) for r in rows) for k in range(len(rows[0]))]
     lines = ["  ".join(c.rjust(w) for c, w in zip(r, widths)).rstrip() for r in rows]
-    return (f"Nc / theta search ({seg['k_medoids']}; * = chosen; reach: the longest shortest route to a label):\n"
+    return (f"Nc / theta search ({seg['k_medoids']}; * = chosen; reach: the longest shortest route to a label; "
+             "hold: the least share of a label's subsequences on a loop showing it):\n"
             + "\n".join(lines) + f"\nwaypoints {seg.get('waypoints', 0)}, merged medoids {seg['merged_medoids']}, "
             f"pruned clusters {seg['pruned_clusters']}")
 

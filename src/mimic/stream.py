@@ -28,7 +28,8 @@ committed
     drops them, so a view may render them ahead and roll back on a re-plan.
 buffer
     Planned frames ``>= head``.  At least ``horizon`` frames are kept
-    planned; at most ``horizon`` plus one subsequence.
+    planned; at most ``horizon`` (or what :meth:`SynthesisStream.plan_ahead`
+    asked for) plus one subsequence.
 
 Re-planning
 -----------
@@ -324,14 +325,15 @@ class ViewStream:
     max_catchup_s : float
         When the clock is this far ahead of the stream (a stalled loop), the
         clock is moved instead of synthesizing the backlog.
-    render_batch : int
-        Frames rendered in one call: the due ones plus planned frames ahead.
+    render_batch : int or None
+        Frames rendered in one call: the due ones plus planned frames ahead
+        (default: the view's ``render_batch``).
     record_limit_s : float
         Longest recording kept (older frames are dropped).
     """
 
     def __init__(self, model, view, seed: int = 0, horizon_s: float = 0.5, lookahead: int | None = None,
-                 rate: float | None = None, max_catchup_s: float = 1.0, render_batch: int = 128,
+                 rate: float | None = None, max_catchup_s: float = 1.0, render_batch: int | None = None,
                  record_limit_s: float = 600.0):
         self.model = model
         self.stream = SynthesisStream(model, seed=seed, horizon_s=horizon_s, lookahead=lookahead)
@@ -340,6 +342,8 @@ class ViewStream:
         if not (self.rate > 0 and math.isfinite(self.rate)):
             raise MimicError(f"frame rate must be positive, got {rate}")
         self.max_catchup = max(1, int(round(max_catchup_s * self.rate)))
+        if render_batch is None:
+            render_batch = getattr(self.view, "render_batch", 16)
         self.render_batch = max(1, int(render_batch))
         self._raw: deque = deque()            # (frame, view state) rendered ahead: [head, head + len)
         self._state = None                      # view state after the last frame handed out
@@ -423,9 +427,10 @@ class ViewStream:
         the shown one early): those are dropped and the view is rolled back to
         the last frame kept.
         """
+        unchanged = int(label) == self.stream.command       # the same command changes no plan
         req = self.stream.request(label, now=now)
         keep = max(0, self.stream.committed_until() - self.stream.head)
-        if len(self._raw) > keep and self.view is not None:
+        if not unchanged and len(self._raw) > keep and self.view is not None:
             while len(self._raw) > keep:
                 self._raw.pop()
             self.view.restore(self._raw[-1][1] if self._raw else self._state)

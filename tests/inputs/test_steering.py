@@ -222,3 +222,21 @@ def test_turn_classes_mirror_by_default(tmp_path, spec, mirror, clips):
     opts = {k: v for k, v in (("auto_labels", spec), ("mirror", mirror)) if v is not None}
     fs = read_inputs([tmp_path / "w.bvh"], **opts)
     assert fs.n_clips == clips, fs.clip_names
+
+
+def test_turn_classes_on_a_rig_without_left_right_names_read_it_unmirrored(tmp_path, capsys):
+    """The default mirroring of heading:N needs left/right joint pairs: without them the file is read as it
+    is, with one warning naming --no-mirror; an explicit mirror=True is still an error."""
+    skel, ch = phased_walk([40, -20])
+    text = (tmp_path / "x.bvh")
+    write_bvh(text, skel, ch, 1 / FPS)
+    src = text.read_text()
+    for side in ("Left", "Right"):             # joint names without a side: nothing pairs up
+        src = src.replace(f"JOINT {side}", f"JOINT {side[0]}x")
+    assert "Left" not in src and "Right" not in src
+    text.write_text(src)
+    fs = read_inputs([text], auto_labels="heading:3")
+    err = capsys.readouterr().err
+    assert fs.n_clips == 1 and err.count("\n") == 1 and "--no-mirror" in err, err
+    with pytest.raises(MimicError, match="cannot mirror"):
+        read_inputs([text], auto_labels="heading:3", mirror=True)

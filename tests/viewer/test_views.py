@@ -93,3 +93,26 @@ def test_viewstream_render_ahead_gives_the_same_frames(bvh_model):
             break
     # at least one run had a waypoint exit cut frames already rendered ahead, which were rolled back
     assert interrupted >= 1
+
+
+def test_a_repeated_command_keeps_the_frames_rendered_ahead(bvh_model):
+    """Only a command that changes the plan rolls back what was rendered past the subsequence on screen."""
+    view = MocapView(bvh_model.source())
+    calls = []
+    orig = view.render_with_states
+    view.render_with_states = lambda tl: calls.append(len(tl)) or orig(tl)
+    vs = ViewStream(bvh_model, view, seed=4)
+    assert vs.render_batch == MocapView.render_batch == 128
+    vs.start(0.0)
+    vs.request(0, 0.0)
+    t = 0.0
+    for _ in range(3):
+        t += 1 / bvh_model.fps_
+        vs.tick(t)
+    ahead, n_calls = len(vs._raw), len(calls)
+    assert ahead > vs.stream.committed_until() - vs.stream.head        # rendered past the shown subsequence
+    vs.request(0, t)                                                   # the same command again
+    assert len(vs._raw) == ahead
+    vs.request(1, t)                                                   # a new command: the plan changes
+    assert len(vs._raw) == max(0, vs.stream.committed_until() - vs.stream.head) < ahead
+    assert len(calls) == n_calls                                       # re-rendered only when next due

@@ -29,6 +29,10 @@ class View:
     """
 
     kind = ""
+    #: Frames rendered in one call (the due ones plus planned frames ahead): a view whose render has a
+    #: high cost per call renders far ahead (rolled back when a command changes the plan); a view of
+    #: large frames keeps few of them
+    render_batch = 16
 
     def setup(self) -> dict:
         """The static description of the view sent in ``hello.setup``."""
@@ -53,6 +57,9 @@ class View:
 class MocapView(View):
     """BVH models: world positions of joints and end sites, float32 ``(P, 3)``, Y up.
 
+    Its render has a fixed cost of a few milliseconds per call (inertialization, foot locks), so it
+    renders 128 frames at a time (``render_batch``): what lets one server process feed 100 sessions.
+
     Each chunk is rendered by the BVH adapter's :class:`~mimic.formats.bvh.BVHRenderer`, continuing
     from the :class:`~mimic.formats.bvh.RenderState` the previous chunk ended in (where the character
     stands, an inertialized transition still decaying), so the chunks join into exactly the motion one
@@ -61,6 +68,7 @@ class MocapView(View):
     """
 
     kind = "mocap"
+    render_batch = 128
 
     def __init__(self, source):
         self.source = source

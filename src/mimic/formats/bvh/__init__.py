@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ...errors import MimicError
+from ...errors import MimicError, warn
 from ...frames import FrameSet
 from ...ops.skeleton import Skeleton, forward_kinematics, up_matrix
 from ...schema import UNIT_NORM, ArraySpec, MetaSpec, Rule, Schema, number, one_of
@@ -143,12 +143,15 @@ class BVHAdapter(FormatAdapter):
     def read_defaults(self, auto_labels: str) -> dict:
         """Reading options implied by an ``--auto-labels`` spec: turn classes (``heading:N``) learn every clip
         mirrored too, so that every turn exists both ways (a capture that circles one way has few turns the
-        other way, and "left" could be reached but not held); ``mirror=False`` turns it off."""
+        other way, and "left" could be reached but not held).  That is ``mirror="auto"``: a rig that cannot
+        be mirrored (no left/right joint pairs) is read as it is, with a warning; ``mirror=False`` turns it
+        off."""
         from ...inputs.steering import parse_steering_spec
 
-        return {"mirror": any(kind == "heading" for kind, _ in parse_steering_spec(auto_labels))}
+        turns = any(kind == "heading" for kind, _ in parse_steering_spec(auto_labels))
+        return {"mirror": "auto" if turns else False}
 
-    def read(self, path: Path, fps: float | None = None, up: str = "auto", feet=None, mirror: bool | None = False,
+    def read(self, path: Path, fps: float | None = None, up: str = "auto", feet=None, mirror: bool | str | None = False,
              **options) -> FrameSet:
         """Read one BVH file into a single-clip FrameSet.
 
@@ -164,6 +167,8 @@ class BVHAdapter(FormatAdapter):
         With ``mirror`` the frame set has a second clip, ``<stem>~mirrored``: the
         left-right mirror image of the motion on the same skeleton
         (:func:`mimic.ops.mirror.mirror_channels`), labelled like the first.
+        ``mirror="auto"`` does the same where the skeleton can be mirrored and
+        warns and reads the file as it is where it cannot.
         """
         path = Path(path)
         skel, ch, ft = read_bvh(path)
@@ -189,7 +194,14 @@ class BVHAdapter(FormatAdapter):
         from ...frames import concat_clips
         from ...ops.mirror import mirror_channels
 
-        mf, ma, ms, _, mcontacts, _ = analyse(skel, mirror_channels(skel, ch, rig.up), out_fps, rig)
+        try:
+            mch = mirror_channels(skel, ch, rig.up)
+        except MimicError as exc:
+            if mirror != "auto":
+                raise
+            warn(f"{path.name}: read without its mirror image ({exc}); --no-mirror silences this")
+            return fs
+        mf, ma, ms, _, mcontacts, _ = analyse(skel, mch, out_fps, rig)
         mirrored = FrameSet.single_clip(mf, out_fps, f"{path.stem}~mirrored", self.name, ma, meta, speed=ms,
                                         labels=np.zeros(len(mf), dtype=np.int32), label_names=[path.stem],
                                         contacts=mcontacts, contact_names=cnames)
