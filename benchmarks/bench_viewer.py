@@ -301,7 +301,6 @@ def fit_models(tmp: Path, skip_video: bool) -> dict[str, Path]:
         video = ROOT / "src" / "mimic" / "data" / "video" / "fire_front.mp4"
         fs = read_inputs([video], size=(185, 140), fps=10, auto_labels="sector:4")
         vm = MotionModel(energy=0.8, seed=0).fit(fs)
-        vm.fps_ = 25.0            # play the frames at the paper's 25 fps (the clock follows the model's fps)
         out["video"] = tmp / "fire185.npz"
         vm.save(out["video"])
         print(f"185x140 video model fitted in {time.perf_counter() - t:.1f} s", file=sys.stderr)
@@ -380,7 +379,7 @@ def main() -> None:
             srv.close()
 
         if "video" in models:
-            srv = ServerProcess(models["video"], rate=None)
+            srv = ServerProcess(models["video"], rate=25.0)     # the 10 fps frames played at the paper's 25 fps
             try:
                 r = asyncio.run(session(srv.url, dur, seed=0))
                 rows.append(("video frames delivered, 185×140 JPEG, 1 client", f"{r['fps']:.1f} fps", "25 fps",
