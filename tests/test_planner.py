@@ -245,6 +245,31 @@ def test_interrupt_leaves_early_when_a_command_arrives_mid_segment():
     np.testing.assert_array_equal(cut[0], seg[0][: len(cut[0])])   # what was planned before stays
 
 
+@pytest.mark.parametrize("rest_shows_it", [False, True])
+def test_interrupt_leaves_a_subsequence_whose_rest_does_not_show_the_label(rest_shows_it):
+    """The long 10 -> 300 shows label 1 at its middle frame (155) only: a command for 1 after 50 frames
+    leaves it at the waypoint (frame 200), since what is left of it mostly shows 0.  When the rest does
+    show 1, it is kept."""
+    labels = WP_LABELS.copy()
+    labels[140:171] = 1
+    if rest_shows_it:
+        labels[60:300] = 1
+    without = make_planner(WP_CLIPS, n_labels=2, frame_labels=labels)
+    waypoint = np.full(600, -1)
+    waypoint[without.cut_frames] = np.arange(len(without.cut_frames))
+    waypoint[200] = 3
+    pl = make_planner(WP_CLIPS, n_labels=2, frame_labels=labels, waypoint_cut=waypoint, exit_margin=5)
+    st_ = pl.stream(seed=0, start_cut=0, command=-1)
+    seg = st_.next_segment()
+    assert st_._last[:2] == (10, 300) and pl.goal_time(1)[st_._last[2]] == 0     # it "shows" label 1
+    st_.command = 1
+    cut = st_.interrupt(50, seg)
+    if rest_shows_it:
+        assert len(cut[0]) == len(seg[0])
+    else:
+        assert cut[0][-1] == 200 and st_.cut == 3
+
+
 def test_a_closed_set_of_clusters_cannot_trap_the_stream():
     # clusters 0 and 1 alternate in clip 0; clip 1 goes 0 -> 2 and then loops on 2 for ever (a trap:
     # endless, but 0 and 1 are never reachable again)

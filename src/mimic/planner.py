@@ -517,7 +517,8 @@ class PlannerStream:
         """A command arrived after ``shown`` frames of ``segment`` were output.
 
         If the rest of the segment plays a subsequence that does not show
-        the new command's label and a waypoint after the blend reaches it
+        the new command's label (at its middle frame, or in at least half of
+        the frames still to play) and a waypoint after the blend reaches it
         sooner, the segment is cut there and the stream continues from the
         waypoint.  Returns the (possibly shortened) segment.
         """
@@ -525,13 +526,17 @@ class PlannerStream:
         if self._last is None or self.command < 0 or shown >= len(segment[0]):
             return segment
         y, z, t = self._last
-        if p.goal_time(self.command)[t] == 0:
-            return segment
         pos = segment[0]
         inb = ~np.isnan(segment[1])
         first_free = max(shown, int(np.flatnonzero(~inb)[0]) if np.any(~inb) else len(pos))
         if first_free >= len(pos) - 1:
             return segment
+        if p.goal_time(self.command)[t] == 0:
+            # the subsequence shows the label (at its middle frame); it is kept unless what is left of it
+            # mostly does not (a long one that wanders through other labels is left like any other)
+            rest = p.frame_labels[np.rint(pos[first_free:]).astype(np.int64)]
+            if np.mean(rest == self.command) >= 0.5:
+                return segment
         f0 = int(np.rint(pos[first_free]))
         room = p.blend_frames + 2
         planned = (self.frame - f0) + p.cluster_goal_time(self.command)[p.cut_cluster[self.cut]]

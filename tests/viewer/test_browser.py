@@ -579,8 +579,9 @@ def _facing(poses, names):
 
 
 def test_holding_arrow_keys_turns_the_walker(browser, steer_model, page_errors):
-    """Hold ArrowLeft: the character's path turns left (counter-clockwise seen from above); then hold D
-    (right): it turns right; the requests are the model's turn labels."""
+    """Hold ArrowLeft: the character's path turns left (counter-clockwise seen from above) by more than
+    30 degrees within 8 s of reaching "left"; then hold D (right): it turns right; the requests are the
+    model's turn labels."""
     with BackgroundServer(steer_model, seed=0) as srv:
         ctx, page = open_page(browser, srv.url + "?seed=1", page_errors)
         hello = state(page, "window.mimic.state.hello")
@@ -594,12 +595,20 @@ def test_holding_arrow_keys_turns_the_walker(browser, steer_model, page_errors):
             page.wait_for_function(f"window.mimic.state.requested === {label!r}", timeout=2000)
             page.wait_for_function(f"window.mimic.state.reached === {label!r}", timeout=6000)
             n0 = page.evaluate("window.mimic.view.poses.length")
-            page.wait_for_timeout(4000)
-            poses = page.evaluate(f"window.mimic.view.poses.slice({n0})")
+            # the key stays held until the character has turned 30 degrees, for at most 8 s (a live
+            # plan depends on when the key lands; a 4 s window alone was short once under load)
+            sign = 1 if label == "left" else -1
+            for _ in range(16):
+                page.wait_for_timeout(500)
+                poses = page.evaluate(f"window.mimic.view.poses.slice({n0})")
+                if len(poses) < 2:
+                    continue
+                h = _facing(poses, hello["setup"]["names"])
+                turns[label] = float(np.degrees(h[-1] - h[0]))
+                if sign * turns[label] > 30:
+                    break
             page.keyboard.up(key)
             page.wait_for_function("window.mimic.state.requested === 'straight'", timeout=2000)
-            h = _facing(poses, hello["setup"]["names"])
-            turns[label] = float(np.degrees(h[-1] - h[0]))
         assert turns["left"] > 30 and turns["right"] < -30, turns
         s = state(page)
         assert s["protocolErrors"] == [] and s["errors"] == []
