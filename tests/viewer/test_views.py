@@ -116,3 +116,50 @@ def test_a_repeated_command_keeps_the_frames_rendered_ahead(bvh_model):
     vs.request(1, t)                                                   # a new command: the plan changes
     assert len(vs._raw) == max(0, vs.stream.committed_until() - vs.stream.head) < ahead
     assert len(calls) == n_calls                                       # re-rendered only when next due
+
+
+@pytest.mark.slow
+def test_held_turn_keys_turn_a_live_stream_the_commanded_way():
+    """The viewer's ArrowLeft-then-D sequence on the walks fitted with the defaults, on a virtual clock
+    with jittery ticks: 4 s after each label is reached the character has turned > 30 degrees the
+    commanded way, for every one of 8 timings (a command arriving inside a long subsequence that only
+    touches its label must leave it)."""
+    from mimic import MotionModel
+    from mimic.demo import demo_paths
+    from mimic.formats import read_inputs
+    from mimic.viewer.views import view_for
+
+    paths, _ = demo_paths()
+    m = MotionModel(seed=0).fit(read_inputs(paths, auto_labels="heading:3"))
+    names = view_for(m).setup()["names"]
+    li, ri = names.index("LeftUpLeg"), names.index("RightUpLeg")
+    ids = {n: m.label_names_.index(n) for n in ("left", "straight", "right")}
+    for trial in range(8):
+        rng = np.random.default_rng(trial)
+        vs = ViewStream(m, view_for(m), seed=1)
+        clock = [0.0]
+        vs.start(0.0)
+
+        def run(seconds, keep=None):
+            end = clock[0] + seconds
+            while clock[0] < end:
+                clock[0] += float(rng.choice([1, 1, 1, 2, 4])) / m.fps_
+                r = vs.tick(clock[0])
+                if r is not None and keep is not None:
+                    keep.append(r.raw)
+
+        run(rng.uniform(1.0, 3.0))
+        for label, sign in (("left", 1), ("right", -1)):
+            vs.request(ids[label], clock[0])
+            for _ in range(300):
+                run(1 / m.fps_)
+                if vs.stream.requests[-1].t_reached is not None:
+                    break
+            shown = []
+            run(4.0, shown)
+            P = np.asarray(shown)
+            side = P[:, li] - P[:, ri]
+            h = np.unwrap(np.arctan2(-side[:, 2], side[:, 0]))
+            assert sign * np.degrees(h[-1] - h[0]) > 30, (trial, label, np.degrees(h[-1] - h[0]))
+            vs.request(ids["straight"], clock[0])
+            run(rng.uniform(0.2, 1.0))
