@@ -135,3 +135,11 @@ def frameset_timeline(fs, pos, prev=None, blend=None) -> Timeline:
                     cluster=np.zeros(T, np.int32), label=np.zeros(T, np.int32), command=np.full(T, -1, np.int32),
                     label_names=list(fs.label_names), clip_names=list(fs.clip_names),
                     clip_starts=fs.clip_starts, clip_stops=fs.clip_stops)
+
+
+def facing(poses, names) -> np.ndarray:
+    """Unwrapped facing angle (rad, + = turned left) of drawn poses (joint positions, Y up), from the hips:
+    the character's left is LeftUpLeg - RightUpLeg, its forward that crossed with up."""
+    P = np.asarray(poses, dtype=np.float64).reshape(len(poses), -1, 3)
+    left = P[:, names.index("LeftUpLeg")] - P[:, names.index("RightUpLeg")]
+    return np.unwrap(np.arctan2(-left[:, 2], left[:, 0]))

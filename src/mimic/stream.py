@@ -342,8 +342,8 @@ class ViewStream:
         if not (self.rate > 0 and math.isfinite(self.rate)):
             raise MimicError(f"frame rate must be positive, got {rate}")
         self.max_catchup = max(1, int(round(max_catchup_s * self.rate)))
-        if render_batch is None:
-            render_batch = getattr(self.view, "render_batch", 16)
+        if render_batch is None:              # the view's own batch (nothing is rendered without a view)
+            render_batch = self.view.render_batch if self.view is not None else 1
         self.render_batch = max(1, int(render_batch))
         self._raw: deque = deque()            # (frame, view state) rendered ahead: [head, head + len)
         self._state = None                      # view state after the last frame handed out
@@ -427,10 +427,11 @@ class ViewStream:
         the shown one early): those are dropped and the view is rolled back to
         the last frame kept.
         """
-        unchanged = int(label) == self.stream.command       # the same command changes no plan
+        replans = self.stream.n_replans
         req = self.stream.request(label, now=now)
         keep = max(0, self.stream.committed_until() - self.stream.head)
-        if not unchanged and len(self._raw) > keep and self.view is not None:
+        # only a re-plan changes planned segments (repeating the current command does not)
+        if self.stream.n_replans != replans and len(self._raw) > keep and self.view is not None:
             while len(self._raw) > keep:
                 self._raw.pop()
             self.view.restore(self._raw[-1][1] if self._raw else self._state)

@@ -23,6 +23,7 @@ sync_api = pytest.importorskip("playwright.sync_api", reason="the playwright pac
 from mimic import MotionModel  # noqa: E402
 from mimic.stream import SynthesisStream  # noqa: E402
 from mimic.viewer.testing import BackgroundServer  # noqa: E402
+from fixture_models import facing  # noqa: E402
 
 DATA = Path(str(resources.files("mimic") / "data"))
 SPEECH = sorted(glob.glob(str(DATA / "face" / "grid" / "*.wav")))
@@ -570,14 +571,6 @@ def steer_model():
     return MotionModel(seed=0).fit(fs)
 
 
-def _facing(poses, names):
-    """Unwrapped facing angle (rad, + = turned left) of drawn poses, from the hips: the character's left
-    is LeftUpLeg - RightUpLeg, its forward that crossed with up (Y)."""
-    P = np.asarray(poses, dtype=np.float64).reshape(len(poses), -1, 3)
-    left = P[:, names.index("LeftUpLeg")] - P[:, names.index("RightUpLeg")]
-    return np.unwrap(np.arctan2(-left[:, 2], left[:, 0]))
-
-
 def test_holding_arrow_keys_turns_the_walker(browser, steer_model, page_errors):
     """Hold ArrowLeft: the character's path turns left (counter-clockwise seen from above) by more than
     30 degrees within 8 s of reaching "left"; then hold D (right): it turns right; the requests are the
@@ -603,7 +596,7 @@ def test_holding_arrow_keys_turns_the_walker(browser, steer_model, page_errors):
                 poses = page.evaluate(f"window.mimic.view.poses.slice({n0})")
                 if len(poses) < 2:
                     continue
-                h = _facing(poses, hello["setup"]["names"])
+                h = facing(poses, hello["setup"]["names"])
                 turns[label] = float(np.degrees(h[-1] - h[0]))
                 if sign * turns[label] > 30:
                     break

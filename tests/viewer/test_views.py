@@ -6,7 +6,7 @@ from mimic.stream import SynthesisStream, ViewStream
 from mimic.timeline import Timeline
 from mimic.viewer.views import MocapView
 
-from fixture_models import bvh_walk_model
+from fixture_models import bvh_walk_model, facing
 
 
 @pytest.fixture(scope="module")
@@ -132,7 +132,6 @@ def test_held_turn_keys_turn_a_live_stream_the_commanded_way():
     paths, _ = demo_paths()
     m = MotionModel(seed=0).fit(read_inputs(paths, auto_labels="heading:3"))
     names = view_for(m).setup()["names"]
-    li, ri = names.index("LeftUpLeg"), names.index("RightUpLeg")
     ids = {n: m.label_names_.index(n) for n in ("left", "straight", "right")}
     for trial in range(8):
         rng = np.random.default_rng(trial)
@@ -157,9 +156,7 @@ def test_held_turn_keys_turn_a_live_stream_the_commanded_way():
                     break
             shown = []
             run(4.0, shown)
-            P = np.asarray(shown)
-            side = P[:, li] - P[:, ri]
-            h = np.unwrap(np.arctan2(-side[:, 2], side[:, 0]))
+            h = facing(shown, names)
             assert sign * np.degrees(h[-1] - h[0]) > 30, (trial, label, np.degrees(h[-1] - h[0]))
             vs.request(ids["straight"], clock[0])
             run(rng.uniform(0.2, 1.0))
