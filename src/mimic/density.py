@@ -68,7 +68,7 @@ EXACT_ROWS = 512
 EXP_FLOOR = -700.0
 #: Queries are evaluated in subgroups of at most this radius (a fraction of the reach): the tighter the
 #: subgroup, the fewer kernels it needs, against one selection pass over its group's candidates each.
-SUBGROUP = 0.25
+SUBGROUP = 0.4
 #: Groups of queries are first split to this radius (a fraction of the reach) before their candidates are chosen.
 LEVEL1 = 1.0
 #: Query groups per task (at least; at most MAX_TASKS tasks a round): one product of the kernels with a
@@ -318,7 +318,7 @@ def _group_values(Qw, index, cands, kernels, n_kernels: int, reach: float, tau: 
     ok = np.zeros(len(Qw), dtype=bool)
     if cands.size == 0:
         return values, ok
-    K, sqk = white[cands], sq[cands]
+    K, sqk = np.take(white, cands, axis=0), np.take(sq, cands)      # (take: several times faster than [idx])
     subs = _tight_groups(Qw, np.zeros(len(Qw)), SUBGROUP * reach)
     centres = np.stack([Qw[s].mean(axis=0) for s in subs])
     lim = np.array([_radius(Qw[s], c) for s, c in zip(subs, centres)]) + reach
@@ -328,7 +328,7 @@ def _group_values(Qw, index, cands, kernels, n_kernels: int, reach: float, tau: 
             continue
         every = cols.size == n_kernels               # nothing left out: the sum is exact as it is
         step = EXACT_ROWS
-        Kc, sqc = K[cols], sqk[cols]
+        Kc, sqc = np.take(K, cols, axis=0), np.take(sqk, cols)
         for a in range(0, rows_all.size, step):
             rows = rows_all[a:a + step]
             lse, d1 = _lse_block(Qw[rows], Kc, sqc, None if index is None else index[rows],

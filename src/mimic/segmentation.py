@@ -54,7 +54,9 @@ from .ops.parallel import LocalMapper
 
 _BLOCK = 2048
 WAYPOINT_RADIUS = 1.0   # waypoints lie within this share of θ of a cut point
-_TILE_BYTES = 2 << 20   # a tile of frame-to-cut-point distances in the waypoint search (stays in cache)
+_TILE_BYTES = 4 << 20   # a tile of frame-to-cut-point distances in the waypoint search (float32)
+#: Frames of one cluster per waypoint task (a large cluster is several tasks, so the workers stay even).
+WAYPOINT_TASK_FRAMES = 1 << 16
 #: Largest slope of the transition decay (the quintic h0 of mimic.ops.inertialize, at half-way): 15/8.
 DECAY_SLOPE = 1.875
 
@@ -75,8 +77,12 @@ def largest_jump(Z: np.ndarray, cut_frames: np.ndarray, cut_cluster: np.ndarray,
 
     Exact, by pruning: a cluster whose cut points all lie within ``r`` of their mean cannot hold two
     further apart than ``2r``, so clusters are taken in decreasing ``2r`` and the search stops once that
-    bound is no more than the largest distance found.  A cluster is searched in row blocks of ``block``
-    cut points (memory ``block`` × cluster size).  With ``limit``, the search stops at the first pair
+    bound is no more than the largest distance found.  Within a cluster, a few farthest-point steps give
+    a large pair first; two points at ``r_p`` and ``r_q`` from the mean are at most ``r_p + r_q`` apart,
+    so only pairs with ``r_p + r_q`` above the largest distance found are compared: the cut points are
+    taken in decreasing ``r``, each row block against the points after it whose ``r`` is large enough,
+    until ``2 r`` of the next row is no more than that distance.  Row blocks have ``block`` cut points
+    (memory ``block`` × cluster size).  With ``limit``, the search stops at the first pair found
     further apart than ``limit`` and returns that distance (a lower bound of the largest: enough to know
     the budget is exceeded).
     """
@@ -86,18 +92,33 @@ def largest_jump(Z: np.ndarray, cut_frames: np.ndarray, cut_cluster: np.ndarray,
     if not groups:
         return 0.0
     X_of = [Z[g].astype(np.float64) for g in groups]
-    reach = np.array([2.0 * np.sqrt(((X - X.mean(axis=0)) ** 2).sum(axis=1).max()) for X in X_of])
+    r_of = [np.sqrt(((X - X.mean(axis=0)) ** 2).sum(axis=1)) for X in X_of]
+    reach = np.array([2.0 * r.max() for r in r_of])
     worst = 0.0
     for k in np.argsort(-reach, kind="stable"):
         if reach[k] <= worst:
             break
-        X = X_of[k]
+        o = np.argsort(-r_of[k], kind="stable")
+        X, r = X_of[k][o], r_of[k][o]
+        p = 0
+        for _ in range(3):                               # farthest-point steps from the outermost point
+            d = np.sqrt(((X - X[p]) ** 2).sum(axis=1))
+            p = int(np.argmax(d))
+            worst = max(worst, float(d[p]))
+            if limit is not None and worst > limit:
+                return worst
         sq = np.einsum("ij,ij->i", X, X)
         for a in range(0, len(X), block):
-            d2 = sq[a:a + block, None] + sq[None, :] - 2.0 * (X[a:a + block] @ X.T)
+            if 2.0 * r[a] <= worst:
+                break
+            stop = int(np.searchsorted(-r, -(worst - r[a]), side="left"))     # the points with r > worst - r[a]
+            if stop <= a:
+                continue
+            d2 = sq[a:a + block, None] + sq[None, a:stop] - 2.0 * (X[a:a + block] @ X[a:stop].T)
             worst = max(worst, float(np.sqrt(max(d2.max(), 0.0))))
             if limit is not None and worst > limit:
                 return worst
+    return worst
     return worst
 
 
@@ -262,36 +283,65 @@ def _cut_points(near_idx: np.ndarray, near_dist: np.ndarray, medoid_cluster: np.
     cand = np.flatnonzero(inside)
     if cand.size == 0:
         return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0)
-    order = np.lexsort((near_dist[cand], run[cand]))
-    cr = run[cand][order]
-    first = np.ones(len(cr), dtype=bool)
-    first[1:] = cr[1:] != cr[:-1]
-    cand = cand[order][first]                       # closest frame of each run
+    # the closest frame of each run (the first of them on a tie); runs are consecutive in ``cand``
+    cr = run[cand]
+    heads = np.flatnonzero(np.r_[True, cr[1:] != cr[:-1]])
+    dist = near_dist[cand]
+    low = np.minimum.reduceat(dist, heads)
+    at = np.flatnonzero(dist == np.repeat(low, np.diff(np.r_[heads, len(cand)])))
+    cand = cand[at[np.r_[True, cr[at[1:]] != cr[at[:-1]]]]]
     # thin cut points closer than min_gap frames within a clip, keeping the closer one
     if min_gap > 1 and len(cand) > 1:
         # greedy by distance; a candidate with no other within min_gap - 1 frames of its clip is kept
-        # whatever the order and blocks nobody, so the greedy loop runs over the others only
+        # whatever the order and blocks nobody, so the greedy runs over the others only
         cand = np.sort(cand)
         near = (np.diff(cand) < min_gap) & (clip_of[cand[1:]] == clip_of[cand[:-1]])
         alone = np.ones(len(cand), dtype=bool)
         alone[1:] &= ~near
         alone[:-1] &= ~near
-        keep = cand[alone].tolist()
         rest = cand[~alone]
-        order = rest[np.argsort(near_dist[rest], kind="stable")]
-        c = clip_of[order]
-        lo = np.maximum(clip_starts[c], order - min_gap + 1).tolist()
-        hi = np.minimum(clip_stops[c], order + min_gap).tolist()
-        taken = bytearray(n)                             # plain bytes: the loop runs a million times at 1M frames
-        for i, a, b in zip(order.tolist(), lo, hi):
-            if 1 not in taken[a:b]:
-                taken[i] = 1
-                keep.append(i)
-        cand = np.sort(np.asarray(keep, dtype=np.int64))
+        cand = np.sort(np.concatenate([cand[alone], rest[_greedy_thin(rest, clip_of[rest], near_dist[rest], min_gap)]]))
     cc = cl[cand]
     counts = np.bincount(cc, minlength=int(medoid_cluster.max()) + 1)
     ok = counts[cc] >= min_cluster_size
     return cand[ok], cc[ok], near_dist[cand[ok]]
+
+
+def _greedy_thin(pos: np.ndarray, clip: np.ndarray, dist: np.ndarray, gap: int) -> np.ndarray:
+    """Which of the candidates ``pos`` (sorted frames; ``clip`` and ``dist`` of each) the greedy thinning keeps.
+
+    The greedy takes the candidates in order of distance (ties: earlier frame first) and keeps one when no
+    kept candidate of its clip lies fewer than ``gap`` frames away.  It is computed in rounds: a candidate
+    still undecided that comes before every undecided neighbour in that order is one the greedy keeps (its
+    earlier neighbours are all dropped), and its neighbours are dropped; each round keeps at least the
+    first undecided candidate, and the result is the greedy's exactly.  Neighbours are at most ``gap - 1``
+    places apart in ``pos``, so a round is ``gap`` vector operations over the undecided candidates.
+    """
+    n = len(pos)
+    rank = np.empty(n, dtype=np.int64)
+    rank[np.argsort(dist, kind="stable")] = np.arange(n)
+    kept = np.zeros(n, dtype=bool)
+    idx = np.arange(n)
+    while len(idx):
+        p, c, r = pos[idx], clip[idx], rank[idx]
+        later = np.zeros(len(idx), dtype=bool)          # an undecided neighbour comes first
+        edges = []
+        for k in range(1, min(gap, len(idx))):
+            e = (p[k:] - p[:-k] < gap) & (c[k:] == c[:-k])
+            if not e.any():                              # positions increase: no pair further apart is closer
+                break
+            edges.append((k, e))
+            first = r[:-k] < r[k:]
+            later[k:] |= e & first
+            later[:-k] |= e & ~first
+        sel = ~later
+        done = sel.copy()
+        for k, e in edges:
+            done[k:] |= e & sel[:-k]
+            done[:-k] |= e & sel[k:]
+        kept[idx[sel]] = True
+        idx = idx[~done]
+    return kept
 
 
 def _waypoints(Z: np.ndarray, cut_frames: np.ndarray, theta_abs: float, frame_cluster: np.ndarray,
@@ -302,13 +352,13 @@ def _waypoints(Z: np.ndarray, cut_frames: np.ndarray, theta_abs: float, frame_cl
     frame is close enough to a cut point of its cluster to branch like it.
     ``frame_cluster`` is each frame's cluster (that of its nearest medoid),
     ``cut_cluster`` each cut point's.  Cut points stand for themselves.  Each
-    cluster's frames are compared with its own cut points in float64 blocks
-    (one task per cluster), so the cost is (frames) × (cut points per
-    cluster), not (frames) × (cut points).  With ``near_dist`` (each frame's
-    distance to its nearest medoid) frames at least θ + radius from it are
-    skipped: every cut point lies within θ of its own medoid, and no medoid
-    is nearer to the frame than its nearest, so such a frame is at least
-    the radius away from every cut point.
+    cluster's frames are compared with its own cut points only (tasks of at
+    most :data:`WAYPOINT_TASK_FRAMES` frames of one cluster), so the cost is
+    (frames) × (cut points per cluster), not (frames) × (cut points).  With
+    ``near_dist`` (each frame's distance to its nearest medoid) frames at
+    least θ + radius from it are skipped: every cut point lies within θ of
+    its own medoid, and no medoid is nearer to the frame than its nearest,
+    so such a frame is at least the radius away from every cut point.
     """
     mapper = mapper or LocalMapper()
     radius = WAYPOINT_RADIUS * theta_abs
@@ -318,8 +368,11 @@ def _waypoints(Z: np.ndarray, cut_frames: np.ndarray, theta_abs: float, frame_cl
     order = np.argsort(cut_cluster, kind="stable")
     bounds = np.searchsorted(cut_cluster[order], np.arange(int(cut_cluster.max()) + 2))
     may = frame_cluster >= 0 if near_dist is None else (frame_cluster >= 0) & (near_dist < theta_abs + radius)
-    items = [(np.flatnonzero(may & (frame_cluster == c)), order[bounds[c]:bounds[c + 1]])
-             for c in range(len(bounds) - 1) if bounds[c + 1] > bounds[c]]
+    items = []
+    for c in range(len(bounds) - 1):
+        if bounds[c + 1] > bounds[c]:
+            frames, cuts = np.flatnonzero(may & (frame_cluster == c)), order[bounds[c]:bounds[c + 1]]
+            items += [(frames[a:a + WAYPOINT_TASK_FRAMES], cuts) for a in range(0, len(frames), WAYPOINT_TASK_FRAMES)]
     shared = Z_shared if Z_shared is not None else mapper.share(Z)
     for (frames, _), (hit, cut) in zip(items, mapper.map(_waypoint_task, items, Z=shared, cut_frames=cut_frames,
                                                           radius=radius)):
@@ -329,24 +382,33 @@ def _waypoints(Z: np.ndarray, cut_frames: np.ndarray, theta_abs: float, frame_cl
 
 
 def _waypoint_task(item, Z: np.ndarray, cut_frames: np.ndarray, radius: float):
-    """One cluster: which of its frames lie within ``radius`` of one of its cut points, and the nearest.
+    """Frames of one cluster: which lie within ``radius`` of one of its cut points, and the nearest.
 
-    Frames go in tiles of about ``_TILE_BYTES`` of distances (they stay in cache); the nearest cut point
-    is the argmin of ``‖y‖² − 2 f·y`` (a frame's own ``‖f‖²`` is added to its minimum only).
+    The nearest is the argmin of ``‖y‖² − 2 f·y`` over the cluster's cut points ``y`` (a frame's own
+    ``‖f‖²`` is the same for all), from one float32 product per tile of frames with the cut points
+    augmented by their ``‖y‖²`` (``[f, 1]·[−2y, ‖y‖²]``); a tile is about ``_TILE_BYTES`` of distances
+    and its buffers are reused.  As in :func:`_nearest`, a float32 near-tie may pick either of two cut
+    points at the same distance; the distance to the chosen one is then computed in float64, and that
+    is what is compared with the radius.
     """
     frames, cuts = item
+    d = Z.shape[1]
     Y = Z[cut_frames[cuts]].astype(np.float64)
-    sqY = np.einsum("ij,ij->i", Y, Y)
-    Ym2 = -2.0 * Y
-    step = max(16, _TILE_BYTES // (8 * len(cuts)))
+    Yaug = np.empty((d + 1, len(cuts)), dtype=np.float32)
+    Yaug[:d] = (-2.0 * Y).T
+    Yaug[d] = np.einsum("ij,ij->i", Y, Y)
+    step = max(16, _TILE_BYTES // (4 * len(cuts)))
+    Faug = np.ones((min(step, max(len(frames), 1)), d + 1), dtype=np.float32)
+    d2 = np.empty((len(Faug), len(cuts)), dtype=np.float32)
     hit, near_cut = [], []
     for a in range(0, len(frames), step):
         f = frames[a:a + step]
-        F = Z[f].astype(np.float64)
-        d2 = F @ Ym2.T
-        d2 += sqY
-        j = d2.argmin(axis=1)
-        ok = d2[np.arange(len(f)), j] + np.einsum("ij,ij->i", F, F) < radius * radius
+        k = len(f)
+        Faug[:k, :d] = Z[f]
+        np.matmul(Faug[:k], Yaug, out=d2[:k])
+        j = d2[:k].argmin(axis=1)
+        diff = Faug[:k, :d].astype(np.float64) - Y[j]
+        ok = np.einsum("ij,ij->i", diff, diff) < radius * radius
         hit.append(np.flatnonzero(ok) + a)
         near_cut.append(cuts[j[ok]])
     return (np.concatenate(hit) if hit else np.zeros(0, np.int64),
