@@ -54,3 +54,28 @@ def test_workers_read_their_own_files(client):
     assert fs.n_frames == local.n_frames and fs.label_names == local.label_names
     np.testing.assert_array_equal(fs.labels, local.labels)
     same_model(MotionModel(seed=2).fit(local), MotionModel(seed=2).fit(fs, client=client))
+
+
+def _trim_threshold():
+    import os
+
+    return os.environ.get("MALLOC_TRIM_THRESHOLD_")
+
+
+def test_local_workers_keep_glibc_default_malloc_trim(client):
+    # Dask would set MALLOC_TRIM_THRESHOLD_ in every worker, which fixes glibc's mmap threshold and makes
+    # each large temporary a fresh mapping (the PDF stage ran 1.35x as long)
+    assert set(client.run(_trim_threshold).values()) == {None}
+
+
+def test_a_million_tiled_frames_on_a_local_cluster_equal_the_serial_fit(client):
+    import importlib.util
+    from pathlib import Path
+
+    spec = importlib.util.spec_from_file_location(
+        "bench_scale", Path(__file__).resolve().parents[1] / "benchmarks" / "bench_scale.py")
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    fs, _ = bench.build_frameset(1_000_000, 0.02)        # the benchmark's synthetic-from-real frames
+    serial = MotionModel().fit(fs)
+    same_model(serial, MotionModel().fit(fs, client=client))

@@ -73,8 +73,8 @@ SUBGROUP = 0.4
 LEVEL1 = 1.0
 #: Query groups per task (at least; at most MAX_TASKS tasks a round): one product of the kernels with a
 #: batch's centres chooses their candidates, so fewer, larger batches read the kernels fewer times.
-GROUPS_PER_TASK = 16
-MAX_TASKS = 32
+GROUPS_PER_TASK = 8
+MAX_TASKS = 64
 #: A query is certified in the first round when its nearest kernel (left in) lies within NEAR (whitened
 #: units: kernel widths); the few others are redone with twice the reach.
 NEAR = 2.0

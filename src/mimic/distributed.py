@@ -52,12 +52,17 @@ def connect(spec: str):
         n = int(m.group(1)) if m.group(1) else default_jobs()
         if not 1 <= n <= 256:
             raise MimicError(f"--dask local:N needs 1 <= N <= 256, got {n}")
-        # one thread per worker process: the tasks' BLAS is single-threaded too.  The workers' default
-        # MALLOC_TRIM_THRESHOLD_ made cKDTree-style small allocations slower; glibc's default is kept.
-        cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                           dashboard_address=None, silence_logs=40,
-                                           env={"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
-                                                "MKL_NUM_THREADS": "1"})
+        # one thread per worker process: the tasks' BLAS is single-threaded too.  Dask sets the workers'
+        # MALLOC_TRIM_THRESHOLD_ before they start, which fixes glibc's mmap threshold: every temporary
+        # of more than 128 kB is then mapped and unmapped afresh, and the PDF at 1M frames took 1.35× as
+        # long (docs/benchmarks.md).  The setting is dropped here, so the workers keep glibc's default.
+        import dask
+
+        with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}):
+            cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                               dashboard_address=None, silence_logs=40,
+                                               env={"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
+                                                    "MKL_NUM_THREADS": "1"})
         return distributed.Client(cluster)
     if not re.fullmatch(r"(tcp|tls|inproc|ucx)://\S+", s):
         raise MimicError(f"--dask must be local, local:N or a scheduler address like tcp://host:8786, got {spec!r}")
