@@ -16,7 +16,9 @@ fit's progress messages; peak memory is the child's VmHWM (peak resident
 set, read from /proc/self/status at the end of the child), which includes
 the input features themselves.  With ``--dask`` the sizes in
 ``--dask-sizes`` are fitted again on that cluster (workers' memory is not
-included) and the two models are compared array by array.
+included) and the two models are compared array by array.  The frames are placed on the
+workers before the fit's clock starts (timed apart), as they are when the workers read their
+own files.
 Targets: ≤ 0.5 s for the walks (3,324 frames), ≤ 2 s at 10k, ≤ 10 s at 100k,
 ≤ 60 s and ≤ 2 GB at 1M; ≤ 10× per 10× frames above 10k.
 """
@@ -106,11 +108,16 @@ def child(n: int, noise: float, dask: str | None) -> None:
     t0 = time.perf_counter()
     fs, n0 = build_frameset(n, noise)
     t_build = time.perf_counter() - t0
-    client = None
+    client, placed = None, None
     if dask:
-        from mimic.distributed import connect
+        from mimic.distributed import DaskMapper, connect
 
         client = connect(dask)
+        # the frames start on the workers, as they do when the workers read their own files (and as the
+        # serial fit's start in its own memory): placing them is timed on its own, not as part of the fit
+        t0 = time.perf_counter()
+        fs.features = DaskMapper(client).blocks_of(fs.features, fs.clip_starts)
+        placed = {"s": time.perf_counter() - t0, "mb": n * fs.features.n_features * 4 / 2 ** 20}
     rss0 = _status_kb("VmRSS")
     marks = []
 
@@ -132,7 +139,7 @@ def child(n: int, noise: float, dask: str | None) -> None:
         "rss_before_fit_mb": rss0 / 1024, "peak_rss_mb": _status_kb("VmHWM") / 1024, "digest": _digest(model),
         "medoids": i["medoids"], "theta": i["theta"], "cut_points": i["cut_points"], "clusters": i["clusters"],
         "pose_space_dims": i["pose_space_dims"], "k_medoids": i["segmentation"]["k_medoids"], "dask": dask,
-        "traffic_mb": {k: v / 2 ** 20 for k, v in (model.fit_traffic_ or {}).items()},
+        "traffic_mb": {k: v / 2 ** 20 for k, v in (model.fit_traffic_ or {}).items()}, "placed": placed,
     }))
     if client is not None:
         cluster = client.cluster
@@ -181,7 +188,8 @@ def main() -> None:
                 st = ", ".join(f"{k} {v:.2f}" for k, v in e["stages"].items())
                 print(f"   on {args.dask}: fit {e['fit_s']:7.2f} s ({e['fit_s'] / d['fit_s']:.2f}× serial), client peak "
                       f"RSS {e['peak_rss_mb']:.0f} MB; same model as serial: {e['digest'] == d['digest']}; client sent "
-                      f"{e['traffic_mb']['sent']:.0f} MB, received {e['traffic_mb']['received']:.0f} MB\n"
+                      f"{e['traffic_mb']['sent']:.0f} MB, received {e['traffic_mb']['received']:.0f} MB (frames placed on "
+                      f"the workers before the clock: {e['placed']['mb']:.0f} MB in {e['placed']['s']:.1f} s)\n"
                       f"              stages (s): {st}", flush=True)
     print()
     print(f"{'N':>10} {'fit s':>8} {'growth':>8} {'peak MB':>8}")

@@ -23,7 +23,7 @@ import numpy as np
 
 from .errors import MimicError
 from .ops.parallel import BLOCK_ROWS as _BLOCK_ROWS
-from .ops.parallel import LocalMapper
+from .ops.parallel import LocalMapper, map_blocks
 
 _COVARIANCE_MAX_DIM = 4096
 #: Power iterations of the out-of-core randomized solver (each is two passes over the frames).
@@ -72,8 +72,9 @@ class PoseSpace:
         """Fit on frames ``X``: an array of shape (n_frames, n_features), or :class:`RowBlocks`.
 
         The covariance solver sums one partial product per row block, in
-        block order, so the fit is the same wherever the blocks are (this
-        process or a cluster: ``mapper``, see :mod:`mimic.ops.parallel`).  An
+        block order (tasks of consecutive blocks: :func:`~mimic.ops.parallel.map_blocks`),
+        so the fit is the same wherever the blocks are (this process or a
+        cluster: ``mapper``, see :mod:`mimic.ops.parallel`).  An
         array is cut into blocks of at most 8192 rows that never cross
         ``starts`` (the clips' first frames).
         """
@@ -86,7 +87,7 @@ class PoseSpace:
         n, D = blocks.n_rows, blocks.n_features
         if n < 2:
             raise MimicError("need at least 2 frames to build a pose space")
-        sums = mapper.map(_sum_task, blocks.blocks)
+        sums = map_blocks(mapper, _sum_task, blocks, "sum")
         self.mean_ = np.sum(np.stack(sums), axis=0) / n
         solver = self.solver
         if solver == "auto":
@@ -96,7 +97,7 @@ class PoseSpace:
         if solver == "gram" and not in_memory:
             solver = "randomized"                # the Gram matrix needs every frame at once
         if solver == "covariance":
-            C = sum(mapper.map(_centred_gram_task, blocks.blocks, mean=self.mean_))
+            C = sum(map_blocks(mapper, _centred_gram_task, blocks, "sum", mean=self.mean_))
             lam, V = _eigh_sorted(C / (n - 1))
             total = float(max(lam.sum(), 0.0))
         elif solver == "gram":
@@ -198,21 +199,22 @@ class PoseSpace:
         """
         n, D = blocks.n_rows, blocks.n_features
         mean = self.mean_
-        sq = np.sum(np.stack(mapper.map(_sum_sq_task, blocks.blocks)), axis=0)
+        sq = np.sum(np.stack(map_blocks(mapper, _sum_sq_task, blocks, "sum")), axis=0)
         total = float(max((sq - n * mean * mean).sum(), 0.0)) / (n - 1)
         rng = np.random.default_rng(self.random_state)
         k = min(64, n - 1, D)
         cuts = np.concatenate([[0], np.cumsum(blocks.rows)])
         while True:
             ell = min(k + 20, n, D)
-            Y = np.concatenate(mapper.map(_range_task, blocks.blocks, mean=mean,
+            Y = np.concatenate(map_blocks(mapper, _range_task, blocks, "concat", mean=mean,
                                           omega=rng.standard_normal((D, ell)).astype(np.float32)))
             for _ in range(POWER_ITERATIONS):
                 Q = np.linalg.qr(Y)[0]
                 parts = [Q[a:b] for a, b in zip(cuts[:-1], cuts[1:])]
                 W = _back_projection(mapper, blocks.blocks, parts, mean)                  # Xcᵀ Q: D × ℓ
                 Qw = np.linalg.qr(W)[0]
-                Y = np.concatenate(mapper.map(_range_task, blocks.blocks, mean=mean, omega=Qw.astype(np.float32)))
+                Y = np.concatenate(map_blocks(mapper, _range_task, blocks, "concat", mean=mean,
+                                              omega=Qw.astype(np.float32)))
             Q = np.linalg.qr(Y)[0]
             parts = [Q[a:b] for a, b in zip(cuts[:-1], cuts[1:])]
             B = _back_projection(mapper, blocks.blocks, parts, mean).T                     # Qᵀ Xc: ℓ × D
@@ -240,7 +242,7 @@ class PoseSpace:
         self._check()
         mapper = mapper or LocalMapper()
         blocks = mapper.blocks_of(X, starts)
-        parts = mapper.map(_project_task, blocks.blocks, mean=self.mean_.astype(np.float32),
+        parts = map_blocks(mapper, _project_task, blocks, "concat", mean=self.mean_.astype(np.float32),
                            components=self.components_)
         return np.concatenate(parts) if parts else np.zeros((0, self.n_components_), dtype=np.float32)
 

@@ -33,10 +33,13 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
-__all__ = ["LocalMapper", "RowBlocks", "default_jobs", "BLOCK_ROWS"]
+__all__ = ["LocalMapper", "RowBlocks", "default_jobs", "map_blocks", "BLOCK_ROWS", "RUN_ROWS"]
 
 #: Frames per row block: a float64 copy of a block of 4096 features is 268 MB.
 BLOCK_ROWS = 8192
+#: Rows per task of :func:`map_blocks`: consecutive blocks are taken together until they hold this many
+#: (blocks never cross a clip, so short clips make many small blocks, and a task costs a cluster about 1 ms).
+RUN_ROWS = 1 << 16
 
 
 def default_jobs() -> int:
@@ -119,3 +122,33 @@ class RowBlocks:
         cuts = [c for a, b in zip(bounds[:-1], bounds[1:]) for c in range(a, b, block_rows)] + [n]
         return cls([X[a:b] for a, b in zip(cuts[:-1], cuts[1:])], [b - a for a, b in zip(cuts[:-1], cuts[1:])],
                    X.shape[1])
+
+
+def map_blocks(mapper, fn, blocks: "RowBlocks", combine: str, **shared) -> list:
+    """``fn(block, **shared)`` for every row block, in tasks of consecutive blocks of about RUN_ROWS rows.
+
+    Each task combines its blocks' results in block order: ``combine="sum"`` adds them, ``"concat"``
+    concatenates them (rows).  Returns one result per task, in order.  The runs depend only on the
+    blocks' row counts, so every mapper computes the same sums in the same order.
+    """
+    bounds, rows = [0], 0
+    for k, r in enumerate(blocks.rows):
+        rows += r
+        if rows >= RUN_ROWS:
+            bounds.append(k + 1)
+            rows = 0
+    if bounds[-1] != len(blocks.rows):
+        bounds.append(len(blocks.rows))
+    runs = [blocks.blocks[a:b] for a, b in zip(bounds[:-1], bounds[1:])]
+    return mapper.map(_run_task, runs, per_block=fn, combine=combine, **shared)
+
+
+def _run_task(run, per_block, combine: str, **shared):
+    """One task of :func:`map_blocks`: ``per_block`` over a run of blocks, combined in order."""
+    parts = [per_block(block, **shared) for block in run]
+    if combine == "concat":
+        return np.concatenate(parts)
+    out = parts[0]
+    for p in parts[1:]:
+        out = out + p
+    return out
