@@ -171,6 +171,9 @@ class PoseDensity:
             # with the batch's centres) and evaluates them, so only queries and values travel
             per = max(GROUPS_PER_TASK, -(-len(level1) // MAX_TASKS))     # from the data alone: deterministic
             batches = [level1[a:a + per] for a in range(0, len(level1), per)]
+            # the batches with the most queries first, so that the last tasks to run are small ones
+            batches.sort(key=lambda b: -sum(len(m) for m in b))          # stable: deterministic
+            level1 = [m for b in batches for m in b]                       # the order the results come in
             items = [[(Qw[m], None if index is None else index[m]) for m in b] for b in batches]
             results = mapper.map(_batch_task, items, kernels=kern, n_kernels=self.n_kernels_, reach=reach,
                                  tau=tau, group=group, window=window)
