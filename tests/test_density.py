@@ -26,6 +26,28 @@ def oracle_log_pdf(Y, Q, alpha, exclude=None):
     return np.array(out)
 
 
+@pytest.fixture(autouse=True)
+def always_prune(monkeypatch):
+    """These tests are about the pruned path: small problems would otherwise take the exact sum."""
+    import mimic.density
+
+    monkeypatch.setattr(mimic.density, "EXACT_BELOW", 0)
+
+
+def test_small_problems_take_the_exact_sum(monkeypatch):
+    import mimic.density
+
+    monkeypatch.setattr(mimic.density, "EXACT_BELOW", 1 << 24)
+    rng = np.random.default_rng(5)
+    Y = rng.normal(size=(400, 3))
+    Q = rng.normal(size=(30, 3))
+    d = PoseDensity(alpha=0.3, tolerance=0.05).fit(Y)
+    calls = []
+    monkeypatch.setattr(mimic.density, "_batch_task", lambda *a, **k: calls.append(1))   # the pruned path's task
+    np.testing.assert_allclose(d.log_pdf(Q), oracle_log_pdf(Y, Q, 0.3), rtol=0, atol=1e-12)
+    assert calls == [] and d.last_bound_ == 0.0          # exact, whatever tolerance was allowed
+
+
 def loops(n=4000, seed=1):
     """A trajectory-like data set: noisy loops, the kind of data the model sees."""
     rng = np.random.default_rng(seed)

@@ -75,6 +75,9 @@ LEVEL1 = 1.0
 #: batch's centres chooses their candidates, so fewer, larger batches read the kernels fewer times.
 GROUPS_PER_TASK = 8
 MAX_TASKS = 64
+#: Up to this many query × kernel pairs the pruned path sums every kernel (the exact path): choosing
+#: candidates costs more than it saves (about 40 ms at 10k frames, 593 queries).
+EXACT_BELOW = 1 << 24
 #: A query is certified in the first round when its nearest kernel (left in) lies within NEAR (whitened
 #: units: kernel widths); the few others are redone with twice the reach.
 NEAR = 2.0
@@ -158,8 +161,11 @@ class PoseDensity:
 
     # -- pruned with a certified bound -------------------------------------------------
     def _pruned(self, Qw, groups, mapper, index=None, group=None, window=-1) -> np.ndarray:
-        """Pruned log-sum-exp per query (see the module docstring)."""
+        """Pruned log-sum-exp per query (see the module docstring); below EXACT_BELOW pairs, every kernel."""
         mapper = mapper or LocalMapper()
+        if len(Qw) * self.n_kernels_ <= EXACT_BELOW:          # too small for pruning to pay: the exact sum
+            self.last_bound_ = 0.0
+            return self._exact(Qw, mapper, index, group, window)
         tau = self._tau()
         out = np.full(len(Qw), np.nan)
         kern = mapper.share((self.white_, self.sq_))

@@ -234,7 +234,12 @@ class _Medoids:
         """Medoids (frame indices, sorted) for every Nc in ``ks``: one task per Nc."""
         items = [(int(k), np.unique(np.linspace(0, len(self.sample) - 1, self.size(k)).round().astype(np.int64)))
                  for k in ks]
-        found = mapper.map(_fasterpam_task, items, D=mapper.share(self.D), seed=self.seed)
+        # the largest first (its FasterPAM costs most by far), so the others run beside it
+        order = sorted(range(len(items)), key=lambda i: -items[i][0])
+        found = [None] * len(items)
+        for i, med in zip(order, mapper.map(_fasterpam_task, [items[i] for i in order], D=mapper.share(self.D),
+                                            seed=self.seed)):
+            found[i] = med
         return [np.sort(self.sample[sub[med]]) for (_, sub), med in zip(items, found)]
 
 
