@@ -102,7 +102,7 @@ def _digest(model) -> str:
     return h.hexdigest()[:16]
 
 
-def child(n: int, noise: float, dask: str | None) -> None:
+def child(n: int, noise: float, dask: str | None, pdf_tolerance: float = 0.0) -> None:
     from mimic import MotionModel
 
     t0 = time.perf_counter()
@@ -126,7 +126,7 @@ def child(n: int, noise: float, dask: str | None) -> None:
             marks.append((time.perf_counter(), msg))
 
     t1 = time.perf_counter()
-    model = MotionModel().fit(fs, progress=progress, client=client)
+    model = MotionModel(pdf_tolerance=pdf_tolerance).fit(fs, progress=progress, client=client)
     t_fit = time.perf_counter() - t1
     marks.append((time.perf_counter(), "end"))
     stages: dict[str, float] = {}
@@ -147,8 +147,9 @@ def child(n: int, noise: float, dask: str | None) -> None:
         cluster.close()
 
 
-def run(n: int, noise: float, dask: str | None, verbose: bool):
-    args = [sys.executable, __file__, "--child", str(n), "--noise", str(noise)] + (["--dask", dask] if dask else [])
+def run(n: int, noise: float, dask: str | None, verbose: bool, pdf_tolerance: float = 0.0):
+    args = [sys.executable, __file__, "--child", str(n), "--noise", str(noise), "--pdf-tolerance", str(pdf_tolerance)] + \
+        (["--dask", dask] if dask else [])
     r = subprocess.run(args, stdout=subprocess.PIPE, stderr=None if verbose else subprocess.PIPE, text=True)
     if r.returncode != 0:
         print(f"N={n}{' on ' + dask if dask else ''}: failed (exit {r.returncode})\n{(r.stderr or '')[-3000:]}")
@@ -162,19 +163,22 @@ def main() -> None:
     ap.add_argument("--noise", type=float, default=0.02)
     ap.add_argument("--dask", default=None, help="also fit on this cluster (e.g. local:2)")
     ap.add_argument("--dask-sizes", type=int, nargs="+", default=[1_000_000])
+    ap.add_argument("--pdf-tolerance", type=float, default=0.0,
+                    help="the fit's certified PDF tolerance in nats (default 0: exact)")
     ap.add_argument("--verbose", action="store_true")
     ap.add_argument("--child", type=int, default=None, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.child is not None:
-        child(args.child, args.noise, args.dask)
+        child(args.child, args.noise, args.dask, args.pdf_tolerance)
         return
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, python {platform.python_version()}, "
           f"numpy {np.__version__}")
     print(f"30-dim features of the bundled walks, tiled with noise {args.noise:g} × per-dim std; default parameters "
-          f"(auto Nc, auto θ, exact PDF); one subprocess per fit")
+          f"(auto Nc, auto θ, PDF {'exact' if args.pdf_tolerance == 0 else f'within {args.pdf_tolerance:g} nats'}); "
+          f"one subprocess per fit")
     rows = []
     for n in args.sizes:
-        d = run(n, args.noise, None, args.verbose)
+        d = run(n, args.noise, None, args.verbose, args.pdf_tolerance)
         if d is None:
             continue
         rows.append(d)
@@ -183,7 +187,7 @@ def main() -> None:
               f"θ {d['theta']:.3g}, {d['cut_points']} cut points, {d['clusters']} clusters; {d['k_medoids']}\n"
               f"              stages (s): {st}", flush=True)
         if args.dask and n in args.dask_sizes:
-            e = run(n, args.noise, args.dask, args.verbose)
+            e = run(n, args.noise, args.dask, args.verbose, args.pdf_tolerance)
             if e is not None:
                 st = ", ".join(f"{k} {v:.2f}" for k, v in e["stages"].items())
                 print(f"   on {args.dask}: fit {e['fit_s']:7.2f} s ({e['fit_s'] / d['fit_s']:.2f}× serial), client peak "
