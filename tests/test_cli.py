@@ -559,3 +559,28 @@ def test_a_closed_pipe_is_quiet(tmp_path):
     proc.stdout.close()                                    # the reader leaves before mimic writes
     _, err = proc.communicate(timeout=60)
     assert (proc.returncode, err) == (141, "")
+
+
+def test_fit_imports_kmedoids_without_scikit_learn_and_gives_the_same_model(tmp_path):
+    """`mimic fit` loads kmedoids with its sklearn import made to fail (about 1 s of start-up); the
+    model is byte for byte the one a process with scikit-learn loaded first writes."""
+    import subprocess
+    import sys
+
+    from mimic.demo import demo_paths
+
+    paths, labels = demo_paths()
+    args = [str(p) for p in paths] + ["--labels", str(labels), "-q"]
+    probe = ("import sys, runpy; sys.argv = ['mimic', 'fit', *sys.argv[2:]]; {pre}"
+             "from mimic.cli import main\ntry:\n    main()\nexcept SystemExit:\n    pass\n"
+             "print('SKLEARN', 'sklearn' in sys.modules, 'scipy.stats' in sys.modules, file=sys.stderr)")
+    out = {}
+    for tag, pre in (("alone", ""), ("with", "import sklearn.base; ")):
+        model = tmp_path / f"{tag}.npz"
+        r = subprocess.run([sys.executable, "-c", probe.format(pre=pre), "x", *args, "-o", str(model)],
+                           capture_output=True, text=True, timeout=300)
+        assert r.returncode == 0, r.stderr[-2000:]
+        out[tag] = (model.read_bytes(), r.stderr.strip().splitlines()[-1])
+    assert out["alone"][1] == "SKLEARN False False"          # neither scikit-learn nor scipy.stats was loaded
+    assert out["with"][1].startswith("SKLEARN True")
+    assert out["alone"][0] == out["with"][0]

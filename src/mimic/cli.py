@@ -564,11 +564,41 @@ def fit(inputs: List[Path] = typer.Argument(..., metavar="INPUT", help="Input fi
         print(f"model written to {output} (fitted in {rep.elapsed:.1f} s)")
 
 
+def _import_kmedoids_alone() -> None:
+    """Import ``kmedoids`` without the scikit-learn base classes of its ``KMedoids`` estimator.
+
+    Its package imports scikit-learn (and so ``scipy.stats``) only to give ``KMedoids`` sklearn's
+    base classes, and falls back to ``object`` when that import fails: about 1.0 s of a 2.8 s
+    ``mimic fit`` of the bundled walks.  The fit calls ``kmedoids.fasterpam`` only, so in this
+    command's process the import is made to fail while ``kmedoids`` loads; scikit-learn itself stays
+    importable (nothing is left in ``sys.modules``) for the stages that use it.
+    """
+    import importlib.abc
+
+    if "kmedoids" in sys.modules or "sklearn" in sys.modules:
+        return
+
+    class _NoSklearn(importlib.abc.MetaPathFinder):
+        def find_spec(self, name, path=None, target=None):
+            if name == "sklearn" or name.startswith("sklearn."):
+                raise ImportError("scikit-learn is not needed for kmedoids.fasterpam")
+            return None
+
+    blocker = _NoSklearn()
+    sys.meta_path.insert(0, blocker)
+    try:
+        import kmedoids  # noqa: F401
+    finally:
+        sys.meta_path.remove(blocker)
+
+
 def _fit(inputs, fps, labels, audio, points, audio_classes, size, auto_labels, params, client, prog,
          mirror=None, reverse=False, feet=None):
     """Read the inputs (on the cluster's workers with a client) and fit the model."""
     from .formats.registry import adapter_for_path, read_inputs
     from .model import MotionModel
+
+    _import_kmedoids_alone()
 
     prog("reading inputs")
     seed = params.get("seed", PARAMS["seed"].default)
@@ -823,6 +853,7 @@ def demo(out: Optional[Path] = typer.Option(None, "--out", metavar="DIR", help="
         raise MimicError(f"{out}: the folder {out.parent} does not exist")
     with _Report(quiet, verbose) as rep:
         rep("loading or fitting the demo model")
+        _import_kmedoids_alone()
         model, cached, hit = demo_model(rep)
         styles = list(model.label_names_)
         step = seconds / (len(styles) + 1)
