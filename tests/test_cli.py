@@ -509,7 +509,8 @@ def test_a_long_fit_without_a_terminal_prints_a_progress_line_at_least_every_5_s
     stamps = [t for t, _ in lines]
     assert stamps[0] <= 5.0
     gaps = [b - a for a, b in zip(stamps, stamps[1:])]
-    assert all(0 < g <= 5.0 for g in gaps), (max(gaps), err)
+    # stamps are printed to 0.1 s: a stage that ends within it shares its stamp with the next line
+    assert all(0 <= g <= 5.0 for g in gaps), (min(gaps), max(gaps), err)
     order = ["reading inputs", "PCA pose space", "k-medoids", "assignment", "θ search", "waypoints",
              "pose-space PDF", "transition matrix", "planner tables", "writing the model file"]
     seen = [next(i for i, s in enumerate(order) if rest.startswith(s)) for _, rest in lines[:-1]]
