@@ -21,7 +21,7 @@ def test_one_cut_point_per_pass_through_a_medoid_ball():
     n = len(Y)
     near_idx = np.zeros(n, int)
     near_dist = np.linalg.norm(Y - [1.0, 0.0], axis=1)
-    cf, cc, cd = _cut_points(near_idx, near_dist, np.array([0]), np.zeros(n, int), np.array([0]), np.array([n]),
+    cf, cc, cd = _cut_points(near_idx, near_dist, np.array([0]), np.zeros(n, int),
                              theta_abs=0.3, min_gap=1, min_cluster_size=1)
     assert len(cf) == 6
     assert np.all(np.abs((cf % 60) - 30) <= 1)   # at the lap's closest frame (angle 0)
@@ -31,8 +31,8 @@ def test_min_gap_thins_close_cut_points_keeping_the_closer():
     n = 40
     near_dist = np.full(n, 1.0)
     near_dist[[10, 13, 30]] = [0.05, 0.01, 0.02]
-    cf, cc, cd = _cut_points(np.zeros(n, int), near_dist, np.array([0]), np.zeros(n, int), np.array([0]),
-                             np.array([n]), theta_abs=0.1, min_gap=5, min_cluster_size=1)
+    cf, cc, cd = _cut_points(np.zeros(n, int), near_dist, np.array([0]), np.zeros(n, int),
+                             theta_abs=0.1, min_gap=5, min_cluster_size=1)
     assert list(cf) == [13, 30]
 
 
@@ -42,7 +42,7 @@ def test_sparse_clusters_are_pruned():
     near_idx[40:] = 1
     near_dist = np.full(n, 1.0)
     near_dist[[5, 25, 45]] = 0.0          # medoid 0 gets two cut points, medoid 1 only one
-    cf, cc, _ = _cut_points(near_idx, near_dist, np.array([0, 1]), np.zeros(n, int), np.array([0]), np.array([n]),
+    cf, cc, _ = _cut_points(near_idx, near_dist, np.array([0, 1]), np.zeros(n, int),
                             theta_abs=0.1, min_gap=1, min_cluster_size=2)
     assert list(cf) == [5, 25] and list(cc) == [0, 0]
 
@@ -51,7 +51,7 @@ def test_cut_points_never_span_clips():
     n = 20
     near_dist = np.zeros(n)               # every frame inside: runs must still break at the clip boundary
     clip = np.repeat([0, 1], 10)
-    cf, _, _ = _cut_points(np.zeros(n, int), near_dist, np.array([0]), clip, np.array([0, 10]), np.array([10, 20]),
+    cf, _, _ = _cut_points(np.zeros(n, int), near_dist, np.array([0]), clip,
                            theta_abs=0.1, min_gap=1, min_cluster_size=1)
     assert len(cf) == 2 and cf[0] < 10 <= cf[1]
 
@@ -251,8 +251,7 @@ def test_cut_point_thinning_matches_the_plain_greedy(seed, min_gap):
     near_idx = rng.integers(0, 4, n)
     near_dist = rng.random(n)
     theta = 0.6
-    cf, cc, cd = _cut_points(near_idx, near_dist, np.arange(4), clip_of, clip_starts, clip_stops, theta,
-                             min_gap, min_cluster_size=1)
+    cf, cc, cd = _cut_points(near_idx, near_dist, np.arange(4), clip_of, theta, min_gap, min_cluster_size=1)
     # the runs' closest frames, then the oracle's thinning
     inside = near_dist < theta
     brk = np.ones(n, dtype=bool)

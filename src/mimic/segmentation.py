@@ -119,7 +119,6 @@ def largest_jump(Z: np.ndarray, cut_frames: np.ndarray, cut_cluster: np.ndarray,
             if limit is not None and worst > limit:
                 return worst
     return worst
-    return worst
 
 
 @dataclass
@@ -275,8 +274,7 @@ def _merge_close(Z: np.ndarray, medoids: np.ndarray, theta_abs: float) -> np.nda
     return cid
 
 
-def _cut_points(near_idx: np.ndarray, near_dist: np.ndarray, medoid_cluster: np.ndarray,
-                clip_of: np.ndarray, clip_starts: np.ndarray, clip_stops: np.ndarray,
+def _cut_points(near_idx: np.ndarray, near_dist: np.ndarray, medoid_cluster: np.ndarray, clip_of: np.ndarray,
                 theta_abs: float, min_gap: int, min_cluster_size: int):
     n = len(near_idx)
     cl = medoid_cluster[near_idx]
@@ -552,8 +550,7 @@ def segment(Z: np.ndarray, clip_starts: np.ndarray, clip_stops: np.ndarray, labe
         def evaluate(th):
             th_abs = th * scale
             mc = _merge_close(Z, med, th_abs)
-            cf, cc, cd = _cut_points(near_idx, near_dist, mc, clip_of, clip_starts, clip_stops,
-                                     th_abs, min_gap, min_cluster_size)
+            cf, cc, cd = _cut_points(near_idx, near_dist, mc, clip_of, th_abs, min_gap, min_cluster_size)
             st = _graph_stats(cf, cc, clip_starts, labels, int(mc.max()) + 1)
             st["jump"] = largest_jump(Z, cf, cc, limit=max_jump if len(thetas) > 1 else None)
             if max_jump is not None and len(thetas) > 1 and st["jump"] > max_jump:
