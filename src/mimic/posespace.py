@@ -23,7 +23,7 @@ import numpy as np
 
 from .errors import MimicError
 from .ops.parallel import BLOCK_ROWS as _BLOCK_ROWS
-from .ops.parallel import LocalMapper, map_blocks
+from .ops.parallel import LocalMapper, map_blocks, map_runs
 
 _COVARIANCE_MAX_DIM = 4096
 #: Power iterations of the out-of-core randomized solver (each is two passes over the frames).
@@ -280,20 +280,8 @@ def _back_projection(mapper, blocks, parts, mean: np.ndarray) -> np.ndarray:
     size = -(-len(items) // BACK_TASKS)
     runs = [items[a:a + size] for a in range(0, len(items), size)]
     out = None
-    for r in mapper.map(_back_run_task, runs, mean=mean):
+    for r in map_runs(mapper, _back_task, runs, "sum", mean=mean):
         out = r if out is None else out + r
-    return out
-
-
-def _back_run_task(run, mean: np.ndarray) -> np.ndarray:
-    """The sum of :func:`_back_task` over a run of (block, rows of Q), in order."""
-    out = None
-    for item in run:
-        r = _back_task(item, mean)
-        if out is None:
-            out = r
-        else:
-            out += r
     return out
 
 

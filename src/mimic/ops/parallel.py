@@ -33,7 +33,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
-__all__ = ["LocalMapper", "RowBlocks", "default_jobs", "map_blocks", "BLOCK_ROWS", "RUN_ROWS"]
+__all__ = ["LocalMapper", "RowBlocks", "default_jobs", "map_blocks", "map_runs", "BLOCK_ROWS", "RUN_ROWS"]
 
 #: Frames per row block: a float64 copy of a block of 4096 features is 268 MB.
 BLOCK_ROWS = 8192
@@ -139,16 +139,27 @@ def map_blocks(mapper, fn, blocks: "RowBlocks", combine: str, **shared) -> list:
             rows = 0
     if bounds[-1] != len(blocks.rows):
         bounds.append(len(blocks.rows))
-    runs = [blocks.blocks[a:b] for a, b in zip(bounds[:-1], bounds[1:])]
-    return mapper.map(_run_task, runs, per_block=fn, combine=combine, **shared)
+    return map_runs(mapper, fn, [blocks.blocks[a:b] for a, b in zip(bounds[:-1], bounds[1:])], combine, **shared)
 
 
-def _run_task(run, per_block, combine: str, **shared):
-    """One task of :func:`map_blocks`: ``per_block`` over a run of blocks, combined in order."""
-    parts = [per_block(block, **shared) for block in run]
+def map_runs(mapper, fn, runs: list, combine: str, **shared) -> list:
+    """``fn(item, **shared)`` for every item of every run, one task per run, combined in item order.
+
+    ``combine="sum"`` adds a run's results one at a time (a task holds one partial sum, whatever the
+    run's length); ``"concat"`` concatenates them (rows).  Returns one result per run, in order.
+    """
+    return mapper.map(_run_task, runs, per_item=fn, combine=combine, **shared)
+
+
+def _run_task(run, per_item, combine: str, **shared):
+    """One task of :func:`map_runs`: ``per_item`` over a run, combined in order."""
     if combine == "concat":
-        return np.concatenate(parts)
-    out = parts[0]
-    for p in parts[1:]:
-        out = out + p
+        return np.concatenate([per_item(item, **shared) for item in run])
+    out = None
+    for item in run:
+        r = per_item(item, **shared)
+        if out is None:
+            out = r
+        else:
+            out += r
     return out
