@@ -1,7 +1,7 @@
 """Fit cost, peak memory and the per-stage profile from 3k to 1M frames, serially and on Dask.
 
 Run:  python benchmarks/bench_scale.py [--sizes 3324 10000 30000 100000 300000 1000000]
-                                      [--noise 0.02] [--dask local:2] [--dask-sizes 1000000]
+                                      [--noise 0.02] [--dask local:2] [--dask-sizes 1000000] [--repeats 1]
 
 Data: the features of the five bundled CMU walks, reduced to their first 30
 principal components (30-dim real features, the paper's mocap d), tiled
@@ -165,6 +165,8 @@ def main() -> None:
     ap.add_argument("--dask-sizes", type=int, nargs="+", default=[1_000_000])
     ap.add_argument("--pdf-tolerance", type=float, default=0.0,
                     help="the fit's certified PDF tolerance in nats (default 0: exact)")
+    ap.add_argument("--repeats", type=int, default=1,
+                    help="fits per size (fresh processes); the run with the median fit time is reported")
     ap.add_argument("--verbose", action="store_true")
     ap.add_argument("--child", type=int, default=None, help=argparse.SUPPRESS)
     args = ap.parse_args()
@@ -178,11 +180,16 @@ def main() -> None:
           f"one subprocess per fit")
     rows = []
     for n in args.sizes:
-        d = run(n, args.noise, None, args.verbose, args.pdf_tolerance)
-        if d is None:
+        runs = [d for d in (run(n, args.noise, None, args.verbose, args.pdf_tolerance)
+                            for _ in range(max(1, args.repeats))) if d is not None]
+        if not runs:
             continue
+        runs.sort(key=lambda d: d["fit_s"])
+        d = runs[(len(runs) - 1) // 2]           # the median run (the lower one of an even count)
         rows.append(d)
         st = ", ".join(f"{k} {v:.2f}" for k, v in d["stages"].items())
+        if len(runs) > 1:
+            print(f"N={n:>9,}: fits of {len(runs)} runs: " + ", ".join(f"{r['fit_s']:.2f}" for r in runs) + " s; median run:")
         print(f"N={n:>9,}: fit {d['fit_s']:7.2f} s, peak RSS {d['peak_rss_mb']:6.0f} MB; Nc {d['medoids']}, "
               f"θ {d['theta']:.3g}, {d['cut_points']} cut points, {d['clusters']} clusters; {d['k_medoids']}\n"
               f"              stages (s): {st}", flush=True)

@@ -294,58 +294,62 @@ def _candidates(kernels, centres: np.ndarray, lim2: np.ndarray) -> list[np.ndarr
     step = _rows(len(centres))
     cc = np.einsum("ij,ij->i", centres, centres)
     margin = 1e-9 * (1.0 + float(sq.max()))
+    # ‖k‖² − 2 c·k < lim² − ‖c‖² (+ a margin over float64 rounding): one product and one comparison
+    limit = (lim2 + margin - cc)[:, None]
+    B = -2.0 * centres
     parts = [[] for _ in centres]
     for a in range(0, len(white), step):
-        d2 = white[a:a + step] @ (-2.0 * centres.T)
-        d2 += sq[a:a + step, None]
-        d2 += cc[None, :]
-        gs, rows = np.nonzero((d2 < lim2[None, :] + margin).T)        # by centre, then kernel
-        cuts = np.searchsorted(gs, np.arange(len(centres) + 1))
-        for g in range(len(centres)):
-            parts[g].append(rows[cuts[g]:cuts[g + 1]] + a)
+        d2 = B @ white[a:a + step].T
+        d2 += sq[None, a:a + step]
+        inside = d2 < limit
+        for g in range(len(centres)):               # row by row: several times faster than a 2-D nonzero
+            parts[g].append(np.flatnonzero(inside[g]) + a)
     return [np.concatenate(p) for p in parts]
 
 
 def _batch_task(batch, kernels, n_kernels: int, reach: float, tau: float, group, window) -> list:
-    """A batch of query groups ``[(Qw, index), ...]``: each group's candidates (kernels within its radius
-    plus ``reach`` of its centre), then :func:`_group_values` per group."""
-    centres = np.stack([Qw.mean(axis=0) for Qw, _ in batch])
-    rho = np.array([_radius(Qw, c) for (Qw, _), c in zip(batch, centres)])
-    cands = _candidates(kernels, centres, (rho + reach) ** 2)
-    return [_group_values(Qw, index, c, kernels, n_kernels, reach, tau, group, window)
-            for (Qw, index), c in zip(batch, cands)]
+    """A batch of query groups ``[(Qw, index), ...]``: each group split into tight subgroups, the
+    candidates of every subgroup of the batch chosen by one product of the kernels with their centres
+    (the kernels within the subgroup's radius plus ``reach`` of its centre), then each subgroup
+    evaluated against its own.
 
-
-def _group_values(Qw, index, cands, kernels, n_kernels: int, reach: float, tau: float, group, window):
-    """One group of queries: tight subgroups, each against its candidate kernels.
-
-    Returns ``(values, ok)``: the log-sum-exp of each query, and whether it is
-    certified (every kernel within ``√(d₁² + 2τ)`` was a candidate).
+    Returns ``(values, ok)`` per group: the log-sum-exp of each query, and whether it is certified
+    (every kernel within ``√(d₁² + 2τ)`` was a candidate).
     """
+    subs = [_tight_groups(Qw, np.zeros(len(Qw)), SUBGROUP * reach) for Qw, _ in batch]
+    centres, lim = [], []
+    for (Qw, _), ss in zip(batch, subs):
+        for rows in ss:
+            c = Qw[rows].mean(axis=0)
+            centres.append(c)
+            lim.append(_radius(Qw[rows], c) + reach)
+    cands = iter(_candidates(kernels, np.stack(centres), np.array(lim) ** 2))
+    out = []
+    for (Qw, index), ss in zip(batch, subs):
+        values, ok = np.full(len(Qw), np.nan), np.zeros(len(Qw), dtype=bool)
+        for rows_all in ss:
+            _subgroup_values(Qw, index, rows_all, next(cands), kernels, n_kernels, reach, tau, group, window,
+                             values, ok)
+        out.append((values, ok))
+    return out
+
+
+def _subgroup_values(Qw, index, rows_all, cols, kernels, n_kernels: int, reach: float, tau: float, group,
+                     window, values, ok) -> None:
+    """The queries ``rows_all`` of a group against their candidate kernels ``cols``: into ``values`` and
+    ``ok`` (certified: the nearest candidate is near enough that every kernel within its ``√(d₁² + 2τ)``
+    is a candidate)."""
+    if cols.size == 0:
+        return
     white, sq = kernels
-    values = np.full(len(Qw), np.nan)
-    ok = np.zeros(len(Qw), dtype=bool)
-    if cands.size == 0:
-        return values, ok
-    K, sqk = np.take(white, cands, axis=0), np.take(sq, cands)      # (take: several times faster than [idx])
-    subs = _tight_groups(Qw, np.zeros(len(Qw)), SUBGROUP * reach)
-    centres = np.stack([Qw[s].mean(axis=0) for s in subs])
-    lim = np.array([_radius(Qw[s], c) for s, c in zip(subs, centres)]) + reach
-    sub_cols = _candidates((K, sqk), centres, lim * lim)         # one product of K with every subgroup's centre
-    for rows_all, cols in zip(subs, sub_cols):
-        if cols.size == 0:
-            continue
-        every = cols.size == n_kernels               # nothing left out: the sum is exact as it is
-        step = EXACT_ROWS
-        Kc, sqc = np.take(K, cols, axis=0), np.take(sqk, cols)
-        for a in range(0, rows_all.size, step):
-            rows = rows_all[a:a + step]
-            lse, d1 = _lse_block(Qw[rows], Kc, sqc, None if index is None else index[rows],
-                                 cands[cols], group, window)
-            good = every | (np.sqrt(d1 + 2.0 * tau) <= reach)
-            values[rows[good]] = lse[good]
-            ok[rows] = good
-    return values, ok
+    every = cols.size == n_kernels               # nothing left out: the sum is exact as it is
+    Kc, sqc = np.take(white, cols, axis=0), np.take(sq, cols)      # (take: several times faster than [idx])
+    for a in range(0, rows_all.size, EXACT_ROWS):
+        rows = rows_all[a:a + EXACT_ROWS]
+        lse, d1 = _lse_block(Qw[rows], Kc, sqc, None if index is None else index[rows], cols, group, window)
+        good = every | (np.sqrt(d1 + 2.0 * tau) <= reach)
+        values[rows[good]] = lse[good]
+        ok[rows] = good
 
 
 def _radius(P: np.ndarray, c: np.ndarray) -> float:
