@@ -277,7 +277,7 @@ def test_quiet_prints_nothing_and_verbose_adds_the_stage_times(model, tmp_path, 
               "-v")
     assert re.search(r"^\s+joy requested at\s+2\.00 s -> (reached after \d+\.\d\d s|not reached)$", r.stdout, re.M)
     assert [s for s, _ in re.findall(r"^mimic: (.+): (\d+\.\d\d) s$", r.stderr, re.M)] == [
-        "loading the model", "planning", "rendering frames", "writing BVH"]
+        "loading the model", "planning", "rendering frames", "locking feet", "writing BVH"]
 
     assert mimic("info", model, "-q").stdout == ""
     assert "Nc / theta search" in mimic("info", model, "-v").stdout
@@ -318,7 +318,7 @@ def test_plain_progress_lines_name_the_stage_and_count_frames(model, tmp_path, m
     for m in counted:
         assert m.group(1) in ("rendering frames", "writing BVH")
         assert 0 <= int(m.group(2)) <= int(m.group(3))
-    order = ["loading the model", "planning", "rendering frames", "writing BVH"]
+    order = ["loading the model", "planning", "rendering frames", "locking feet", "writing BVH"]
     seen = [next(i for i, s in enumerate(order) if rest.startswith(s)) for _, rest in lines[:-1]]
     assert seen == sorted(seen)
     monkeypatch.setenv("MIMIC_PROGRESS", "lines")
@@ -371,8 +371,8 @@ def test_synth_json_reports_files_frames_and_reach_times(model, tmp_path):
         f0, stop = int(c["time_s"] * 30), 360 if c["label"] == "marching" else 210
         hit = next((i for i in range(f0, stop) if rows[i]["label"] == c["label"]), None)
         assert c["reached_after_s"] == (None if hit is None else round((hit - f0) / 30, 3))
-    assert [s["stage"] for s in d["stages"]] == ["loading the model", "planning", "rendering frames", "writing BVH",
-                                                 "writing the timeline"]
+    assert [s["stage"] for s in d["stages"]] == ["loading the model", "planning", "rendering frames", "locking feet",
+                                                 "writing BVH", "writing the timeline"]
 
 
 def _other_value(p):
@@ -585,3 +585,73 @@ def test_fit_imports_kmedoids_without_scikit_learn_and_gives_the_same_model(tmp_
     assert out["alone"][1] == "SKLEARN False False"          # neither scikit-learn nor scipy.stats was loaded
     assert out["with"][1].startswith("SKLEARN True")
     assert out["alone"][0] == out["with"][0]
+
+
+# --------------------------------------------------------------------------- what a user must be told
+
+def test_a_command_not_reached_is_a_warning_and_quiet_silences_it(model, tmp_path):
+    # a request 0.1 s before the end cannot be shown in time
+    r = mimic("synth", model, "-o", tmp_path / "o.bvh", "--seconds", 8, "--command", "joy@7.9")
+    warn = [ln for ln in r.stderr.splitlines() if ln.startswith("mimic: warning:")]
+    assert warn == ["mimic: warning: 1 of 1 commands not reached before the next one or the end: joy@7.9 "
+                    "(mimic info MODEL says how long each label can take to reach)"], r.stderr
+    r = mimic("synth", model, "-o", tmp_path / "q.bvh", "--seconds", 8, "--command", "joy@7.9", "-q")
+    assert (r.stdout, r.stderr) == ("", "")
+    r = mimic("synth", model, "-o", tmp_path / "p.bvh", "--seconds", 8, "--command", "joy@2")
+    assert "warning" not in r.stderr
+
+
+def test_two_commands_on_one_frame_are_refused(model, tmp_path):
+    r = mimic("synth", model, "-o", tmp_path / "o.bvh", "--seconds", 8, "--command", "joy@1",
+              "--command", "happy@1.01", check=False)        # 30 fps: both on frame 30
+    assert r.returncode == 2 and r.stderr.strip().splitlines() == [
+        "mimic: error: --command joy@1 and --command happy@1.01 fall on the same output frame; give each command "
+        "a time of its own"]
+    assert not (tmp_path / "o.bvh").exists()
+
+
+def test_evaluate_of_a_mocap_glb_says_to_evaluate_the_bvh(model, tmp_path):
+    mimic("synth", model, "-o", tmp_path / "o.glb", "--seconds", 2)
+    r = mimic("evaluate", model, tmp_path / "o.glb", check=False)
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1
+    assert "measured from its BVH" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_unreachable_label_warning_names_it_and_the_remedy(capsys):
+    from mimic.cli import _warn_unreachable
+
+    class Stub:
+        def __init__(self, auto):
+            self.auto = auto
+
+        def info(self):
+            return {"theta_auto": self.auto, "unreachable_labels": {
+                "dance": {"best_wait_s": None, "reachable_from": 0.0, "why": "not reachable from every state "
+                          "within the smoothness budget"},
+                "walk": {"best_wait_s": 2.0, "reachable_from": 0.5, "why": "..."}}}
+
+    _warn_unreachable(Stub(True))
+    err = capsys.readouterr().err.splitlines()
+    assert err == ["mimic: warning: label dance cannot be reached from any state of this model (not reachable from "
+                   "every state within the smoothness budget); commands for it will not be followed: a larger "
+                   "--theta trades smoothness for reach"]          # walk is reachable from half: the summary says so
+    _warn_unreachable(Stub(False))
+    assert "fewer --medoids" in capsys.readouterr().err
+
+
+def test_demo_cache_in_a_missing_folder_is_not_created(tmp_path, monkeypatch):
+    from mimic import demo
+
+    monkeypatch.setenv("MIMIC_CACHE", str(tmp_path / "no" / "such" / "cache"))
+    monkeypatch.setattr(demo, "fit_demo", lambda progress=None: type("M", (), {"save": lambda self, p: None})())
+    model, cached, why = demo.demo_model()
+    assert cached is None and "no/such/cache" in why and not (tmp_path / "no").exists()
+    monkeypatch.setenv("MIMIC_CACHE", str(tmp_path / "cache"))           # a new folder in one that exists: made
+    saved = []
+    monkeypatch.setattr(demo, "fit_demo", lambda progress=None: type("M", (), {"save": lambda self, p: saved.append(p)})())
+    model, cached, hit = demo.demo_model()
+    assert hit is False and cached.parent == tmp_path / "cache" and saved == [cached]
+    (tmp_path / "file").write_text("x")
+    monkeypatch.setenv("MIMIC_CACHE", str(tmp_path / "file"))            # a file, not a folder
+    model, cached, why = demo.demo_model()
+    assert cached is None and str(tmp_path / "file") in why

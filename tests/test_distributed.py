@@ -79,3 +79,22 @@ def test_a_million_tiled_frames_on_a_local_cluster_equal_the_serial_fit(client):
     fs, _ = bench.build_frameset(1_000_000, 0.02)        # the benchmark's synthetic-from-real frames
     serial = MotionModel().fit(fs)
     same_model(serial, MotionModel().fit(fs, client=client))
+
+
+def test_a_shared_value_arrives_as_arrays_numpy_allocated():
+    """What a worker unpickles from DaskMapper.share is a copy in numpy's own memory, not a view of the
+    buffers it arrived in (large gathers from those were 3-50x slower: no transparent huge pages)."""
+    import pickle
+
+    from mimic.distributed import _OwnCopy
+
+    x = (np.arange(200_000, dtype=np.float64).reshape(-1, 4), {"b": np.ones(3)}, [np.zeros(2, np.int32)], "s")
+    bufs = []
+    data = pickle.dumps(_OwnCopy(x), protocol=5, buffer_callback=bufs.append)
+    assert bufs                                            # the arrays travel out of band, as Dask sends them
+    raw = [np.frombuffer(b.raw(), dtype=np.uint8) for b in bufs]
+    y = pickle.loads(data, buffers=bufs)
+    assert type(y) is tuple and y[3] == "s" and type(y[1]) is dict and type(y[2]) is list
+    for a, b in ((x[0], y[0]), (x[1]["b"], y[1]["b"]), (x[2][0], y[2][0])):
+        assert np.array_equal(a, b) and a.dtype == b.dtype and b.flags.owndata
+        assert not any(np.shares_memory(b, r) for r in raw)

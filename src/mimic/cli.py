@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import inspect
 import json
+import math
 import os
 import sys
 import threading
@@ -324,8 +325,22 @@ def _parse_commands(commands: list[str]) -> list[tuple[float, str]]:
             seconds = float(t)
         except ValueError:
             raise MimicError(f"--command {c[:60]!r}: {t[:20]!r} is not a number of seconds") from None
+        if not (math.isfinite(seconds) and seconds >= 0):
+            raise MimicError(f"--command {c[:60]!r}: the time after @ must be a number of seconds >= 0")
         out.append((check_option("command_time", seconds, cli=True), label))
     return out
+
+
+def _check_command_frames(cmds: list[tuple[float, str]], fps: float) -> None:
+    """Two commands on one output frame: the later would silently replace the earlier."""
+    seen: dict[int, tuple[float, str]] = {}
+    for t, label in cmds:
+        f = int(round(t * fps))
+        if f in seen:
+            t0, l0 = seen[f]
+            raise MimicError(f"--command {l0}@{t0:g} and --command {label}@{t:g} fall on the same output frame; "
+                             "give each command a time of its own")
+        seen[f] = (t, label)
 
 
 def _option(name: str, default=None, **kw):
@@ -562,6 +577,19 @@ def fit(inputs: List[Path] = typer.Argument(..., metavar="INPUT", help="Input fi
         if verbose:
             print(_search_table(model))
         print(f"model written to {output} (fitted in {rep.elapsed:.1f} s)")
+    if not quiet:
+        _warn_unreachable(model)
+
+
+def _warn_unreachable(model) -> None:
+    """A warning line for each label that no state of the fitted model can reach (it cannot be steered to)."""
+    i = model.info()
+    for name, v in i.get("unreachable_labels", {}).items():
+        if v["reachable_from"] == 0:
+            hint = ("a larger --theta trades smoothness for reach" if i["theta_auto"] else
+                    "a larger --theta or fewer --medoids may connect it")
+            print(f"mimic: warning: label {name} cannot be reached from any state of this model ({v['why']}); "
+                  f"commands for it will not be followed: {hint}", file=sys.stderr)
 
 
 def _import_kmedoids_alone() -> None:
@@ -699,6 +727,7 @@ def synth(model_path: Path = typer.Argument(..., metavar="MODEL", help="Model fi
             if seconds is None:
                 raise MimicError("give --seconds (or --audio to follow a driving sound file)")
             n = output_frames(seconds, model.fps_, max_seconds, cli=True)
+            _check_command_frames(cmds, model.fps_)
             for t, label in cmds:
                 if int(round(t * model.fps_)) >= n:
                     raise MimicError(f"--command {label}@{t:g} comes after the end of the output "
@@ -723,6 +752,11 @@ def synth(model_path: Path = typer.Argument(..., metavar="MODEL", help="Model fi
               f"written to {output}" + (f"; timeline in {timeline}" if timeline else ""))
         if verbose:
             print("\n".join(_reach_lines(lat)) if lat else "no commands")
+        missed = [d for d in lat if d["reached_after_s"] is None]
+        if missed:
+            print(f"mimic: warning: {len(missed)} of {len(lat)} commands not reached before the next one or the end: "
+                  + ", ".join(f"{d['label']}@{d['time_s']:g}" for d in missed[:5]) + (", ..." if len(missed) > 5 else "")
+                  + " (mimic info MODEL says how long each label can take to reach)", file=sys.stderr)
 
 
 @_command
@@ -872,8 +906,13 @@ def demo(out: Optional[Path] = typer.Option(None, "--out", metavar="DIR", help="
         print(_switch_headline(lat, seconds))
         print(_worst_case(model.info()["worst_wait_s"]))
         print("\n".join(_reach_lines(lat)))
-        print(("model: loaded from the cache " if hit else "model: fitted the bundled CMU walks; cached at ")
-              + str(cached))
+        if cached is None:
+            print("model: fitted the bundled CMU walks; not cached")
+            print(f"mimic: warning: cannot write the demo's cache ({hit}); it is fitted again next time "
+                  "(MIMIC_CACHE sets the folder)", file=sys.stderr)
+        else:
+            print(("model: loaded from the cache " if hit is True else "model: fitted the bundled CMU walks; cached at ")
+                  + str(cached))
         if verbose:
             print(_summary(model))
         if out is not None:
@@ -895,7 +934,8 @@ def _switch_headline(lat: list[dict], seconds: float) -> str:
         return f"no style switch was reached in the {seconds:g} s run ({len(lat)} requested)"
     median = took[len(took) // 2] if len(took) % 2 else 0.5 * (took[len(took) // 2 - 1] + took[len(took) // 2])
     span = f"{took[0]:.1f}–{took[-1]:.1f} s" if len(took) > 1 else f"{took[0]:.1f} s"
-    return (f"style switches took {span}, median {median:.1f} s over {len(took)} requests in a {seconds:g} s run"
+    return (f"style switches took {span}, median {median:.1f} s over {len(took)} "
+            f"request{'s' if len(took) != 1 else ''} in a {seconds:g} s run"
             + (f"; {missed} not reached before the next request" if missed else ""))
 
 

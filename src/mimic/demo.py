@@ -34,7 +34,8 @@ def fit_demo(progress=None, **params):
 
 
 def demo_model(progress=None):
-    """Fit (or load from the cache) the model of the bundled CMU walks: ``(model, cache path, was cached)``."""
+    """Fit (or load from the cache) the model of the bundled CMU walks: ``(model, cache path, was cached)``;
+    when the cache cannot be written, ``(model, None, why)``."""
     from . import __version__
     from .model import MotionModel
     from .modelfile import FORMAT_VERSION
@@ -46,7 +47,8 @@ def demo_model(progress=None):
     h = hashlib.sha256(f"{__version__}/{FORMAT_VERSION}/{defaults()}".encode())
     for p in paths + [labels] + sorted(Path(__file__).parent.rglob("*.py")):
         h.update(p.read_bytes())
-    cache = Path(os.environ.get("MIMIC_CACHE", Path.home() / ".cache" / "mimic"))
+    given = os.environ.get("MIMIC_CACHE")
+    cache = Path(given) if given else Path.home() / ".cache" / "mimic"
     cached = cache / f"demo-{h.hexdigest()[:16]}.npz"
     if cached.is_file():
         try:
@@ -55,8 +57,10 @@ def demo_model(progress=None):
             pass
     model = fit_demo(progress=progress)
     try:
-        cache.mkdir(parents=True, exist_ok=True)
+        # the default folder is made with its parents (~/.cache may not exist yet); a MIMIC_CACHE given is
+        # made only inside a folder that exists, so a mistyped path does not grow a new tree
+        cache.mkdir(parents=not given, exist_ok=True)
         model.save(cached)
-    except (OSError, MimicError):      # no writable cache: fit again next time
-        pass
+    except (OSError, MimicError) as exc:      # no writable cache: fit again next time
+        return model, None, f"{cache}: {getattr(exc, 'strerror', None) or exc}"
     return model, cached, False

@@ -101,9 +101,13 @@ class DaskMapper:
         return 0 if type(x).__name__ == "Future" else int(sizeof(x))
 
     def share(self, x):
-        """``x`` sent to every worker once (a future the tasks receive in its place)."""
+        """``x`` sent to every worker once (a future the tasks receive in its place).
+
+        Each worker keeps its arrays in memory numpy allocated itself (:class:`_OwnCopy`), not in the
+        buffers they arrived in.
+        """
         self.traffic["sent"] += self._size(x) * max(1, len(self.client.scheduler_info()["workers"]))
-        return self.client.scatter(x, broadcast=True, hash=False)
+        return self.client.scatter(_OwnCopy(x), broadcast=True, hash=False)
 
     def gather(self, x):
         """The value of a future (or of a list of futures), fetched from the workers."""
@@ -115,7 +119,7 @@ class DaskMapper:
             return X
         local = RowBlocks.of(np.asarray(X), starts=starts)
         self.traffic["sent"] += sum(b.nbytes for b in local.blocks)
-        futures = self.client.scatter(local.blocks, hash=False)
+        futures = self.client.scatter([_OwnCopy(b) for b in local.blocks], hash=False)
         return RowBlocks(futures, local.rows, local.n_features)
 
     def map(self, fn, items, **shared) -> list:
@@ -137,6 +141,39 @@ class DaskMapper:
         out = self.client.gather(futures)
         self.traffic["received"] += sum(self._size(r) for r in out)
         return out
+
+
+def _own(x):
+    """``x`` with every numpy array in it (alone, or in a tuple, list or dict) copied by numpy."""
+    if isinstance(x, np.ndarray):
+        return np.array(x, copy=True, order="K")
+    if isinstance(x, (tuple, list)):
+        return type(x)(_own(v) for v in x)
+    if isinstance(x, dict):
+        return {k: _own(v) for k, v in x.items()}
+    return x
+
+
+class _OwnCopy:
+    """A shared value that unpickles (on a worker) into :func:`_own` of itself.
+
+    A worker receives arrays in the buffers its network layer allocated, in ordinary 4 kB pages.
+    numpy's own allocator asks Linux for transparent huge pages (``madvise``) for large arrays, and
+    the PDF's tasks gather rows all over the kernels: from the received buffer such gathers were 3–50×
+    slower than from numpy's memory, and the PDF stage on ``local:2`` took 2.8× as long as in threads
+    (docs/benchmarks.md).  The copy is made once per worker, when the value arrives.
+    """
+
+    def __init__(self, value):
+        self.value = value
+
+    def __reduce__(self):
+        return _own, (self.value,)
+
+    def __sizeof__(self) -> int:
+        from dask.sizeof import sizeof
+
+        return int(sizeof(self.value))
 
 
 # --------------------------------------------------------------------------- reading on the workers

@@ -595,7 +595,8 @@ def segment(Z: np.ndarray, clip_starts: np.ndarray, clip_stops: np.ndarray, labe
     for t in tries:
         del t["_cand"]
     if len(cf) < 2:
-        raise MimicError("segmentation found fewer than 2 cut points; try a larger theta or fewer medoids")
+        raise MimicError("segmentation found fewer than 2 cut points; try a larger theta, fewer medoids or a "
+                         "shorter blend (cut points must lie a blend apart)")
     reps, cc, lut = _relabel(med, mc, cf, cc)
     report = {"k_medoids": km.method, "tries": tries, "auto_medoids": n_medoids == "auto",
               "auto_theta": theta == "auto", "coverage": st["coverage"], "labels_covered": st["labels_covered"],

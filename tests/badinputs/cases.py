@@ -549,6 +549,7 @@ def _option_cases():
     case("options", "command-negative-time", synth_bvh("--seconds", "5", "--command", "slow@-1"))
     case("options", "command-unknown-label", synth_bvh("--seconds", "5", "--command", "skip@1"))
     case("options", "command-no-at", synth_bvh("--seconds", "5", "--command", "slow"))
+    case("options", "command-same-frame", synth_bvh("--seconds", "5", "--command", "slow@1", "--command", "fast@1"))
     for v in ("0", "99", "2.5"):
         case("options", f"lookahead-{v}", synth_bvh("--seconds", "2", "--lookahead", v))
     for v in ("-1", str(2 ** 40)):
@@ -610,6 +611,7 @@ def _option_cases():
     case("options", "demo-seconds-nan", lambda env: ["demo", "--out", env.out, "--seconds", "nan"])
     case("options", "plot-out-missing-parent", lambda env: ["plot", env.model("bvh"), "--out", env.d / "no" / "such"])
     case("options", "evaluate-missing-output", lambda env: ["evaluate", env.model("bvh"), env.d / "nope.bvh"])
+    case("options", "evaluate-glb-of-mocap", lambda env: ["evaluate", env.model("bvh"), env.write("o.glb", b"glTF")])
     case("options", "unknown-command", lambda env: ["fitt", "x"])
     case("options", "unknown-option", synth_bvh("--seconds", "2", "--speed", "2"))
     case("options", "extra-argument", lambda env: ["info", env.model("bvh"), env.model("bvh")])

@@ -538,12 +538,13 @@ def test_render_progress_reaches_every_frame_and_changes_no_byte(walk, suffix, t
     ad.render(Source.of(fs), tl, tmp_path / f"b{suffix}", progress=lambda s, d=None, t=None: calls.append((s, d, t)))
     assert (tmp_path / f"a{suffix}").read_bytes() == (tmp_path / f"b{suffix}").read_bytes()
     stages = list(dict.fromkeys(s for s, _, _ in calls))
-    assert stages == (["rendering frames", "writing BVH"] if suffix == ".bvh"
-                      else ["rendering frames", "writing glTF", "writing glTF file"])
-    for stage in stages[:2]:
+    assert stages == (["rendering frames", "locking feet", "writing BVH"] if suffix == ".bvh"
+                      else ["rendering frames", "locking feet", "writing glTF", "writing glTF file"])
+    for stage in (stages[0], stages[2]):
         ticks = [(d, t) for s, d, t in calls if s == stage and d is not None]
         assert len(ticks) >= 3 and ticks[-1][0] == ticks[-1][1]          # counts up to its total
         assert [d for d, _ in ticks] == sorted(d for d, _ in ticks)
-    rows = [t for s, d, t in calls if s == "rendering frames" and d is not None]
-    assert 0 < rows[-1] <= T                              # the frames that are interpolated or blended
+    frames = [d for s, d, t in calls if s == "rendering frames" and d is not None]
+    assert frames[-1] == T and [t for s, d, t in calls if s == "rendering frames" and t is not None] == \
+        [T] * len(frames)                                 # counted in output frames, up to every one
     assert [t for s, d, t in calls if s == "writing BVH" and d is not None][-1:] in ([T], [])

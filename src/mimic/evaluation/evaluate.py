@@ -69,6 +69,9 @@ def evaluate(model, output_path: str | Path, timeline: Timeline | str | Path | N
     if model.format_ == "bvh":
         from ..formats.bvh import read_bvh
 
+        if output_path.suffix.lower() != ".bvh":
+            raise MimicError(f"{output_path}: a motion-capture output is measured from its BVH; write the same "
+                             f"motion as .bvh (mimic synth with the same seed and commands) and evaluate that")
         skel, _ = mocap_rig(model)
         oskel, ch, ft = read_bvh(output_path)
         if oskel.layout_key() != skel.layout_key():

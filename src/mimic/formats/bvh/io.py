@@ -41,7 +41,7 @@ def _parse_hierarchy(tokens: list[tuple[str, int]], name: str) -> Skeleton:
         raise MimicError(f"{name}: not a BVH file (no HIERARCHY)")
     tok0, ln0 = tokens[0]
     if tok0.upper() != "HIERARCHY":
-        raise MimicError(f"{name}:{ln0}: not a BVH file: expected HIERARCHY, found {tok0[:40]!r}")
+        raise MimicError(f"{name}:{ln0}: not a BVH file: expected HIERARCHY, found {ascii(tok0[:40])}")
     names: list[str] = []
     parents: list[int] = []
     offsets: list[list[float] | None] = []

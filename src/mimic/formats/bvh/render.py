@@ -250,15 +250,18 @@ class BVHRenderer:
             eff[:, self.pose_cols] = V[rows, 1:]
             out[rows] = rig.file_values(eff, out[rows])
         others = [k for k, j in enumerate(self.joints) if j != tj]
-        progress("rendering frames", 0, rows.size)
+        # counted in output frames: the frames shown as they are need no rotations, so after the first
+        # `done` computed rows every frame up to the last of them is rendered
+        progress("rendering frames", 0, T)
         if others and rows.size:
             self._write_rotations(out, lo, rows, q, np.array(others, dtype=np.int64),
-                                  on_rows=lambda done: progress("rendering frames", done, rows.size))
-        else:
-            progress("rendering frames", rows.size, rows.size)
+                                  on_rows=lambda done: progress("rendering frames",
+                                                                T if done >= rows.size else int(rows[done - 1]) + 1, T))
+        progress("rendering frames", T, T)
         aff = f | has_prev
         per_leg, pelvis = [], [None] * T
         if self.feet:
+            progress("locking feet")
             per_leg, drop, pelvis = lock_feet(rig, out, None, self._contacts(timeline), self.contact_names,
                                               self.floor, aff, self.fps, None if state is None else state.feet,
                                               self._write_local, keep_states=with_states,
