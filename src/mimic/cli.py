@@ -588,8 +588,8 @@ def _warn_unreachable(model) -> None:
         if v["reachable_from"] == 0:
             hint = ("a larger --theta trades smoothness for reach" if i["theta_auto"] else
                     "a larger --theta or fewer --medoids may connect it")
-            print(f"mimic: warning: label {name} cannot be reached from any state of this model ({v['why']}); "
-                  f"commands for it will not be followed: {hint}", file=sys.stderr)
+            warn(f"label {name} cannot be reached from any state of this model ({v['why']}); "
+                 f"commands for it will not be followed: {hint}")
 
 
 def _import_kmedoids_alone() -> None:
@@ -754,9 +754,9 @@ def synth(model_path: Path = typer.Argument(..., metavar="MODEL", help="Model fi
             print("\n".join(_reach_lines(lat)) if lat else "no commands")
         missed = [d for d in lat if d["reached_after_s"] is None]
         if missed:
-            print(f"mimic: warning: {len(missed)} of {len(lat)} commands not reached before the next one or the end: "
-                  + ", ".join(f"{d['label']}@{d['time_s']:g}" for d in missed[:5]) + (", ..." if len(missed) > 5 else "")
-                  + " (mimic info MODEL says how long each label can take to reach)", file=sys.stderr)
+            warn(f"{len(missed)} of {len(lat)} commands not reached before the next one or the end: "
+                 + ", ".join(f"{d['label']}@{d['time_s']:g}" for d in missed[:5]) + (", ..." if len(missed) > 5 else "")
+                 + " (mimic info MODEL says how long each label can take to reach)")
 
 
 @_command
@@ -908,8 +908,7 @@ def demo(out: Optional[Path] = typer.Option(None, "--out", metavar="DIR", help="
         print("\n".join(_reach_lines(lat)))
         if cached is None:
             print("model: fitted the bundled CMU walks; not cached")
-            print(f"mimic: warning: cannot write the demo's cache ({hit}); it is fitted again next time "
-                  "(MIMIC_CACHE sets the folder)", file=sys.stderr)
+            warn(f"cannot write the demo's cache ({hit}); it is fitted again next time (MIMIC_CACHE sets the folder)")
         else:
             print(("model: loaded from the cache " if hit is True else "model: fitted the bundled CMU walks; cached at ")
                   + str(cached))

@@ -89,6 +89,10 @@ def test_cli_plot_writes_the_pngs(synthesized, cli, monkeypatch):
     assert {p.name for p in (d / "plots").iterdir()} == names
     for n in names:
         assert (d / "plots" / n).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # a second plot into the same folder without a timeline says the responsiveness figure is an old one
+    code, out, err = _run(cli, "plot", d / "m.npz", "--out", d / "plots")
+    assert code == 0 and err.strip().splitlines() == [
+        f"mimic: warning: {d / 'plots' / 'responsiveness.png'} is left from an earlier plot (this one has no timeline)"]
 
 
 def test_plot_without_matplotlib_is_a_clear_error(monkeypatch, tmp_path):

@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import MimicError
+from ..errors import MimicError, warn
 
 
 def _mpl():
@@ -148,7 +148,8 @@ def medoid_distance_figure(model, clip: int | None = None):
     ax.set_xlabel(f"time in clip {model.clip_names_[clip]} (s)")
     ax.set_ylabel("L2 distance in pose space")
     ax.set_ylim(bottom=0)
-    ax.set_title("Distance to two medoids over time; one cut point per dip below θ", fontsize=10)
+    ax.set_title(f"Distance to {'two medoids' if len(top) == 2 else 'a medoid'} over time; one cut point per dip "
+                 "below θ", fontsize=10)
     _legend_outside(fig, ax)
     return fig
 
@@ -222,4 +223,6 @@ def plot_model(model, out_dir: str | Path, timeline=None, fmt: str = "png", dpi:
                (transition_figure(model), "transition_matrix")]
     if timeline is not None:
         figures.append((responsiveness_figure(model, timeline), "responsiveness"))
+    elif (out / f"responsiveness.{fmt}").exists():
+        warn(f"{out / f'responsiveness.{fmt}'} is left from an earlier plot (this one has no timeline)")
     return [_save(fig, out / f"{name}.{fmt}", fmt, int(dpi)) for fig, name in figures]

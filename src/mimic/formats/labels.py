@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import csv
 import math
-from pathlib import Path
+from pathlib import Path, PurePath
 
 import numpy as np
 
@@ -67,23 +67,26 @@ def apply_label_ranges(fs: FrameSet, ranges: list[tuple[str, float, float, str]]
                        file_names: list[str]) -> FrameSet:
     """Override labels over time ranges; frames outside every range keep their label.
 
-    ``file_names`` gives the input file name (no folder) of each clip.
+    ``file_names`` gives the input file name (no folder) of each clip; a range's file may be given with
+    or without its suffix.
     Ranges naming files that are not inputs are ignored (one labels file
     can serve several fits), but a labels file that names none of the
     inputs is an error.
     """
-    known = set(file_names)
-    if not any(fname in known for fname, *_ in ranges):
-        raise MimicError("the labels file names none of the inputs (" + ", ".join(sorted(known)) + ")")
+    def names_file(fname: str, fn: str) -> bool:         # the file name, or the same without its suffix
+        return fname == fn or fname == PurePath(fn).stem
+
+    if not any(names_file(fname, fn) for fname, *_ in ranges for fn in file_names):
+        raise MimicError("the labels file names none of the inputs (" + ", ".join(sorted(set(file_names))) + ")")
     names = list(fs.label_names)
     labels = fs.labels.copy()
     for fname, s, e, lab in ranges:
-        if fname not in known:
+        if not any(names_file(fname, fn) for fn in file_names):
             continue
         if lab not in names:
             names.append(lab)
         for c, fn in enumerate(file_names):
-            if fn != fname:
+            if not names_file(fname, fn):
                 continue
             a, b = int(fs.clip_starts[c]), int(fs.clip_stops[c])
             t = np.arange(b - a) / fs.fps
