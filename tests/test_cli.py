@@ -445,6 +445,7 @@ def test_the_demo_headline_is_the_measured_switches_and_the_worst_case_comes_sec
     assert _switch_headline(lat, 48) == "style switches took 0.4–3.1 s, median 1.2 s over 5 requests in a 48 s run"
     lat.append({"label": "f", "time_s": 46, "reached_after_s": None})
     assert _switch_headline(lat, 48).endswith("; 1 not reached before the next request")
+    assert _switch_headline(lat[:1], 10) == "style switches took 1.2 s, median 1.2 s over 1 request in a 10 s run"
     assert _worst_case({"a": 8.5, "b": 18.1, "c": None}) == (
         "worst case from the model's graph: up to 18.1 s (b) from the least favourable subsequence along the "
         "shortest route; c not reachable from every subsequence")

@@ -403,8 +403,10 @@ def _search_table(model) -> str:
                      "yes" if t["connected"] else "no"))
     widths = [max(len(r[k]) for r in rows) for k in range(len(rows[0]))]
     lines = ["  ".join(c.rjust(w) for c, w in zip(r, widths)).rstrip() for r in rows]
-    return (f"Nc / theta search ({seg['k_medoids']}; * = chosen; reach: the longest shortest route to a label; "
-             "hold: the least share of a label's subsequences on a loop showing it):\n"
+    return (f"Nc / theta search ({seg['k_medoids']}; * = chosen; reach: the longest shortest route from a cut point "
+             "to a label, on the graph as searched, before medoids are merged (the longest wait above is from any "
+             "subsequence start, on the final graph); hold: the least share of a label's subsequences on a loop "
+             "showing it):\n"
             + "\n".join(lines) + f"\nwaypoints {seg.get('waypoints', 0)}, merged medoids {seg['merged_medoids']}, "
             f"pruned clusters {seg['pruned_clusters']}")
 

@@ -380,7 +380,8 @@ class MotionModel:
             fin = g[np.isfinite(g)]
             out[name] = {"best_wait_s": round(float(fin.min() / self.fps_), 3) if fin.size else None,
                          "reachable_from": round(float(np.isfinite(g).mean()), 3),
-                         "why": "not reachable from every state within the smoothness budget"}
+                         "why": ("not reachable from every state within the smoothness budget"
+                                 if isinstance(self.theta, str) else "not reachable from every state at this theta")}
         return out
 
     # -- persistence ---------------------------------------------------------------
