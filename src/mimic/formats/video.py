@@ -316,8 +316,8 @@ def read_image_folder(path, size=None, fps: float | None = None) -> tuple[np.nda
     except OSError as exc:
         raise MimicError(f"{path}: cannot list the folder ({reason(exc)})") from None
     if not files:
-        raise MimicError(f"{path}: a folder is read as the frames of a video, and this one has none (no .png, .jpg "
-                         "or .jpeg files); give motion-capture or landmark files one by one (e.g. folder/*.bvh)")
+        raise MimicError(f"{path}: the folder has no frames (no .png, .jpg or .jpeg files; a folder is read as the "
+                         "frames of a video: give motion-capture or landmark files one by one, e.g. folder/*.bvh)")
     buf = None
     W0 = H0 = None
     for i, f in enumerate(files):
