@@ -755,7 +755,7 @@ def synth(model_path: Path = typer.Argument(..., metavar="MODEL", help="Model fi
         if verbose:
             print("\n".join(_reach_lines(lat)) if lat else "no commands")
         missed = [d for d in lat if d["reached_after_s"] is None]
-        if missed:
+        if missed and audio is None:          # a driving sound's classes change faster than any model follows
             warn(f"{len(missed)} of {len(lat)} commands not reached before the next one or the end: "
                  + ", ".join(f"{d['label']}@{d['time_s']:g}" for d in missed[:5]) + (", ..." if len(missed) > 5 else "")
                  + " (mimic info MODEL says how long each label can take to reach)")
