@@ -606,7 +606,7 @@ def test_two_commands_on_one_frame_are_refused(model, tmp_path):
     r = mimic("synth", model, "-o", tmp_path / "o.bvh", "--seconds", 8, "--command", "joy@1",
               "--command", "happy@1.01", check=False)        # 30 fps: both on frame 30
     assert r.returncode == 2 and r.stderr.strip().splitlines() == [
-        "mimic: error: --command joy@1 and --command happy@1.01 fall on the same output frame; give each command "
+        "mimic: error: the commands joy@1 and happy@1.01 fall on the same output frame; give each command "
         "a time of its own"]
     assert not (tmp_path / "o.bvh").exists()
 

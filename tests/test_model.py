@@ -52,6 +52,14 @@ def test_commands_are_obeyed(model):
         assert hit.size and hit[0] / tl.fps < 3.0, f"{name} not reached within 3 s of {t} s"
 
 
+def test_two_commands_on_one_output_frame_are_refused_unless_not_strict(model):
+    step = 0.4 / model.fps_                        # both round to the same frame
+    with pytest.raises(MimicError, match=r"^the commands a@4 and b@4\.\d+ fall on the same output frame"):
+        model.synthesize(8, [(4.0, "a"), (4.0 + step, "b")], seed=0)
+    tl = model.synthesize(8, [(4.0, "a"), (4.0 + step, "b")], seed=0, strict=False)    # the later one stands
+    assert model.label_names_[tl.command[int(round(4.0 * tl.fps))]] == "b"
+
+
 def test_timeline_csv_has_the_documented_columns(model):
     tl = model.synthesize(2, seed=0)
     lines = tl.to_csv().splitlines()

@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import inspect
 import json
-import math
 import os
 import sys
 import threading
@@ -325,22 +324,9 @@ def _parse_commands(commands: list[str]) -> list[tuple[float, str]]:
             seconds = float(t)
         except ValueError:
             raise MimicError(f"--command {c[:60]!r}: {t[:20]!r} is not a number of seconds") from None
-        if not (math.isfinite(seconds) and seconds >= 0):
-            raise MimicError(f"--command {c[:60]!r}: the time after @ must be a number of seconds >= 0")
-        out.append((check_option("command_time", seconds, cli=True), label))
+        # the shared check, naming the time after @ rather than the whole option
+        out.append((OPTIONS["command_time"].check(seconds, f"--command {c[:60]!r}: the time after @"), label))
     return out
-
-
-def _check_command_frames(cmds: list[tuple[float, str]], fps: float) -> None:
-    """Two commands on one output frame: the later would silently replace the earlier."""
-    seen: dict[int, tuple[float, str]] = {}
-    for t, label in cmds:
-        f = int(round(t * fps))
-        if f in seen:
-            t0, l0 = seen[f]
-            raise MimicError(f"--command {l0}@{t0:g} and --command {label}@{t:g} fall on the same output frame; "
-                             "give each command a time of its own")
-        seen[f] = (t, label)
 
 
 def _option(name: str, default=None, **kw):
@@ -729,7 +715,6 @@ def synth(model_path: Path = typer.Argument(..., metavar="MODEL", help="Model fi
             if seconds is None:
                 raise MimicError("give --seconds (or --audio to follow a driving sound file)")
             n = output_frames(seconds, model.fps_, max_seconds, cli=True)
-            _check_command_frames(cmds, model.fps_)
             for t, label in cmds:
                 if int(round(t * model.fps_)) >= n:
                     raise MimicError(f"--command {label}@{t:g} comes after the end of the output "

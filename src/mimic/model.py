@@ -234,7 +234,8 @@ class MotionModel:
         """Synthesize ``seconds`` of motion; ``commands`` are ``(time_s, label)`` pairs.
 
         ``seconds`` may not exceed ``max_seconds`` (default 3600, :data:`mimic.params.OPTIONS`), and
-        the output must fit in memory.  A command must fall inside the output.  With ``strict=False``
+        the output must fit in memory.  A command must fall inside the output, and on an output frame of its
+        own.  With ``strict=False``
         a command whose label is unknown or has no cut point becomes "no command" (-1) instead of an
         error (audio classes that never fell on a cut point during training), and commands after the
         end are dropped.
@@ -252,18 +253,24 @@ class MotionModel:
         if lookahead is not None:
             lookahead = check_option("lookahead", lookahead)
         cmds = []
+        at: dict[int, tuple[float, str]] = {}          # output frame -> the command on it
         for t, name in commands or []:
             t = check_option("command_time", t)
-            if int(round(t * self.fps_)) >= n:
+            f = int(round(t * self.fps_))
+            if f >= n:
                 if not strict:
                     continue
                 raise MimicError(f"the command {name}@{t:g} comes after the end of the output ({n / self.fps_:g} s)")
+            if strict and f in at:                    # the later one would silently replace the earlier
+                raise MimicError(f"the commands {at[f][1]}@{at[f][0]:g} and {name}@{t:g} fall on the same output "
+                                 "frame; give each command a time of its own")
+            at[f] = (t, name)
             if strict:
                 lid = self.label_id(name)
             else:
                 lid = self.label_names_.index(name) if name in self.label_names_ else -1
                 lid = lid if lid >= 0 and np.any(self.symbol_probs_[lid] > 0) else -1
-            cmds.append((int(round(t * self.fps_)), lid))
+            cmds.append((f, lid))
         pl = planner or self.planner(lookahead=lookahead)
         if loop:
             if cmds:
