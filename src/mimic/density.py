@@ -320,9 +320,9 @@ def _batch_task(batch, kernels, n_kernels: int, reach: float, tau: float, group,
     centres, lim = [], []
     for (Qw, _), ss in zip(batch, subs):
         for rows in ss:
-            c = Qw[rows].mean(axis=0)
-            centres.append(c)
-            lim.append(_radius(Qw[rows], c) + reach)
+            P = Qw[rows]
+            centres.append(P.mean(axis=0))
+            lim.append(_radius(P, centres[-1]) + reach)
     cands = iter(_candidates(kernels, np.stack(centres), np.array(lim) ** 2))
     out = []
     for (Qw, index), ss in zip(batch, subs):
