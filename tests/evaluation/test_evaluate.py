@@ -154,10 +154,11 @@ def test_evaluate_reads_every_timeline_synth_writes(loaded_models, tmp_path_fact
 
     model = loaded_models[1 if crossfade else 0]
     rng = np.random.default_rng(seed)
-    # command times on the output's frames (a time after the last frame, e.g. 5.98 s at 30 fps, is refused)
+    # command times on distinct output frames (a time after the last frame, e.g. 5.98 s at 30 fps, is
+    # refused, and so are two commands on one frame)
     names = model.label_names_
-    cmds = [(float(rng.integers(0, int(6.0 * model.fps_))) / model.fps_, names[int(rng.integers(len(names)))])
-            for _ in range(n_cmds)]
+    frames = rng.choice(int(6.0 * model.fps_), size=n_cmds, replace=False)
+    cmds = [(float(f) / model.fps_, names[int(rng.integers(len(names)))]) for f in frames]
     tl = model.synthesize(6.0, cmds, seed=seed)
     d = tmp_path_factory.mktemp("rt")
     (d / "tl.csv").write_text(tl.to_csv())
