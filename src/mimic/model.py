@@ -292,7 +292,7 @@ class MotionModel:
         """The adapter's source payload with the clip layout (what rendering needs)."""
         self._check()
         return Source(self.format_, self.fps_, self.source_, self.source_meta_, self.clip_starts_,
-                      self.clip_stops_, self.clip_names_, self.transition, self.contact_table())
+                      self.clip_stops_, self.clip_names_, self.transition, self.contact_table(), self.blend_frames_)
 
     def contact_table(self) -> np.ndarray | None:
         """Contacts per source frame (n_frames, n_contacts) bool, or None."""

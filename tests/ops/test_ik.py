@@ -104,6 +104,28 @@ def test_a_hinge_axis_bends_a_nearly_straight_leg_the_same_way_every_time():
         assert b2[2] > 0.5                       # the knee forward, ankle behind: the same side each time
 
 
+def test_near_full_stretch_the_knee_bends_forwards_whichever_way_the_input_is_bent():
+    """A leg a little off straight about its hinge, either bent or hyperextended (as a held leg's source pose
+    can be near full stretch), asked for a little more bend than that: the two exact solutions are a bend
+    forwards and the same bend backwards, and the knee takes the forward one every time.  Chosen by nearness
+    to the input's turn, a hyperextended input kept bending backwards, and a held knee flipped sides from
+    one frame to the next (found on the CMU walks)."""
+    a = np.zeros(3)
+    ax = np.array([1.0, 0, 0])                           # +X turns the shank back: closes the knee
+    sides = set()
+    for e in (-0.1, -0.07, -0.05, 0.05, 0.07, 0.1):     # e > 0: the ankle ahead of the thigh's line
+        b = np.array([0.0, -1.0, 0.0])
+        c = b + np.array([0.0, -np.cos(e), np.sin(e)])
+        bend = abs(e) + 0.02                              # interior angle pi - bend
+        t = np.array([0.0, -2.0 * np.cos(bend / 2), 0.0])
+        H, K, _ = two_bone_ik(a, b, c, t, axis=ax)
+        b2, c2 = _pose(H, K, a, b, c)
+        np.testing.assert_allclose(c2, t, atol=1e-9)
+        np.testing.assert_allclose(b2[2], np.sin(bend / 2), atol=1e-9)   # the knee ahead, by its bend
+        sides.add(np.sign(e))
+    assert sides == {-1.0, 1.0}
+
+
 @pytest.mark.slow
 @settings(max_examples=100, deadline=None)
 @given(vec, vec, vec, vec, vec)

@@ -50,6 +50,8 @@ class Source:
     transition: str = PARAMS["transition"].default
     #: Contacts per source frame (n_frames, n_contacts) bool (:attr:`FrameSet.contacts`), or None.
     contacts: np.ndarray | None = None
+    #: Frames of a blended transition (the model's ``blend_s`` at its fps); None: the default ``blend_s``.
+    blend_frames: int | None = None
 
     @classmethod
     def of(cls, fs: FrameSet, transition: str = PARAMS["transition"].default) -> "Source":

@@ -74,8 +74,12 @@ def rotation_between(u: np.ndarray, v: np.ndarray) -> np.ndarray:
 def _hinge_angle(a, b, c, m, d, guess):
     """The turn θ of the shank about the hinge ``m`` (through the knee ``b``) that puts the ankle at distance
     ``d`` from the hip ``a``, exactly (the shank need not be perpendicular to the hinge): of the two
-    solutions of ``A cos θ + B sin θ = C`` the one nearest ``guess``; where ``d`` is not reachable on the
-    hinge's circle, the nearest distance it has."""
+    solutions of ``A cos θ + B sin θ = C`` the one that leaves the knee bent forwards (its flexion about
+    ``m``, from the thigh's direction to the shank's, in [0, π]), and where both or neither do, the one
+    nearest ``guess``; where ``d`` is not reachable on the hinge's circle, the nearest distance it has.
+
+    Near a straight leg the two solutions are a bend forwards and the same bend backwards, about equally
+    near any guess: chosen by nearness alone, the knee would flip between them from frame to frame."""
     u = c - b
     w = b - a
     up = np.sum(u * m, axis=-1, keepdims=True) * m
@@ -88,7 +92,13 @@ def _hinge_angle(a, b, c, m, d, guess):
     delta = np.arccos(np.clip(Cc / np.maximum(r, 1e-300), -1.0, 1.0))
     th1, th2 = phi + delta, phi - delta
     wrap = lambda x: (x + np.pi) % (2 * np.pi) - np.pi   # noqa: E731
-    return np.where(np.abs(wrap(th1 - guess)) <= np.abs(wrap(th2 - guess)), th1, th2)
+    # flexion before the turn: the signed angle about m from the thigh (w) to the shank (u), both seen
+    # across m (det[m, w, u] does not change with their parts along m)
+    w_across = w - np.sum(w * m, axis=-1, keepdims=True) * m
+    flex0 = np.arctan2(np.sum(m * np.cross(w, u), axis=-1), np.sum(w_across * uq, axis=-1))
+    fwd1, fwd2 = wrap(flex0 + th1) >= 0, wrap(flex0 + th2) >= 0
+    near1 = np.abs(wrap(th1 - guess)) <= np.abs(wrap(th2 - guess))
+    return np.where(fwd1 == fwd2, np.where(near1, th1, th2), np.where(fwd1, th1, th2))
 
 
 def two_bone_ik(a, b, c, t, pole=None, axis=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

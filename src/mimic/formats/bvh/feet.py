@@ -22,12 +22,22 @@ the toe if the toe is, else none.
   moves the ankle to its target, the knee turning about its own hinge
   (:func:`knee_hinge`, from the source: a straight leg's bend plane is
   noise, and a knee that flips plane jerks); the foot keeps its world
-  orientation (held while the foot is flat).  Where a held foot is a little beyond the
-  leg's reach (:data:`REACH`), the whole body sinks just enough (at most
-  :data:`DROP_MAX` of the leg, released smoothly over :data:`RELEASE_S`),
-  the other feet kept where they are; a lock needing more cannot be held:
-  it is released there (the foot follows the animation again, smoothly)
-  and is not taken again before that contact ends.
+  orientation (held while the foot is flat).  Where a held foot is a little
+  beyond the leg's reach (:data:`REACH`), the whole body sinks just enough
+  (at most :data:`DROP_MAX` of the leg), the other feet kept where they are;
+  a lock needing more cannot be held: it is released there (the foot follows
+  the animation again, smoothly) and is not taken again before that contact
+  ends.
+* The body also sinks, at the pace of the transition, so that a held leg
+  stretches no further than :data:`COMFORT` of its length: near full stretch
+  the knee's angle turns fast for a small change of the hip-to-foot distance,
+  so the source's own jitter at the hip, which a held foot no longer follows,
+  would shake the knee.  This sinking is a critically damped follower
+  (:func:`sink_follower`, half-life :data:`SINK_HALFLIFE` of the blend) of
+  what the comfortable stretch needs, never less than what the reach needs: a
+  follower, not the need itself, because the need jumps where a lock is taken
+  on a leg already straighter than that, and bends where a lock starts or
+  ends, and the whole body would jerk with it.
 
 Source frames shown as they are, outside locks and releases, are not touched,
 so plain playback reproduces the source exactly.
@@ -41,7 +51,6 @@ import numpy as np
 
 from ...ops import rotations as rot
 from ...ops.ik import two_bone_ik
-from ...ops.inertialize import h0
 from ...ops.skeleton import Skeleton
 from .rig import Rig
 
@@ -54,6 +63,13 @@ REACH = 0.999
 #: To keep a locked foot in reach the whole body may sink by up to this share of the leg's length; a lock
 #: needing more (or out of reach horizontally) is released.
 DROP_MAX = 0.04
+#: A held leg is kept from stretching beyond this share of its length by sinking the body (eased in, at most
+#: :data:`DROP_MAX` of the leg).
+COMFORT = 0.95
+#: Half-life of the body's sinking (:func:`sink_follower`), as a share of the transitions' blend.
+SINK_HALFLIFE = 0.3
+#: A sinking with nothing more wanted ends below this share of the leg's length (the spring's tail would go on).
+SINK_END = 1e-4
 
 
 def needed_drop(v: np.ndarray, reach: float) -> np.ndarray:
@@ -457,14 +473,15 @@ def _frozen(st: LegState) -> LegState:
 
 def lock_feet(rig: Rig, out: np.ndarray, raw_lo: np.ndarray, contacts: np.ndarray | None, names: list[str],
               floor: list, aff: np.ndarray, fps: float, states: list[LegState] | None, write_euler,
-              keep_states: bool = True, pelvis: tuple | None = None, hinges=None):
+              keep_states: bool = True, pelvis: tuple | None = None, hinges=None, blend_frames: int = 1):
     """Hold planted feet in ``out`` (channels, modified in place).
 
     ``raw_lo`` are the source channels of the frames shown (Euler references); ``write_euler(rows, joint,
     R_local)`` writes a joint's local rotations on some rows; ``pelvis`` is the sinking state
-    ``(value, peak, k)`` the previous frame ended with; ``hinges`` the knees' flexion axes in their
-    parents' frames (:func:`knee_hinge`), one per leg or None.  Returns per-leg lists of :class:`LegState`, the
-    sinking of the body per frame (T,) and the sinking state after every frame (None where not kept).
+    ``(value, velocity)`` the previous frame ended with; ``hinges`` the knees' flexion axes in their
+    parents' frames (:func:`knee_hinge`), one per leg or None; ``blend_frames`` the transitions' blend length
+    (the sinking's pace).  Returns per-leg lists of :class:`LegState`, the sinking of the body per frame (T,)
+    and the sinking state after every frame (None where not kept).
     """
     skel = rig.skeleton
     T = out.shape[0]
@@ -472,7 +489,7 @@ def lock_feet(rig: Rig, out: np.ndarray, raw_lo: np.ndarray, contacts: np.ndarra
     if not rig.legs or contacts is None or contacts.shape[1] == 0:
         return none
     states = states or [LegState() for _ in rig.legs]
-    pelvis = pelvis or (0.0, 0.0, 0)
+    pelvis = pelvis or (0.0, 0.0)
     piv = _pivots(contacts, names, skel, rig)
     fl = {skel.names[j]: f for j, f in zip(rig.contact_joints, floor or [])} if floor else {}
     R = max(1, int(round(RELEASE_S * fps)))
@@ -482,7 +499,7 @@ def lock_feet(rig: Rig, out: np.ndarray, raw_lo: np.ndarray, contacts: np.ndarra
         return none
     joints = [j for lg in rig.legs for j in (lg.hip, lg.knee, lg.ankle, lg.toe) if j >= 0]
     P, G = chain_kinematics(rig, out, joints)
-    per_leg, plans, reaches = [], [], []
+    per_leg, plans, lengths = [], [], []
     for i, lg in enumerate(rig.legs):
         A = P[lg.ankle]
         E = P[lg.toe] if lg.toe >= 0 else None
@@ -493,13 +510,18 @@ def lock_feet(rig: Rig, out: np.ndarray, raw_lo: np.ndarray, contacts: np.ndarra
                                                 states[i], P[lg.hip], reach, keep_states, DROP_MAX * length)
         per_leg.append(leg_states)
         plans.append((tgt, rv, active))
-        reaches.append(reach)
-    # sink the body where a held foot needs it (the largest need over the legs), released smoothly
-    want = np.zeros(T)
-    for (tgt, _, active), lg, reach in zip(plans, rig.legs, reaches):
-        d = np.where(active, needed_drop(tgt - P[lg.hip], reach), 0.0)
-        want = np.maximum(want, np.where(np.isfinite(d), d, 0.0))
-    drop, drop_states = _sink(want, pelvis, R, keep_states)
+        lengths.append(length)
+    # sink the body where a held foot needs it (the largest need over the legs): at least what the reach
+    # needs, and, eased in, what the comfortable stretch needs (up to DROP_MAX)
+    need, comfort = np.zeros(T), np.zeros(T)
+    for (tgt, _, active), lg, length in zip(plans, rig.legs, lengths):
+        v = tgt - P[lg.hip]
+        d = np.where(active, needed_drop(v, REACH * length), 0.0)
+        need = np.maximum(need, np.where(np.isfinite(d), d, 0.0))
+        c = np.where(active, needed_drop(v, COMFORT * length), 0.0)
+        comfort = np.maximum(comfort, np.where(np.isfinite(c), np.minimum(c, DROP_MAX * length), 0.0))
+    drop, drop_states = sink_follower(comfort, need, pelvis, SINK_HALFLIFE * max(int(blend_frames), 1),
+                                      SINK_END * min(lengths), keep_states)
     sunk = drop > 0
     for i, ((tgt, rv, active), lg) in enumerate(zip(plans, rig.legs)):
         rows = np.flatnonzero(active | sunk)     # a sunk body moves every foot: IK keeps the others in place
@@ -531,36 +553,51 @@ def knee_hinge(Q_knee: np.ndarray) -> np.ndarray | None:
     return v / n if n > 1e-3 else None
 
 
-def _sink(want: np.ndarray, start: tuple, R: int, keep_states: bool):
-    """The body's sinking per frame: at least ``want``, and a lower need eased in over ``R`` frames (quintic)
-    from the last peak; the state ``(value, peak, k)`` after every frame."""
+def sink_follower(want: np.ndarray, floor: np.ndarray, start: tuple | None, halflife: float, eps: float,
+                  keep_states: bool = True):
+    """The body's sinking per frame: a critically damped follower of ``want`` (T,) with a half-life of
+    ``halflife`` frames, never below ``floor`` (T,) nor 0, from the state ``(value, velocity)`` a previous call
+    ended with; a sinking below ``eps`` with nothing wanted ends (exactly 0 again).  Returns the sinking (T,)
+    and the state after every frame (None where not kept; the last is always kept).
+
+    Per frame the follower moves exactly as a critically damped spring towards that frame's ``want``: with
+    ``y = x - want`` and ``w = 2 ln 2 / halflife``, ``y <- (y + (v + w y)) e^-w`` and
+    ``v <- (v - w (v + w y)) e^-w``: it does not overshoot a step, and its velocity never jumps.
+    """
     T = len(want)
     out = np.zeros(T)
     states = [None] * T
-    value, peak, k = start
-    nz = np.flatnonzero(want > 0)
+    x, v = (float(start[0]), float(start[1])) if start else (0.0, 0.0)
+    w = 2.0 * math.log(2.0) / max(float(halflife), 1e-9)
+    e = math.exp(-w)
+    busy = np.flatnonzero((want > 0) | (floor > 0))
+    wl, fl = want.tolist(), floor.tolist()
     t = 0
     while t < T:
-        if value <= 0 and (nz.size == 0 or nz[-1] < t):
-            break                                   # nothing sunk and nothing more wanted
-        if value <= 0 and want[t] <= 0:
-            t = int(nz[np.searchsorted(nz, t)])
-            continue
-        rel = peak * h0(min(k + 1, R) / R) if k + 1 < R else 0.0
-        if want[t] >= rel:
-            value, peak, k = float(want[t]), float(want[t]), 0
-        else:
-            value, k = rel, k + 1
-        out[t] = value
+        if x == 0.0 and v == 0.0:
+            k = int(np.searchsorted(busy, t))
+            if k == busy.size:
+                break                                   # nothing sunk and nothing more wanted
+            if busy[k] > t:
+                t = int(busy[k])
+                continue
+        y = x - wl[t]
+        j = v + w * y
+        x, v = wl[t] + (y + j) * e, (v - w * j) * e
+        if x < fl[t]:
+            x, v = fl[t], max(v, 0.0)
+        if x <= 0.0 or (x < eps and wl[t] <= 0.0 and fl[t] <= 0.0):
+            x, v = 0.0, 0.0
+        out[t] = x
         if keep_states:
-            states[t] = (value, peak, k)
+            states[t] = (x, v)
         t += 1
     if keep_states:
         for i in range(T):
             if states[i] is None:
-                states[i] = (0.0, 0.0, 0)
+                states[i] = (0.0, 0.0)
     elif T:
-        states[T - 1] = (value, peak, k) if (t >= T and value > 0) else (0.0, 0.0, 0)
+        states[T - 1] = (x, v) if t >= T else (0.0, 0.0)
     return out, states
 
 

@@ -95,7 +95,7 @@ class RenderState:
     pos: float = float("nan")         # the frame's source position and blended-out position (playback rates)
     prev_pos: float = float("nan")
     feet: list | None = None          # per leg, a :class:`~mimic.formats.bvh.feet.LegState`
-    pelvis: tuple | None = None       # the body's sinking for locked feet: (value, peak, frames released)
+    pelvis: tuple | None = None       # the body's sinking for locked feet: (value, velocity per frame)
 
 
 class BVHRenderer:
@@ -112,6 +112,8 @@ class BVHRenderer:
             raise MimicError(f"transition must be one of {', '.join(TRANSITIONS)}, got {mode!r}")
         self.mode = mode
         self.feet = bool(feet)          # lock planted feet (:mod:`.feet`); off: the transitions alone
+        bf = source.blend_frames         # the pace of the body's sinking under held feet
+        self.blend_frames = int(bf) if bf else max(1, int(round(PARAMS["blend_s"].default * source.fps)))
         A = source.arrays
         try:
             self.ch, self.Q, self.heading, self.root_pos, self.step = (
@@ -266,7 +268,7 @@ class BVHRenderer:
                                               self.floor, aff, self.fps, None if state is None else state.feet,
                                               self._write_local, keep_states=with_states,
                                               pelvis=None if state is None else state.pelvis,
-                                              hinges=self.hinges)
+                                              hinges=self.hinges, blend_frames=self.blend_frames)
             sunk = np.flatnonzero(drop > 0)
             if sunk.size:                      # the body sank to keep a held foot in reach
                 root[sunk, 1] -= drop[sunk]
