@@ -562,7 +562,9 @@ def sink_follower(want: np.ndarray, floor: np.ndarray, start: tuple | None, half
 
     Per frame the follower moves exactly as a critically damped spring towards that frame's ``want``: with
     ``y = x - want`` and ``w = 2 ln 2 / halflife``, ``y <- (y + (v + w y)) e^-w`` and
-    ``v <- (v - w (v + w y)) e^-w``: it does not overshoot a step, and its velocity never jumps.
+    ``v <- (v - w (v + w y)) e^-w``: it does not overshoot a step, and its velocity never jumps.  (The
+    half-life is that of the spring's damping, as in Holden's springs: of a step from rest, 60 % remains
+    after one half-life and 8 % after three.)
     """
     T = len(want)
     out = np.zeros(T)
