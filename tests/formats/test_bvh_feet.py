@@ -137,3 +137,16 @@ def test_locks_carry_across_render_calls(walk):
         a, states = r.render(tl.slice(0, cut), with_states=True)
         b = r.render(tl.slice(cut, len(tl)), states[-1])
         np.testing.assert_allclose(np.concatenate([a, b]), whole, atol=1e-9)
+
+
+def test_a_held_knee_keeps_the_side_its_hold_began_on():
+    """Per run of consecutive IK frames, the side of the input's flexion where the run begins; a run at frame 0
+    that goes on from a previous render call keeps that call's side."""
+    from mimic.formats.bvh.feet import _knee_sides
+
+    rows = np.array([0, 1, 2, 5, 6, 9])
+    flex = np.array([0.1, -0.2, -0.1, -0.05, 0.3, -0.4])
+    np.testing.assert_array_equal(_knee_sides(rows, flex, 0), [1, 1, 1, -1, -1, -1])
+    np.testing.assert_array_equal(_knee_sides(rows, flex, -1), [-1, -1, -1, -1, -1, -1])
+    np.testing.assert_array_equal(_knee_sides(rows[1:], flex[1:], 1), [-1, -1, -1, -1, -1])   # not at frame 0
+    assert _knee_sides(rows[:0], flex[:0], 1).size == 0

@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from mimic.ops.ik import axis_angle_R, rotation_between, two_bone_ik
+from mimic.ops.ik import axis_angle_R, hinge_flexion, rotation_between, two_bone_ik
 
 A = np.zeros(3)
 B = np.array([0.0, -1.0, 0.0])        # thigh straight down, length 1
@@ -149,3 +149,27 @@ def test_about_any_hinge_the_target_is_reached_where_the_hinge_circle_allows(a, 
     d = np.linalg.norm(dt)
     if circ.min() + 1e-3 < d < circ.max() - 1e-3 and abs(l1 - l2) + 1e-3 < d < l1 + l2 - 1e-3:
         np.testing.assert_allclose(c2, t, atol=1e-7)
+
+
+def test_a_hold_begun_on_a_hyperextended_knee_keeps_it_on_that_side():
+    """``side=-1``: a hold that begins where the input knee is a hair hyperextended starts exactly at the
+    input (no jump) and stays on that side as the target comes closer; the forward side would have jumped."""
+    a = np.zeros(3)
+    ax = np.array([1.0, 0, 0])
+    e = 0.05                                               # the ankle a hair ahead: hyperextended
+    b = np.array([0.0, -1.0, 0.0])
+    c = b + np.array([0.0, -np.cos(e), np.sin(e)])
+    assert hinge_flexion(a, b, c, ax) < 0 < hinge_flexion(a, b, b + np.array([0.0, -np.cos(e), -np.sin(e)]), ax)
+    H, K, _ = two_bone_ik(a, b, c, c, axis=ax, side=-1)    # the target where the ankle is: nothing moves
+    b2, c2 = _pose(H, K, a, b, c)
+    np.testing.assert_allclose(b2, b, atol=1e-9)
+    np.testing.assert_allclose(c2, c, atol=1e-9)
+    bend = e + 0.02
+    t = np.array([0.0, -2.0 * np.cos(bend / 2), 0.0])
+    H, K, _ = two_bone_ik(a, b, c, t, axis=ax, side=-1)
+    b2, c2 = _pose(H, K, a, b, c)
+    np.testing.assert_allclose(c2, t, atol=1e-9)
+    np.testing.assert_allclose(b2[2], -np.sin(bend / 2), atol=1e-9)   # still behind the hip-ankle line
+    H, K, _ = two_bone_ik(a, b, c, c, axis=ax)              # the forward side: a jump at the very start
+    b2, _ = _pose(H, K, a, b, c)
+    assert np.linalg.norm(b2 - b) > 0.04

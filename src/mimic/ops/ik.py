@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["two_bone_ik", "axis_angle_R", "rotation_between"]
+__all__ = ["two_bone_ik", "axis_angle_R", "rotation_between", "hinge_flexion"]
 
 _EPS = 1e-9
 
@@ -71,11 +71,22 @@ def rotation_between(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     return axis_angle_R(axis, np.arctan2(s, c))          # 0 or π where u and v are parallel
 
 
-def _hinge_angle(a, b, c, m, d, guess):
+def hinge_flexion(a, b, c, m) -> np.ndarray:
+    """The knee's flexion about the hinge ``m``: the signed angle from the thigh's direction (``b - a``) to
+    the shank's (``c - b``), both seen across ``m`` (positive: bent forwards, negative: hyperextended)."""
+    a, b, c, m = (np.asarray(x, dtype=np.float64) for x in (a, b, c, m))
+    m = _unit(m)[0]
+    u, w = c - b, b - a
+    uq = u - np.sum(u * m, axis=-1, keepdims=True) * m
+    wq = w - np.sum(w * m, axis=-1, keepdims=True) * m
+    return np.arctan2(np.sum(m * np.cross(w, u), axis=-1), np.sum(wq * uq, axis=-1))
+
+
+def _hinge_angle(a, b, c, m, d, guess, side=None):
     """The turn θ of the shank about the hinge ``m`` (through the knee ``b``) that puts the ankle at distance
     ``d`` from the hip ``a``, exactly (the shank need not be perpendicular to the hinge): of the two
-    solutions of ``A cos θ + B sin θ = C`` the one that leaves the knee bent forwards (its flexion about
-    ``m``, from the thigh's direction to the shank's, in [0, π]), and where both or neither do, the one
+    solutions of ``A cos θ + B sin θ = C`` the one that leaves the knee on ``side`` (+1: bent forwards, its
+    :func:`hinge_flexion` in [0, π); -1: hyperextended; default +1), and where both or neither do, the one
     nearest ``guess``; where ``d`` is not reachable on the hinge's circle, the nearest distance it has.
 
     Near a straight leg the two solutions are a bend forwards and the same bend backwards, about equally
@@ -92,16 +103,14 @@ def _hinge_angle(a, b, c, m, d, guess):
     delta = np.arccos(np.clip(Cc / np.maximum(r, 1e-300), -1.0, 1.0))
     th1, th2 = phi + delta, phi - delta
     wrap = lambda x: (x + np.pi) % (2 * np.pi) - np.pi   # noqa: E731
-    # flexion before the turn: the signed angle about m from the thigh (w) to the shank (u), both seen
-    # across m (det[m, w, u] does not change with their parts along m)
-    w_across = w - np.sum(w * m, axis=-1, keepdims=True) * m
-    flex0 = np.arctan2(np.sum(m * np.cross(w, u), axis=-1), np.sum(w_across * uq, axis=-1))
-    fwd1, fwd2 = wrap(flex0 + th1) >= 0, wrap(flex0 + th2) >= 0
+    flex0 = hinge_flexion(a, b, c, m)                # the flexion before the turn
+    fwd = True if side is None else np.asarray(side) >= 0
+    ok1, ok2 = (wrap(flex0 + th1) >= 0) == fwd, (wrap(flex0 + th2) >= 0) == fwd
     near1 = np.abs(wrap(th1 - guess)) <= np.abs(wrap(th2 - guess))
-    return np.where(fwd1 == fwd2, np.where(near1, th1, th2), np.where(fwd1, th1, th2))
+    return np.where(ok1 == ok2, np.where(near1, th1, th2), np.where(ok1, th1, th2))
 
 
-def two_bone_ik(a, b, c, t, pole=None, axis=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def two_bone_ik(a, b, c, t, pole=None, axis=None, side=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """World rotations ``(H, K)`` at hip and knee and the ankle position reached (see the module docstring).
 
     Parameters
@@ -114,6 +123,11 @@ def two_bone_ik(a, b, c, t, pole=None, axis=None) -> tuple[np.ndarray, np.ndarra
         The knee's hinge axis in world space, oriented so that turning the shank about it by a positive
         angle bends the knee (closes it).  Given, the knee turns about it alone — stable where the leg is
         nearly straight and its bend plane is ill-defined; the input should bend about it.
+    side : (...) of +1 / -1, or None
+        With ``axis``: the side of straight the knee ends on (+1 bent forwards, -1 hyperextended; default
+        +1); see :func:`hinge_flexion`.  A caller that holds a leg over many frames keeps one side for the
+        whole hold, the side its input had where the hold began, so the knee neither flips while held nor
+        jumps where the hold begins on a slightly hyperextended input.
     """
     a, b, c, t = (np.asarray(x, dtype=np.float64) for x in (a, b, c, t))
     l1 = np.linalg.norm(b - a, axis=-1)
@@ -141,7 +155,7 @@ def two_bone_ik(a, b, c, t, pole=None, axis=None) -> tuple[np.ndarray, np.ndarra
         m = np.where(straight[..., None], alt, m)
     ang = beta0 - beta1
     if axis is not None:
-        ang = _hinge_angle(a, b, c, m, d, ang)
+        ang = _hinge_angle(a, b, c, m, d, ang, side)
     K = axis_angle_R(m, ang)
     c1 = b + (K @ (c - b)[..., None])[..., 0]
     H = rotation_between(c1 - a, t - a)

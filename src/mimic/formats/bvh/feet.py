@@ -50,7 +50,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ...ops import rotations as rot
-from ...ops.ik import two_bone_ik
+from ...ops.ik import hinge_flexion, two_bone_ik
 from ...ops.skeleton import Skeleton
 from .rig import Rig
 
@@ -108,6 +108,8 @@ class LegState:
     last_rot: np.ndarray | None = None        # ankle -> toe vector
     last_toe_vec: np.ndarray | None = None
     last_foot: np.ndarray | None = None       # the foot's output world rotation (3, 3)
+    knee_side: int = 0                        # the side of straight the IK keeps the knee on (+1 forwards,
+                                              # -1 hyperextended) while the leg is held; 0: not held
 
     def copy(self) -> "LegState":
         """An independent copy (its arrays copied)."""
@@ -115,7 +117,7 @@ class LegState:
         return LegState(self.pivot, c(self.lock_ankle), c(self.lock_toe), c(self.lock_rot), c(self.pos_release),
                         self.release_k, c(self.rot_release), self.rot_release_k, self.given_up, self.rolled,
                         c(self.last_target), c(self.last_offset), c(self.last_rot), c(self.last_toe_vec),
-                        c(self.last_foot))
+                        c(self.last_foot), self.knee_side)
 
 
 def _chain(skel: Skeleton, joints) -> list[int]:
@@ -461,14 +463,14 @@ def _as_lists(st: LegState) -> LegState:
     r = lambda x: None if x is None else tuple(np.asarray(x, dtype=np.float64).ravel().tolist())   # noqa: E731
     return LegState(st.pivot, c(st.lock_ankle), c(st.lock_toe), r(st.lock_rot), c(st.pos_release), st.release_k,
                     c(st.rot_release), st.rot_release_k, st.given_up, st.rolled, c(st.last_target),
-                    c(st.last_offset), c(st.last_rot), c(st.last_toe_vec), r(st.last_foot))
+                    c(st.last_offset), c(st.last_rot), c(st.last_toe_vec), r(st.last_foot), st.knee_side)
 
 
 def _frozen(st: LegState) -> LegState:
     """A snapshot of the loop's state (its lists are never changed in place, so sharing them is safe)."""
     return LegState(st.pivot, st.lock_ankle, st.lock_toe, st.lock_rot, st.pos_release, st.release_k,
                     st.rot_release, st.rot_release_k, st.given_up, st.rolled, st.last_target, st.last_offset,
-                    st.last_rot, st.last_toe_vec, st.last_foot)
+                    st.last_rot, st.last_toe_vec, st.last_foot, st.knee_side)
 
 
 def lock_feet(rig: Rig, out: np.ndarray, raw_lo: np.ndarray, contacts: np.ndarray | None, names: list[str],
@@ -489,6 +491,7 @@ def lock_feet(rig: Rig, out: np.ndarray, raw_lo: np.ndarray, contacts: np.ndarra
     if not rig.legs or contacts is None or contacts.shape[1] == 0:
         return none
     states = states or [LegState() for _ in rig.legs]
+    carried_sides = [st.knee_side for st in states]      # a hold going on from the previous call keeps its side
     pelvis = pelvis or (0.0, 0.0)
     piv = _pivots(contacts, names, skel, rig)
     fl = {skel.names[j]: f for j, f in zip(rig.contact_joints, floor or [])} if floor else {}
@@ -530,10 +533,17 @@ def lock_feet(rig: Rig, out: np.ndarray, raw_lo: np.ndarray, contacts: np.ndarra
         down = np.zeros((rows.size, 3))
         down[:, 1] = drop[rows]
         a, b, c = P[lg.hip][rows] - down, P[lg.knee][rows] - down, P[lg.ankle][rows] - down
-        axis = None
+        axis = side = None
         if hinges is not None and hinges[i] is not None:
             axis = G[lg.hip][rows] @ hinges[i]      # the knee bends about its own hinge, never flips
-        H, K, _ = two_bone_ik(a, b, c, tgt[rows], pole=b - 0.5 * (a + c), axis=axis)
+            side = _knee_sides(rows, hinge_flexion(a, b, c, axis), carried_sides[i])
+        H, K, _ = two_bone_ik(a, b, c, tgt[rows], pole=b - 0.5 * (a + c), axis=axis, side=side)
+        if side is not None:
+            at = np.zeros(T, dtype=np.int64)
+            at[rows] = side
+            for t, leg_state in enumerate(per_leg[i]):
+                if leg_state is not None:
+                    leg_state.knee_side = int(at[t])
         Gh = H @ G[lg.hip][rows]
         Gk = H @ K @ G[lg.knee][rows]
         Gp = G[skel.parents[lg.hip]][rows]
@@ -542,6 +552,20 @@ def lock_feet(rig: Rig, out: np.ndarray, raw_lo: np.ndarray, contacts: np.ndarra
         write_euler(rows, lg.knee, np.swapaxes(Gh, -1, -2) @ Gk)
         write_euler(rows, lg.ankle, np.swapaxes(Gk, -1, -2) @ Ga)
     return per_leg, drop, drop_states
+
+
+def _knee_sides(rows: np.ndarray, flexion: np.ndarray, carried: int) -> np.ndarray:
+    """The side (+1 / -1) the IK keeps each of ``rows`` (frames, increasing) on: per run of consecutive
+    frames, the side of the input's ``flexion`` where the run begins (so the hold begins where the input
+    is), or ``carried`` for a run that begins at frame 0 and goes on from a previous call."""
+    side = np.where(flexion >= 0, 1, -1)
+    if rows.size == 0:
+        return side
+    begins = np.r_[True, np.diff(rows) != 1]
+    if carried and rows[0] == 0:
+        side[0] = carried
+    first = np.maximum.accumulate(np.where(begins, np.arange(rows.size), 0))
+    return side[first]
 
 
 def knee_hinge(Q_knee: np.ndarray) -> np.ndarray | None:
