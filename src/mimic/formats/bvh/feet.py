@@ -21,7 +21,8 @@ the toe if the toe is, else none.
 * Two-bone IK (:func:`mimic.ops.ik.two_bone_ik`) on hip, knee and ankle
   moves the ankle to its target, the knee turning about its own hinge
   (:func:`knee_hinge`, from the source: a straight leg's bend plane is
-  noise, and a knee that flips plane jerks); the foot keeps its world
+  noise, and a knee that flips plane jerks), and on the side of straight
+  its input had where the hold began (:func:`_knee_sides`); the foot keeps its world
   orientation (held while the foot is flat).  Where a held foot is a little
   beyond the leg's reach (:data:`REACH`), the whole body sinks just enough
   (at most :data:`DROP_MAX` of the leg), the other feet kept where they are;
