@@ -150,3 +150,22 @@ def test_a_held_knee_keeps_the_side_its_hold_began_on():
     np.testing.assert_array_equal(_knee_sides(rows, flex, -1), [-1, -1, -1, -1, -1, -1])
     np.testing.assert_array_equal(_knee_sides(rows[1:], flex[1:], 1), [-1, -1, -1, -1, -1])   # not at frame 0
     assert _knee_sides(rows[:0], flex[:0], 1).size == 0
+
+
+@pytest.mark.slow
+def test_rendered_in_many_small_calls_it_equals_one_render(walk):
+    """Every lock, sinking and knee side goes on from the state the previous call ended in, whatever the
+    chunk sizes (the viewer renders a few frames at a time)."""
+    fs = walk
+    tl = jumps(fs, similar_jumps(fs, 12, length=50), length=50)
+    r = BVHRenderer(Source.of(fs))
+    whole = r.render(tl)
+    rng = np.random.default_rng(7)
+    parts, state, at = [], None, 0
+    while at < len(tl):
+        n = int(rng.integers(1, 40))
+        ch, states = r.render(tl.slice(at, min(at + n, len(tl))), state, with_states=True)
+        parts.append(ch)
+        state = states[-1]
+        at += n
+    np.testing.assert_allclose(np.concatenate(parts), whole, atol=1e-9)

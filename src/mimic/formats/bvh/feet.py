@@ -265,7 +265,7 @@ def _plan_leg(piv: np.ndarray, aff: np.ndarray, A: np.ndarray, E: np.ndarray | N
               floor_a, floor_e, R: int, st: LegState, hip: np.ndarray, reach: float, keep_states: bool = True,
               drop_max: float = 0.0):
     """Per frame: the ankle target (T, 3), the foot's world-rotation offset (T, 3, rotation vectors), where
-    they apply (T,), and the leg state after the frame.
+    they apply (T,), where a lock holds the foot or is being released (T,), and the leg state after the frame.
 
     ``A``/``E`` are the animated ankle and toe, ``G`` the animated foot rotation (T, 3, 3).  A lock whose
     target the leg cannot reach from the animated ``hip`` (further than ``reach``) is released there and
@@ -305,6 +305,7 @@ def _plan_leg(piv: np.ndarray, aff: np.ndarray, A: np.ndarray, E: np.ndarray | N
     tgt = A.astype(np.float64, copy=True)               # quiet frames keep these: the animation, no rotation
     rvl = np.zeros((T, 3))
     active = np.zeros(T, dtype=bool)
+    held = np.zeros(T, dtype=bool)
     states = [None] * T
     st = _as_lists(st)
     fa = floor_a
@@ -450,12 +451,13 @@ def _plan_leg(piv: np.ndarray, aff: np.ndarray, A: np.ndarray, E: np.ndarray | N
                 out_t[1] = max(out_t[1], fe - toe_vec[1])
         tgt[t], rvl[t] = out_t, r
         active[t] = engaged or out_t != Al0[t] or any(x != 0.0 for x in r)
+        held[t] = engaged or st.pos_release is not None or st.rot_release is not None
         st.last_target, st.last_offset, st.last_rot = out_t, _sub(out_t, Al[t]), r
         st.last_toe_vec, st.last_foot = toe_vec, _RR(Rr, Gl[t])
         if keep_states or t == T - 1:
             states[t] = _frozen(st)
         t += 1
-    return tgt, rvl, active, states
+    return tgt, rvl, active, held, states
 
 
 def _as_lists(st: LegState) -> LegState:
@@ -476,15 +478,18 @@ def _frozen(st: LegState) -> LegState:
 
 def lock_feet(rig: Rig, out: np.ndarray, raw_lo: np.ndarray, contacts: np.ndarray | None, names: list[str],
               floor: list, aff: np.ndarray, fps: float, states: list[LegState] | None, write_euler,
-              keep_states: bool = True, pelvis: tuple | None = None, hinges=None, blend_frames: int = 1):
+              keep_states: bool = True, pelvis: tuple | None = None, hinges=None, blend_frames: int = 1,
+              leg_length=None):
     """Hold planted feet in ``out`` (channels, modified in place).
 
     ``raw_lo`` are the source channels of the frames shown (Euler references); ``write_euler(rows, joint,
     R_local)`` writes a joint's local rotations on some rows; ``pelvis`` is the sinking state
     ``(value, velocity)`` the previous frame ended with; ``hinges`` the knees' flexion axes in their
     parents' frames (:func:`knee_hinge`), one per leg or None; ``blend_frames`` the transitions' blend length
-    (the sinking's pace).  Returns per-leg lists of :class:`LegState`, the sinking of the body per frame (T,)
-    and the sinking state after every frame (None where not kept).
+    (the sinking's pace); ``leg_length`` each leg's length (:func:`leg_lengths`; default: measured on ``out``,
+    which makes the result depend on where a stream is cut into calls).  Returns per-leg lists of
+    :class:`LegState`, the sinking of the body per frame (T,) and the sinking state after every frame (None
+    where not kept).
     """
     skel = rig.skeleton
     T = out.shape[0]
@@ -507,29 +512,32 @@ def lock_feet(rig: Rig, out: np.ndarray, raw_lo: np.ndarray, contacts: np.ndarra
     for i, lg in enumerate(rig.legs):
         A = P[lg.ankle]
         E = P[lg.toe] if lg.toe >= 0 else None
-        length = float(np.median(np.linalg.norm(P[lg.knee] - P[lg.hip], axis=-1) + np.linalg.norm(A - P[lg.knee], axis=-1)))
+        length = (float(leg_length[i]) if leg_length is not None else
+                  float(np.median(np.linalg.norm(P[lg.knee] - P[lg.hip], axis=-1) + np.linalg.norm(A - P[lg.knee], axis=-1))))
         reach = REACH * length
-        tgt, rv, active, leg_states = _plan_leg(piv[:, i], aff, A, E, G[lg.ankle], fl.get(skel.names[lg.ankle]),
+        tgt, rv, active, held, leg_states = _plan_leg(piv[:, i], aff, A, E, G[lg.ankle], fl.get(skel.names[lg.ankle]),
                                                 fl.get(skel.names[lg.toe]) if lg.toe >= 0 else None, R,
                                                 states[i], P[lg.hip], reach, keep_states, DROP_MAX * length)
         per_leg.append(leg_states)
-        plans.append((tgt, rv, active))
+        plans.append((tgt, rv, active, held))
         lengths.append(length)
     # sink the body where a held foot needs it (the largest need over the legs): at least what the reach
     # needs, and, eased in, what the comfortable stretch needs (up to DROP_MAX)
     need, comfort = np.zeros(T), np.zeros(T)
-    for (tgt, _, active), lg, length in zip(plans, rig.legs, lengths):
+    for (tgt, _, active, held), lg, length in zip(plans, rig.legs, lengths):
         v = tgt - P[lg.hip]
         d = np.where(active, needed_drop(v, REACH * length), 0.0)
         need = np.maximum(need, np.where(np.isfinite(d), d, 0.0))
-        c = np.where(active, needed_drop(v, COMFORT * length), 0.0)
+        c = np.where(held, needed_drop(v, COMFORT * length), 0.0)      # held or released, not floor-clamped only
         comfort = np.maximum(comfort, np.where(np.isfinite(c), np.minimum(c, DROP_MAX * length), 0.0))
     drop, drop_states = sink_follower(comfort, need, pelvis, SINK_HALFLIFE * max(int(blend_frames), 1),
                                       SINK_END * min(lengths), keep_states)
     sunk = drop > 0
-    for i, ((tgt, rv, active), lg) in enumerate(zip(plans, rig.legs)):
+    for i, ((tgt, rv, active, _), lg) in enumerate(zip(plans, rig.legs)):
         rows = np.flatnonzero(active | sunk)     # a sunk body moves every foot: IK keeps the others in place
+        sides = np.zeros(T, dtype=np.int64)      # each frame's knee side (0: not held), kept in the leg states
         if rows.size == 0:
+            _keep_sides(per_leg[i], sides)
             continue
         down = np.zeros((rows.size, 3))
         down[:, 1] = drop[rows]
@@ -540,11 +548,8 @@ def lock_feet(rig: Rig, out: np.ndarray, raw_lo: np.ndarray, contacts: np.ndarra
             side = _knee_sides(rows, hinge_flexion(a, b, c, axis), carried_sides[i])
         H, K, _ = two_bone_ik(a, b, c, tgt[rows], pole=b - 0.5 * (a + c), axis=axis, side=side)
         if side is not None:
-            at = np.zeros(T, dtype=np.int64)
-            at[rows] = side
-            for t, leg_state in enumerate(per_leg[i]):
-                if leg_state is not None:
-                    leg_state.knee_side = int(at[t])
+            sides[rows] = side
+        _keep_sides(per_leg[i], sides)
         Gh = H @ G[lg.hip][rows]
         Gk = H @ K @ G[lg.knee][rows]
         Gp = G[skel.parents[lg.hip]][rows]
@@ -553,6 +558,25 @@ def lock_feet(rig: Rig, out: np.ndarray, raw_lo: np.ndarray, contacts: np.ndarra
         write_euler(rows, lg.knee, np.swapaxes(Gh, -1, -2) @ Gk)
         write_euler(rows, lg.ankle, np.swapaxes(Gk, -1, -2) @ Ga)
     return per_leg, drop, drop_states
+
+
+def leg_lengths(rig: Rig, ch: np.ndarray, max_frames: int = 2048) -> list[float]:
+    """Each leg's length (hip to knee plus knee to ankle), the median over up to ``max_frames`` evenly spaced
+    frames of the channels ``ch``: one value per source, so every render call holds feet alike."""
+    if len(ch) == 0 or not rig.legs:
+        return [0.0] * len(rig.legs)
+    rows = np.unique(np.linspace(0, len(ch) - 1, min(len(ch), max_frames)).astype(np.int64))
+    joints = [j for lg in rig.legs for j in (lg.hip, lg.knee, lg.ankle)]
+    P, _ = chain_kinematics(rig, np.asarray(ch)[rows], joints)
+    return [float(np.median(np.linalg.norm(P[lg.knee] - P[lg.hip], axis=-1)
+                            + np.linalg.norm(P[lg.ankle] - P[lg.knee], axis=-1))) for lg in rig.legs]
+
+
+def _keep_sides(leg_states: list, sides: np.ndarray) -> None:
+    """Record each frame's knee side in its (kept) leg state, for a next render call to go on from."""
+    for t, leg_state in enumerate(leg_states):
+        if leg_state is not None:
+            leg_state.knee_side = int(sides[t])
 
 
 def _knee_sides(rows: np.ndarray, flexion: np.ndarray, carried: int) -> np.ndarray:

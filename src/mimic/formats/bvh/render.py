@@ -50,7 +50,7 @@ from ...ops.inertialize import h0, h1
 from ...params import PARAMS
 from ...timeline import Timeline
 from ..base import Source, no_progress, stream_rates_of, timeline_streams
-from .feet import knee_hinge, leg_states_at, lock_feet
+from .feet import knee_hinge, leg_lengths, leg_states_at, lock_feet
 from .rig import Rig
 
 __all__ = ["render_channels", "BVHRenderer", "RenderState", "TRANSITIONS"]
@@ -142,6 +142,7 @@ class BVHRenderer:
         self.contact_names = [skel.names[j] for j in rig.contact_joints]
         self.floor = (meta.get("contacts") or {}).get("floor") or []
         self.hinges = [knee_hinge(self.Q[:, lg.knee]) for lg in rig.legs]
+        self.leg_lengths = leg_lengths(rig, self.ch)
 
     # -- helpers -----------------------------------------------------------------
     def _at(self, p: np.ndarray):
@@ -268,7 +269,8 @@ class BVHRenderer:
                                               self.floor, aff, self.fps, None if state is None else state.feet,
                                               self._write_local, keep_states=with_states,
                                               pelvis=None if state is None else state.pelvis,
-                                              hinges=self.hinges, blend_frames=self.blend_frames)
+                                              hinges=self.hinges, blend_frames=self.blend_frames,
+                                              leg_length=self.leg_lengths)
             sunk = np.flatnonzero(drop > 0)
             if sunk.size:                      # the body sank to keep a held foot in reach
                 root[sunk, 1] -= drop[sunk]
