@@ -17,7 +17,9 @@ stretched (to ``l1 + l2`` less a hair, so it never locks straight) along the
 line from the hip to the target; one too close is reached with the knee as
 bent as ``|l1 − l2|`` allows.  The knee keeps bending to the side it bends
 to in the input; for a straight input leg ``pole`` (a direction the knee
-should point to) chooses the side, and a hinge ``axis`` fixes it always.
+should point to) chooses the side.  About a hinge ``axis`` the knee turns
+about that axis alone, and ``side`` says which side of straight it ends on
+(bent forwards, or hyperextended as an input can be by a hair).
 """
 from __future__ import annotations
 
