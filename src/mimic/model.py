@@ -23,6 +23,7 @@ from .formats.base import Source
 from .frames import FrameSet
 from .ops.parallel import LocalMapper
 from .params import PARAMS, check_option, defaults, output_frames, validate
+from .params import blend_frames as blend_frames_of
 from .planner import Planner
 from .posespace import PoseSpace
 from .resources import require_memory
@@ -113,7 +114,7 @@ class MotionModel:
         pca = PoseSpace(energy=self.energy, random_state=self.seed).fit(X, mapper, fs.clip_starts)
         Y = pca.transform(X, mapper, fs.clip_starts)
         Z, vscale = augment_with_velocity(Y, fs.clip_starts, fs.clip_stops, self.velocity_weight)
-        blend_frames = int(round(self.blend_s * fs.fps))
+        blend_frames = blend_frames_of(self.blend_s, fs.fps)
         budget = smoothness_budget(Z, fs.clip_starts, fs.clip_stops, blend_frames) if self.theta == "auto" else None
         seg = segment(Z, fs.clip_starts, fs.clip_stops, fs.labels, fps=fs.fps, n_medoids=self.medoids,
                       theta=self.theta, seed=self.seed, min_gap=blend_frames + 2,

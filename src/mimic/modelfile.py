@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import MimicError, numeric_input
-from .params import PARAMS
+from .params import PARAMS, blend_frames
 from .schema import (DISTINCT, INCREASING, NAME, ROWS_SUM_TO_1_OR_0, STOCHASTIC, UNIQUE_STRINGS, ArraySpec,
                      Context, Cross, MetaSpec, Rule, Schema, check, isclose, number)
 
@@ -138,7 +138,7 @@ def _set(ctx, key, value):
 
 
 def _blend_check(ctx):
-    want = int(round(ctx.meta["params"]["blend_s"] * ctx.meta["fps"]))
+    want = blend_frames(ctx.meta["params"]["blend_s"], ctx.meta["fps"])
     b = ctx.meta["blend_frames"]
     return None if b == want else f"blend_frames is {b}, expected {want} (blend_s x fps)"
 

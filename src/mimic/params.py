@@ -186,6 +186,11 @@ def check_option(name: str, value, cli: bool = False):
     return p.check(value, p.option if cli else name)
 
 
+def blend_frames(blend_s: float, fps: float) -> int:
+    """Frames of a blended transition: ``blend_s`` seconds at ``fps`` (the model's ``blend_frames_``)."""
+    return int(round(blend_s * fps))
+
+
 def output_frames(seconds: float, fps: float, max_seconds: float | None = None, cli: bool = False) -> int:
     """Output frames of ``seconds`` at ``fps``, refusing more than ``max_seconds`` (default 3600)."""
     seconds = check_option("seconds", seconds, cli)

@@ -508,12 +508,13 @@ def lock_feet(rig: Rig, out: np.ndarray, raw_lo: np.ndarray, contacts: np.ndarra
         return none
     joints = [j for lg in rig.legs for j in (lg.hip, lg.knee, lg.ankle, lg.toe) if j >= 0]
     P, G = chain_kinematics(rig, out, joints)
+    if leg_length is None:
+        leg_length = leg_lengths(rig, out)
     per_leg, plans, lengths = [], [], []
     for i, lg in enumerate(rig.legs):
         A = P[lg.ankle]
         E = P[lg.toe] if lg.toe >= 0 else None
-        length = (float(leg_length[i]) if leg_length is not None else
-                  float(np.median(np.linalg.norm(P[lg.knee] - P[lg.hip], axis=-1) + np.linalg.norm(A - P[lg.knee], axis=-1))))
+        length = float(leg_length[i])
         reach = REACH * length
         tgt, rv, active, held, leg_states = _plan_leg(piv[:, i], aff, A, E, G[lg.ankle], fl.get(skel.names[lg.ankle]),
                                                 fl.get(skel.names[lg.toe]) if lg.toe >= 0 else None, R,

@@ -47,7 +47,7 @@ import numpy as np
 from ...errors import MimicError
 from ...ops import rotations as rot
 from ...ops.inertialize import h0, h1
-from ...params import PARAMS
+from ...params import PARAMS, blend_frames
 from ...timeline import Timeline
 from ..base import Source, no_progress, stream_rates_of, timeline_streams
 from .feet import knee_hinge, leg_lengths, leg_states_at, lock_feet
@@ -113,7 +113,7 @@ class BVHRenderer:
         self.mode = mode
         self.feet = bool(feet)          # lock planted feet (:mod:`.feet`); off: the transitions alone
         bf = source.blend_frames         # the pace of the body's sinking under held feet
-        self.blend_frames = int(bf) if bf else max(1, int(round(PARAMS["blend_s"].default * source.fps)))
+        self.blend_frames = int(bf) if bf is not None else blend_frames(PARAMS["blend_s"].default, source.fps)
         A = source.arrays
         try:
             self.ch, self.Q, self.heading, self.root_pos, self.step = (
