@@ -142,3 +142,41 @@ def test_denser_region_has_higher_density():
 def test_bad_parameters(kw):
     with pytest.raises(MimicError):
         PoseDensity(**kw).fit(np.zeros((5, 2)) + np.arange(5)[:, None])
+
+
+@pytest.mark.parametrize("tile_bytes", [1 << 12, 1 << 15])
+def test_tiny_tiles_and_row_blocks_give_the_plain_sum(monkeypatch, tile_bytes):
+    """Tiles of a few kernels (gathered into a reused buffer), groups larger than one block of rows,
+    and kernels of the query's own pass left out: every query still gets the plain sum."""
+    import mimic.density
+
+    monkeypatch.setattr(mimic.density, "_TILE_BYTES", tile_bytes)
+    monkeypatch.setattr(mimic.density, "EXACT_ROWS", 37)       # several blocks of rows per subgroup, the last short
+    monkeypatch.setattr(mimic.density, "SUBGROUP", 50.0)       # one subgroup: every query
+    monkeypatch.setattr(mimic.density, "LEVEL1", 50.0)
+    Y = loops(1500, seed=4)
+    d = PoseDensity(alpha=0.25).fit(Y)
+    index = np.arange(0, 1500, 7)
+    clip = np.arange(1500) // 500
+    window = 5
+
+    def own(k):
+        i = index[k]
+        return (clip == clip[i]) & (np.abs(np.arange(1500) - i) <= window)
+
+    ref = oracle_log_pdf(Y, Y[index], 0.25, exclude=own)
+    np.testing.assert_allclose(d.log_pdf_excluding(index, clip, window, np.zeros(len(index), int)), ref,
+                               rtol=0, atol=1e-10)
+    np.testing.assert_allclose(d._finish(d._exact(d.white_[index], None, index, clip, window)), ref,
+                               rtol=0, atol=1e-10)
+
+
+def test_exponents_far_below_the_largest_are_raised_to_the_floor_not_lost():
+    """A query between two far clusters: the far cluster's terms sit more than 500 nats below the near
+    one's; whether floored or not, the sum is the near cluster's (what they add is under rounding)."""
+    rng = np.random.default_rng(3)
+    Y = np.concatenate([rng.normal(size=(200, 2)) * 0.1, rng.normal(size=(200, 2)) * 0.1 + [30.0, 0.0]])
+    Q = np.array([[0.0, 0.0], [30.0, 0.0], [15.0, 0.0]])
+    d = PoseDensity(alpha=1.0).fit(Y)
+    np.testing.assert_allclose(d.log_pdf_exact(Q), oracle_log_pdf(Y, Q, 1.0), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(d.log_pdf(Q, np.array([0, 1, 2])), oracle_log_pdf(Y, Q, 1.0), rtol=0, atol=1e-12)

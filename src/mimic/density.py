@@ -16,11 +16,13 @@ term, so all of them together change ``log P`` by at most
 the exact sum to float64 precision; ``tolerance = ε > 0`` gives
 ``bound = ε`` nats.
 
-**Exact** (:meth:`PoseDensity.log_pdf_exact`): squared distances to every
-kernel by blocked BLAS (``‖q‖² + ‖w‖² − 2 q·w``, blocks sized by memory),
-in tiles that stay in cache, with an online log-sum-exp per query (exponents
-below ``e^-700`` are raised to it: they would otherwise underflow towards
-subnormals, which costs about 40× per term, and add nothing float64 can show).
+**Exact** (:meth:`PoseDensity.log_pdf_exact`): the exponents
+``−‖q − w‖²/2`` to every kernel by blocked BLAS (``q·w − ‖w‖²/2``, one
+product with the kernels augmented by their norms, less ``‖q‖²/2``), in
+tiles that stay in cache, with an online log-sum-exp per query (exponents
+more than 500 below the query's largest are raised to it: they would
+otherwise take the C library's slow path or underflow towards subnormals,
+which costs about 40× per term, and add nothing float64 can show).
 
 **Pruned** (:meth:`PoseDensity.log_pdf`, the default path): queries come in
 groups (for P′ at the cut points: the cut-point clusters, whose points lie
@@ -64,8 +66,9 @@ _BLOCK_BYTES = 64 << 20            # working memory of one block of squared dist
 _TILE_BYTES = 4 << 20
 #: Queries per task of the exact path (the tiles bound its memory, whatever the number of kernels).
 EXACT_ROWS = 512
-#: Exponents of the log-sum-exp are raised to this (e^-700 is still a normal float64; see _lse_block).
-EXP_FLOOR = -700.0
+#: Exponents of the log-sum-exp, relative to the row's largest, are raised to this (see _lse_block): far
+#: under float64 rounding, and above −512, where the C library's exp takes its slow path.
+EXP_FLOOR = -500.0
 #: Queries are evaluated in subgroups of at most this radius (a fraction of the reach): the tighter the
 #: subgroup, the fewer kernels it needs, against one selection pass over its group's candidates each.
 SUBGROUP = 0.4
@@ -99,7 +102,9 @@ class PoseDensity:
     bandwidth_ : ndarray of shape (d,)
         Kernel standard deviation per dimension, ``α σ_j``.
     white_ : ndarray of shape (n_kernels, d), float64
-        The kernels' centres in whitened units.
+        The kernels' centres in whitened units (a view of ``aug_``).
+    aug_ : ndarray of shape (n_kernels, d + 1), float64
+        ``white_`` with a last column of ``-‖w‖²/2`` per kernel.
     n_kernels_ : int
     log_norm_ : float
         Log of one kernel's normalising constant.
@@ -124,8 +129,13 @@ class PoseDensity:
         sd[sd <= 0] = 1.0
         self.bandwidth_ = self.alpha * sd
         self.n_kernels_, self.dim_ = Y.shape
-        self.white_ = Y / self.bandwidth_
-        self.sq_ = np.einsum("ij,ij->i", self.white_, self.white_)
+        # the whitened kernels, each row augmented with -‖w‖²/2: one product gives q·w − ‖w‖²/2
+        self.aug_ = np.empty((self.n_kernels_, self.dim_ + 1))
+        self.white_ = self.aug_[:, :self.dim_]
+        np.divide(Y, self.bandwidth_, out=self.white_)
+        self.aug_[:, self.dim_] = -0.5 * np.einsum("ij,ij->i", self.white_, self.white_)
+        # a margin over float64 rounding for the candidates' comparison
+        self.margin_ = 1e-9 * (1.0 - 2.0 * float(self.aug_[:, self.dim_].min()))
         self.log_norm_ = -float(np.log(self.bandwidth_).sum()) - 0.5 * self.dim_ * np.log(2 * np.pi)
         self.last_bound_ = 0.0
         return self
@@ -148,7 +158,7 @@ class PoseDensity:
     def _exact(self, Qw, mapper, index=None, group=None, window=-1) -> np.ndarray:
         mapper = mapper or LocalMapper()
         step = EXACT_ROWS
-        kern = mapper.share((self.white_, self.sq_))
+        kern = mapper.share((self.aug_, self.margin_))
         starts = range(0, len(Qw), step)
         items = [(Qw[a:a + step], None if index is None else index[a:a + step]) for a in starts]
         parts = mapper.map(_exact_task, items, kernels=kern, group=group, window=window)
@@ -168,7 +178,7 @@ class PoseDensity:
             return self._exact(Qw, mapper, index, group, window)
         tau = self._tau()
         out = np.full(len(Qw), np.nan)
-        kern = mapper.share((self.white_, self.sq_))
+        kern = mapper.share((self.aug_, self.margin_))
         reach = math.sqrt(2.0 * tau + NEAR * NEAR)
         # wide groups are split first: their candidates are fewer, and the tasks more even
         level1 = _tight_groups(Qw, groups, LEVEL1 * reach, min_size=64)
@@ -239,69 +249,85 @@ def _rows(width: int) -> int:
     return max(1, min(4096, _BLOCK_BYTES // (8 * max(width, 1))))
 
 
-def _lse_block(Qw: np.ndarray, K: np.ndarray, sqk: np.ndarray, index=None, cols=None,
-               group=None, window: int = -1) -> tuple[np.ndarray, np.ndarray]:
+def _lse_block(Qw: np.ndarray, K: np.ndarray, cols=None, index=None, group=None, window: int = -1,
+               floor: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """``(log Σ_j exp(-‖q - k_j‖²/2), min_j ‖q - k_j‖²)`` for a block of whitened queries.
 
-    The kernels are taken in tiles of columns (a tile of squared distances is
-    about ``_TILE_BYTES``, so it stays in cache through the passes over it),
-    with an online log-sum-exp: per query the smallest squared distance so
-    far ``m`` and the sum of ``exp(-(d² − m)/2)``, rescaled when ``m`` drops.
-    Squared distances come from one float64 product per tile,
-    ``‖k‖² − 2 q·k`` (the row's ``‖q‖²`` is the same for every kernel, so it
-    is added to the row's minimum only).  Exponents below ``EXP_FLOOR`` are
-    raised to it: such a term is below ``e^-700`` of the largest (at most
-    ``N e^-700`` together, far under float64 rounding), and an exponent that
-    underflows to subnormals costs about 40× per term.  Kernels of a query's
-    own pass (``index``, ``cols``, ``group``, ``window``) are left out.
+    ``K`` holds the kernels augmented with ``-‖k‖²/2`` (:attr:`PoseDensity.aug_`);
+    ``cols`` (sorted kernel indices) chooses some of them, gathered a tile at a
+    time into one buffer so that the product reads them from cache (default:
+    every row of ``K``).  The kernels are taken in tiles of columns (a tile of
+    exponents is about ``_TILE_BYTES``, so it stays in cache through the
+    passes over it), with an online log-sum-exp: per query the largest
+    exponent so far ``m`` and the sum of ``exp(t − m)``, rescaled when ``m``
+    grows.  The exponents come from one float64 product per tile,
+    ``t = q·k − ‖k‖²/2 = −‖q − k‖²/2 + ‖q‖²/2`` (the augmented column folds
+    the kernels' norms into the product; the row's ``‖q‖²/2`` is the same
+    for every kernel, so it is taken off the result only).  With ``floor``,
+    exponents below ``m + EXP_FLOOR`` are raised to it: such a term is below
+    ``e^EXP_FLOOR`` of the largest (at most ``N e^-500`` together, far under
+    float64 rounding), and ``exp`` of an argument below −512 costs about 1.5×
+    (the C library's slow path), one that underflows to subnormals about
+    40×.  Callers that know every exponent is above the floor (the pruned
+    path's subgroups, by their geometry) skip that pass.  Kernels of a
+    query's own pass (``index``, ``group``, ``window``) are left out.
     """
-    nq = len(Qw)
-    m = np.full(nq, np.inf)
+    nq, width = Qw.shape
+    m = np.full(nq, -np.inf)
     s = np.zeros(nq)
-    A = -2.0 * Qw
+    A = np.empty((nq, width + 1))
+    A[:, :width] = Qw
+    A[:, width] = 1.0
+    n = len(K) if cols is None else len(cols)
     kt = max(64, _TILE_BYTES // (8 * max(nq, 1)))
-    for c0 in range(0, len(K), kt):
-        d2 = A @ K[c0:c0 + kt].T
-        d2 += sqk[None, c0:c0 + kt]
+    buf = None if cols is None else np.empty((min(kt, n), width + 1))
+    for c0 in range(0, n, kt):
+        if cols is None:
+            tile, idx = K[c0:c0 + kt], None
+        else:
+            idx = cols[c0:c0 + kt]
+            tile = np.take(K, idx, axis=0, out=buf[:len(idx)], mode="clip")    # (clip: unbuffered; idx is valid)
+        t = A @ tile.T
         if index is not None:
-            _exclude(d2, index, cols[c0:c0 + kt], group, window)
-        low = np.minimum(m, d2.min(axis=1))
-        ref = np.where(np.isfinite(low), low, 0.0)          # rows with every kernel left out so far
-        with np.errstate(invalid="ignore"):
-            s *= np.exp(np.maximum(-0.5 * (m - ref), EXP_FLOOR))
-        d2 -= ref[:, None]
-        d2 *= -0.5
-        np.maximum(d2, EXP_FLOOR, out=d2)
-        np.exp(d2, out=d2)
-        s += d2.sum(axis=1)
-        m = low
-    full = np.maximum(m + np.einsum("ij,ij->i", Qw, Qw), 0.0)     # the smallest squared distance itself
+            _exclude(t, index, np.arange(c0, c0 + len(tile)) if idx is None else idx, group, window)
+        high = np.maximum(m, t.max(axis=1))
+        ref = np.where(np.isfinite(high), high, 0.0)          # rows with every kernel left out so far
+        s *= np.exp(m - ref)
+        t -= ref[:, None]
+        if floor:
+            np.maximum(t, EXP_FLOOR, out=t)
+        np.exp(t, out=t)
+        s += t.sum(axis=1)
+        m = high
+    half = 0.5 * np.einsum("ij,ij->i", Qw, Qw)
+    full = np.maximum(2.0 * (half - m), 0.0)                 # the smallest squared distance itself
     with np.errstate(divide="ignore"):
-        lse = np.log(s) - 0.5 * full
+        lse = np.log(s) + m - half
     return lse, full
 
 
 def _exact_task(item, kernels, group, window) -> np.ndarray:
     """Log-sum-exp over every kernel for one block of whitened queries."""
     Qw, index = item
-    white, sq = kernels
-    return _lse_block(Qw, white, sq, index, np.arange(len(white)), group, window)[0]
+    aug, _ = kernels
+    return _lse_block(Qw, aug, None, index, group, window)[0]
 
 
 def _candidates(kernels, centres: np.ndarray, lim2: np.ndarray) -> list[np.ndarray]:
     """The kernels within ``sqrt(lim2[g])`` of each centre ``g`` (sorted indices), block by block."""
-    white, sq = kernels
+    aug, margin = kernels
     step = _rows(len(centres))
     cc = np.einsum("ij,ij->i", centres, centres)
-    margin = 1e-9 * (1.0 + float(sq.max()))
-    # ‖k‖² − 2 c·k < lim² − ‖c‖² (+ a margin over float64 rounding): one product and one comparison
-    limit = (lim2 + margin - cc)[:, None]
-    B = -2.0 * centres
+    # ‖k‖² − 2 c·k < lim² − ‖c‖² (+ a margin over float64 rounding), i.e. c·k − ‖k‖²/2 above half its
+    # negative: one product with the augmented kernels and one comparison
+    limit = (-0.5 * (lim2 + margin - cc))[:, None]
+    B = np.empty((len(centres), centres.shape[1] + 1))
+    B[:, :-1] = centres
+    B[:, -1] = 1.0
     parts = [[] for _ in centres]
-    for a in range(0, len(white), step):
-        d2 = B @ white[a:a + step].T
-        d2 += sq[None, a:a + step]
-        inside = d2 < limit
+    for a in range(0, len(aug), step):
+        t = B @ aug[a:a + step].T
+        inside = t > limit
         for g in range(len(centres)):               # row by row: several times faster than a 2-D nonzero
             parts[g].append(np.flatnonzero(inside[g]) + a)
     return [np.concatenate(p) for p in parts]
@@ -317,36 +343,39 @@ def _batch_task(batch, kernels, n_kernels: int, reach: float, tau: float, group,
     (every kernel within ``√(d₁² + 2τ)`` was a candidate).
     """
     subs = [_tight_groups(Qw, np.zeros(len(Qw)), SUBGROUP * reach) for Qw, _ in batch]
-    centres, lim = [], []
+    centres, rad = [], []
     for (Qw, _), ss in zip(batch, subs):
         for rows in ss:
             P = Qw[rows]
             centres.append(P.mean(axis=0))
-            lim.append(_radius(P, centres[-1]) + reach)
-    cands = iter(_candidates(kernels, np.stack(centres), np.array(lim) ** 2))
+            rad.append(_radius(P, centres[-1]))
+    lim = np.array(rad) + reach
+    cands = iter(_candidates(kernels, np.stack(centres), lim ** 2))
+    # no exponent of a subgroup can be below −(2ρ + reach)²/2 (a query within ρ of the centre, a
+    # candidate within ρ + reach of it): where that is above EXP_FLOOR, the floor's pass is skipped
+    floors = iter(0.5 * (np.array(rad) + lim) ** 2 >= -EXP_FLOOR)
     out = []
     for (Qw, index), ss in zip(batch, subs):
         values, ok = np.full(len(Qw), np.nan), np.zeros(len(Qw), dtype=bool)
         for rows_all in ss:
             _subgroup_values(Qw, index, rows_all, next(cands), kernels, n_kernels, reach, tau, group, window,
-                             values, ok)
+                             values, ok, next(floors))
         out.append((values, ok))
     return out
 
 
 def _subgroup_values(Qw, index, rows_all, cols, kernels, n_kernels: int, reach: float, tau: float, group,
-                     window, values, ok) -> None:
+                     window, values, ok, floor: bool = True) -> None:
     """The queries ``rows_all`` of a group against their candidate kernels ``cols``: into ``values`` and
     ``ok`` (certified: the nearest candidate is near enough that every kernel within its ``√(d₁² + 2τ)``
     is a candidate)."""
     if cols.size == 0:
         return
-    white, sq = kernels
+    aug, _ = kernels
     every = cols.size == n_kernels               # nothing left out: the sum is exact as it is
-    Kc, sqc = np.take(white, cols, axis=0), np.take(sq, cols)      # (take: several times faster than [idx])
     for a in range(0, rows_all.size, EXACT_ROWS):
         rows = rows_all[a:a + EXACT_ROWS]
-        lse, d1 = _lse_block(Qw[rows], Kc, sqc, None if index is None else index[rows], cols, group, window)
+        lse, d1 = _lse_block(Qw[rows], aug, cols, None if index is None else index[rows], group, window, floor)
         good = every | (np.sqrt(d1 + 2.0 * tau) <= reach)
         values[rows[good]] = lse[good]
         ok[rows] = good
@@ -375,10 +404,10 @@ def _tight_groups(Qw: np.ndarray, groups: np.ndarray, max_radius: float, min_siz
     return out
 
 
-def _exclude(d2: np.ndarray, rows_index: np.ndarray, cols: np.ndarray, group: np.ndarray, window: int) -> None:
-    """Set to +inf the squared distances from data point ``rows_index[r]`` to kernels of its own pass.
+def _exclude(t: np.ndarray, rows_index: np.ndarray, cols: np.ndarray, group: np.ndarray, window: int) -> None:
+    """Set to -inf the exponents from data point ``rows_index[r]`` to kernels of its own pass.
 
-    ``cols`` are the (sorted) kernel indices of the columns of ``d2``.
+    ``cols`` are the (sorted) kernel indices of the columns of ``t``.
     """
     if window < 0:
         return
@@ -388,4 +417,4 @@ def _exclude(d2: np.ndarray, rows_index: np.ndarray, cols: np.ndarray, group: np
         a, b = lo[r], hi[r]
         if b > a:
             same = group[cols[a:b]] == group[rows_index[r]]
-            d2[r, a:b][same] = np.inf
+            t[r, a:b][same] = -np.inf
