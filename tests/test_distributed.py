@@ -81,19 +81,61 @@ def test_a_million_tiled_frames_on_a_local_cluster_equal_the_serial_fit(client):
     same_model(serial, MotionModel().fit(fs, client=client))
 
 
+def _layout(value):
+    """Where a task's arrays live: numpy-owned, and their addresses' remainders mod 64."""
+    arrays = [value] if isinstance(value, np.ndarray) else [v for v in value if isinstance(v, np.ndarray)]
+    return [(bool(a.flags.owndata), a.ctypes.data % 64) for a in arrays]
+
+
+def test_every_worker_holds_shared_values_and_moved_blocks_in_numpy_memory(client):
+    """A broadcast reaches one worker from the client and the others from a worker; a task may fetch a
+    row block from another worker.  Wherever a task runs, what it reads is numpy's own aligned memory
+    (a view into a received buffer sat at any offset, e.g. 20 bytes past a cache line, and gathers from
+    it were many times slower), and it sees the bare value, not the wrapper."""
+    from mimic.distributed import DaskMapper
+
+    mapper = DaskMapper(client)
+    workers = sorted(client.scheduler_info()["workers"])
+    value = (np.arange(3_000_000, dtype=np.float64).reshape(-1, 25), 0.5)
+    shared = mapper.share(value)
+    blocks = mapper.blocks_of(np.ones((40_000, 30)))
+    for w in workers:
+        seen = client.submit(_call_layout, shared, pure=False, workers=[w], allow_other_workers=False).result()
+        assert seen and all(own and off % 16 == 0 for own, off in seen), (w, seen)
+        for fut in blocks.blocks:                  # each block, fetched from wherever it was scattered
+            got = client.submit(_call_layout, fut, pure=False, workers=[w], allow_other_workers=False).result()
+            assert all(own and off % 16 == 0 for own, off in got), (w, got)
+    out = mapper.map(_sum_task, [0, 1], kernels=shared)
+    assert out == [float(value[0].sum()) + 0.5] * 2                # tasks of map see the bare tuple
+    assert np.array_equal(mapper.gather(blocks.blocks[0]), np.ones((blocks.rows[0], 30)))
+
+
+def _call_layout(x):
+    from mimic.distributed import _bare
+
+    return _layout(_bare(x))
+
+
+def _sum_task(item, kernels):
+    arr, extra = kernels
+    return float(arr.sum()) + extra
+
+
 def test_a_shared_value_arrives_as_arrays_numpy_allocated():
     """What a worker unpickles from DaskMapper.share is a copy in numpy's own memory, not a view of the
     buffers it arrived in (large gathers from those were 3-50x slower: no transparent huge pages)."""
     import pickle
 
-    from mimic.distributed import _OwnCopy
+    from mimic.distributed import _bare, _OwnCopy
 
     x = (np.arange(200_000, dtype=np.float64).reshape(-1, 4), {"b": np.ones(3)}, [np.zeros(2, np.int32)], "s")
     bufs = []
     data = pickle.dumps(_OwnCopy(x), protocol=5, buffer_callback=bufs.append)
     assert bufs                                            # the arrays travel out of band, as Dask sends them
     raw = [np.frombuffer(b.raw(), dtype=np.uint8) for b in bufs]
-    y = pickle.loads(data, buffers=bufs)
+    held = pickle.loads(data, buffers=bufs)
+    assert type(held) is _OwnCopy                          # the worker keeps the wrapper: passed on, it copies again
+    y = _bare(held)
     assert type(y) is tuple and y[3] == "s" and type(y[1]) is dict and type(y[2]) is list
     for a, b in ((x[0], y[0]), (x[1]["b"], y[1]["b"]), (x[2][0], y[2][0])):
         assert np.array_equal(a, b) and a.dtype == b.dtype and b.flags.owndata

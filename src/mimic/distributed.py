@@ -22,6 +22,7 @@ docs/scale.md.
 """
 from __future__ import annotations
 
+import functools
 import re
 
 import numpy as np
@@ -111,7 +112,7 @@ class DaskMapper:
 
     def gather(self, x):
         """The value of a future (or of a list of futures), fetched from the workers."""
-        return self.client.gather(x)
+        return _bare(self.client.gather(x))
 
     def blocks_of(self, X, starts=None) -> RowBlocks:
         """Frames as row blocks held by the workers (an array is split and scattered; RowBlocks pass as they are)."""
@@ -131,7 +132,7 @@ class DaskMapper:
         # arrays given to every task go to each worker once, not once per task
         shared = {k: (self.share(v) if isinstance(v, np.ndarray) and v.nbytes > 64 << 10 else v)
                   for k, v in shared.items()}
-        futures = self.client.map(fn, items, pure=False, **shared)
+        futures = self.client.map(functools.partial(_call, fn), items, pure=False, **shared)
         if self.on_task is not None:
             from distributed import as_completed
 
@@ -141,6 +142,26 @@ class DaskMapper:
         out = self.client.gather(futures)
         self.traffic["received"] += sum(self._size(r) for r in out)
         return out
+
+
+def _owned(value) -> "_OwnCopy":
+    return _OwnCopy(_own(value))
+
+
+def _bare(x):
+    """``x`` with every :class:`_OwnCopy` in it (alone, or in a tuple, list or dict) replaced by its value."""
+    if isinstance(x, _OwnCopy):
+        return x.value
+    if isinstance(x, (tuple, list)):
+        return type(x)(_bare(v) for v in x)
+    if isinstance(x, dict):
+        return {k: _bare(v) for k, v in x.items()}
+    return x
+
+
+def _call(fn, item, **shared):
+    """One task of :meth:`DaskMapper.map`: ``fn`` on the bare values of what the worker holds."""
+    return fn(_bare(item), **{k: _bare(v) for k, v in shared.items()})
 
 
 def _own(x):
@@ -155,20 +176,26 @@ def _own(x):
 
 
 class _OwnCopy:
-    """A shared value that unpickles (on a worker) into :func:`_own` of itself.
+    """A value held on the workers that unpickles into a wrapper of :func:`_own` of itself.
 
-    A worker receives arrays in the buffers its network layer allocated, in ordinary 4 kB pages.
-    numpy's own allocator asks Linux for transparent huge pages (``madvise``) for large arrays, and
-    the PDF's tasks gather rows all over the kernels: from the received buffer such gathers were 3–50×
-    slower than from numpy's memory, and the PDF stage on ``local:2`` took 2.8× as long as in threads
-    (docs/benchmarks.md).  The copy is made once per worker, when the value arrives.
+    A worker receives arrays in the buffers its network layer allocated: in ordinary 4 kB pages, and
+    at any offset in them (not even 8-byte aligned).  numpy's own allocator aligns its arrays and asks
+    Linux for transparent huge pages (``madvise``), and the PDF's tasks gather rows all over the
+    kernels: from the received buffer such gathers were 3–50× slower than from numpy's memory, and
+    the PDF stage on ``local:2`` took 2.8× as long as in threads (docs/benchmarks.md).  The copy is
+    made once per worker, when the value arrives.  The worker keeps the wrapper, not the bare value,
+    so a value it passes on to another worker (a broadcast reaches one worker from the client and the
+    others from it; a task may fetch a block from where it lives) is copied there too; tasks and
+    :meth:`DaskMapper.gather` see the bare value (:func:`_bare`).
     """
+
+    __slots__ = ("value",)
 
     def __init__(self, value):
         self.value = value
 
     def __reduce__(self):
-        return _own, (self.value,)
+        return _owned, (self.value,)
 
     def __sizeof__(self) -> int:
         from dask.sizeof import sizeof
@@ -193,7 +220,7 @@ def _strip_features(part):
 
 
 def _nth_block(part, k: int):
-    return part[1][k]
+    return _OwnCopy(part[1][k])
 
 
 def read_inputs(paths, client, fps: float | None = None, labels_csv=None, **options):
@@ -235,7 +262,7 @@ def read_inputs(paths, client, fps: float | None = None, labels_csv=None, **opti
             blocks += [client.submit(_nth_block, part, k, pure=False) for k in range(len(per))]
         else:
             local = RowBlocks.of(head.features, starts=head.clip_starts)
-            blocks += client.scatter(list(local.blocks))
+            blocks += client.scatter([_OwnCopy(b) for b in local.blocks], hash=False)
         rows += per
     heads = [h.without_features() for h in heads]
     fs = concat_clips(heads)
