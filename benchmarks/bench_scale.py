@@ -2,6 +2,7 @@
 
 Run:  python benchmarks/bench_scale.py [--sizes 3324 10000 30000 100000 300000 1000000]
                                       [--noise 0.02] [--dask local:2] [--dask-sizes 1000000] [--repeats 1]
+                                      [--warm]
 
 Data: the features of the five bundled CMU walks, reduced to their first 30
 principal components (30-dim real features, the paper's mocap d), tiled
@@ -18,7 +19,8 @@ the input features themselves.  With ``--dask`` the sizes in
 ``--dask-sizes`` are fitted again on that cluster (workers' memory is not
 included) and the two models are compared array by array.  The frames are placed on the
 workers before the fit's clock starts (timed apart), as they are when the workers read their
-own files.
+own files.  The fit's clock includes the first import of the k-medoids package (about 1 s,
+as a user's ``mimic fit`` pays it) unless ``--warm`` imports it before.
 Targets: ≤ 0.5 s for the walks (3,324 frames), ≤ 2 s at 10k, ≤ 10 s at 100k,
 ≤ 60 s and ≤ 2 GB at 1M; ≤ 10× per 10× frames above 10k.
 """
@@ -102,8 +104,11 @@ def _digest(model) -> str:
     return h.hexdigest()[:16]
 
 
-def child(n: int, noise: float, dask: str | None, pdf_tolerance: float = 0.0) -> None:
+def child(n: int, noise: float, dask: str | None, pdf_tolerance: float = 0.0, warm: bool = False) -> None:
     from mimic import MotionModel
+
+    if warm:                        # the k-medoids package imports scikit-learn: about 1 s, once per process
+        import kmedoids  # noqa: F401
 
     t0 = time.perf_counter()
     fs, n0 = build_frameset(n, noise)
@@ -147,9 +152,9 @@ def child(n: int, noise: float, dask: str | None, pdf_tolerance: float = 0.0) ->
         cluster.close()
 
 
-def run(n: int, noise: float, dask: str | None, verbose: bool, pdf_tolerance: float = 0.0):
+def run(n: int, noise: float, dask: str | None, verbose: bool, pdf_tolerance: float = 0.0, warm: bool = False):
     args = [sys.executable, __file__, "--child", str(n), "--noise", str(noise), "--pdf-tolerance", str(pdf_tolerance)] + \
-        (["--dask", dask] if dask else [])
+        (["--dask", dask] if dask else []) + (["--warm"] if warm else [])
     r = subprocess.run(args, stdout=subprocess.PIPE, stderr=None if verbose else subprocess.PIPE, text=True)
     if r.returncode != 0:
         print(f"N={n}{' on ' + dask if dask else ''}: failed (exit {r.returncode})\n{(r.stderr or '')[-3000:]}")
@@ -167,11 +172,13 @@ def main() -> None:
                     help="the fit's certified PDF tolerance in nats (default 0: exact)")
     ap.add_argument("--repeats", type=int, default=1,
                     help="fits per size (fresh processes); the run with the median fit time is reported")
+    ap.add_argument("--warm", action="store_true",
+                    help="import the k-medoids package before the clock starts (the fit without its first import)")
     ap.add_argument("--verbose", action="store_true")
     ap.add_argument("--child", type=int, default=None, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.child is not None:
-        child(args.child, args.noise, args.dask, args.pdf_tolerance)
+        child(args.child, args.noise, args.dask, args.pdf_tolerance, args.warm)
         return
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, python {platform.python_version()}, "
           f"numpy {np.__version__}")
@@ -180,7 +187,7 @@ def main() -> None:
           f"one subprocess per fit")
     rows = []
     for n in args.sizes:
-        runs = [d for d in (run(n, args.noise, None, args.verbose, args.pdf_tolerance)
+        runs = [d for d in (run(n, args.noise, None, args.verbose, args.pdf_tolerance, args.warm)
                             for _ in range(max(1, args.repeats))) if d is not None]
         if not runs:
             continue
@@ -194,7 +201,7 @@ def main() -> None:
               f"θ {d['theta']:.3g}, {d['cut_points']} cut points, {d['clusters']} clusters; {d['k_medoids']}\n"
               f"              stages (s): {st}", flush=True)
         if args.dask and n in args.dask_sizes:
-            e = run(n, args.noise, args.dask, args.verbose, args.pdf_tolerance)
+            e = run(n, args.noise, args.dask, args.verbose, args.pdf_tolerance, args.warm)
             if e is not None:
                 st = ", ".join(f"{k} {v:.2f}" for k, v in e["stages"].items())
                 print(f"   on {args.dask}: fit {e['fit_s']:7.2f} s ({e['fit_s'] / d['fit_s']:.2f}× serial), client peak "
