@@ -17,7 +17,9 @@ fit's progress messages; peak memory is the child's VmHWM (peak resident
 set, read from /proc/self/status at the end of the child), which includes
 the input features themselves.  With ``--dask`` the sizes in
 ``--dask-sizes`` are fitted again on that cluster (workers' memory is not
-included) and the two models are compared array by array.  The frames are placed on the
+included), each Dask fit right after a serial one, and each pair's models are
+compared array by array; of ``--repeats`` pairs, the one with the median
+ratio (Dask ÷ serial) is reported.  The frames are placed on the
 workers before the fit's clock starts (timed apart), as they are when the workers read their
 own files.  The fit's clock includes the first import of the k-medoids package (about 1 s,
 as a user's ``mimic fit`` pays it) unless ``--warm`` imports it before.
@@ -187,8 +189,15 @@ def main() -> None:
           f"one subprocess per fit")
     rows = []
     for n in args.sizes:
-        runs = [d for d in (run(n, args.noise, None, args.verbose, args.pdf_tolerance, args.warm)
-                            for _ in range(max(1, args.repeats))) if d is not None]
+        on_dask = bool(args.dask) and n in args.dask_sizes
+        runs, pairs = [], []             # on Dask: serial and Dask fits alternate, each pair one ratio
+        for _ in range(max(1, args.repeats)):
+            d = run(n, args.noise, None, args.verbose, args.pdf_tolerance, args.warm)
+            e = run(n, args.noise, args.dask, args.verbose, args.pdf_tolerance, args.warm) if on_dask else None
+            if d is not None:
+                runs.append(d)
+                if e is not None:
+                    pairs.append((d, e))
         if not runs:
             continue
         runs.sort(key=lambda d: d["fit_s"])
@@ -200,15 +209,20 @@ def main() -> None:
         print(f"N={n:>9,}: fit {d['fit_s']:7.2f} s, peak RSS {d['peak_rss_mb']:6.0f} MB; Nc {d['medoids']}, "
               f"θ {d['theta']:.3g}, {d['cut_points']} cut points, {d['clusters']} clusters; {d['k_medoids']}\n"
               f"              stages (s): {st}", flush=True)
-        if args.dask and n in args.dask_sizes:
-            e = run(n, args.noise, args.dask, args.verbose, args.pdf_tolerance, args.warm)
-            if e is not None:
-                st = ", ".join(f"{k} {v:.2f}" for k, v in e["stages"].items())
-                print(f"   on {args.dask}: fit {e['fit_s']:7.2f} s ({e['fit_s'] / d['fit_s']:.2f}× serial), client peak "
-                      f"RSS {e['peak_rss_mb']:.0f} MB; same model as serial: {e['digest'] == d['digest']}; client sent "
-                      f"{e['traffic_mb']['sent']:.0f} MB, received {e['traffic_mb']['received']:.0f} MB (frames placed on "
-                      f"the workers before the clock: {e['placed']['mb']:.0f} MB in {e['placed']['s']:.1f} s)\n"
-                      f"              stages (s): {st}", flush=True)
+        if pairs:
+            pairs.sort(key=lambda p: p[1]["fit_s"] / p[0]["fit_s"])
+            ds, e = pairs[(len(pairs) - 1) // 2]          # the pair with the median ratio
+            if len(pairs) > 1:
+                print(f"   on {args.dask}, {len(pairs)} pairs (serial, then Dask): "
+                      + ", ".join(f"{a['fit_s']:.2f} / {b['fit_s']:.2f} s ({b['fit_s'] / a['fit_s']:.2f}×)" for a, b in pairs)
+                      + "; the median pair:")
+            st = ", ".join(f"{k} {v:.2f}" for k, v in e["stages"].items())
+            print(f"   on {args.dask}: fit {e['fit_s']:7.2f} s ({e['fit_s'] / ds['fit_s']:.2f}× its serial run's "
+                  f"{ds['fit_s']:.2f} s), client peak RSS {e['peak_rss_mb']:.0f} MB; same model as serial: "
+                  f"{e['digest'] == ds['digest']}; client sent {e['traffic_mb']['sent']:.0f} MB, received "
+                  f"{e['traffic_mb']['received']:.0f} MB (frames placed on the workers before the clock: "
+                  f"{e['placed']['mb']:.0f} MB in {e['placed']['s']:.1f} s)\n"
+                  f"              stages (s): {st}", flush=True)
     print()
     print(f"{'N':>10} {'fit s':>8} {'growth':>8} {'peak MB':>8}")
     for k, d in enumerate(rows):
