@@ -210,10 +210,10 @@ def main() -> None:
               f"θ {d['theta']:.3g}, {d['cut_points']} cut points, {d['clusters']} clusters; {d['k_medoids']}\n"
               f"              stages (s): {st}", flush=True)
         if pairs:
-            pairs.sort(key=lambda p: p[1]["fit_s"] / p[0]["fit_s"])
-            ds, e = pairs[(len(pairs) - 1) // 2]          # the pair with the median ratio
+            by_ratio = sorted(pairs, key=lambda p: p[1]["fit_s"] / p[0]["fit_s"])
+            ds, e = by_ratio[(len(pairs) - 1) // 2]          # the pair with the median ratio
             if len(pairs) > 1:
-                print(f"   on {args.dask}, {len(pairs)} pairs (serial, then Dask): "
+                print(f"   on {args.dask}, {len(pairs)} pairs in the order run (serial, then Dask): "
                       + ", ".join(f"{a['fit_s']:.2f} / {b['fit_s']:.2f} s ({b['fit_s'] / a['fit_s']:.2f}×)" for a, b in pairs)
                       + "; the median pair:")
             st = ", ".join(f"{k} {v:.2f}" for k, v in e["stages"].items())

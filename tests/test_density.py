@@ -145,17 +145,25 @@ def test_bad_parameters(kw):
 
 
 @pytest.mark.parametrize("tile_bytes", [1 << 12, 1 << 15])
-def test_tiny_tiles_and_row_blocks_give_the_plain_sum(monkeypatch, tile_bytes):
-    """Tiles of a few kernels (gathered into a reused buffer), groups larger than one block of rows,
-    and kernels of the query's own pass left out: every query still gets the plain sum."""
+@pytest.mark.parametrize("one_subgroup", [True, False])
+def test_tiny_tiles_and_row_blocks_give_the_plain_sum(monkeypatch, tile_bytes, one_subgroup):
+    """Tiles of a few kernels (gathered into a reused buffer), kernels of the query's own pass left
+    out, and either one subgroup of every query (several blocks of rows, the last short) or the
+    default subgroups, each with its own proper subset of candidates: every query gets the plain sum."""
     import mimic.density
 
     monkeypatch.setattr(mimic.density, "_TILE_BYTES", tile_bytes)
-    monkeypatch.setattr(mimic.density, "EXACT_ROWS", 37)       # several blocks of rows per subgroup, the last short
-    monkeypatch.setattr(mimic.density, "SUBGROUP", 50.0)       # one subgroup: every query
-    monkeypatch.setattr(mimic.density, "LEVEL1", 50.0)
+    monkeypatch.setattr(mimic.density, "EXACT_ROWS", 37)
+    if one_subgroup:
+        monkeypatch.setattr(mimic.density, "SUBGROUP", 50.0)
+        monkeypatch.setattr(mimic.density, "LEVEL1", 50.0)
+    seen = []
+    real = mimic.density._subgroup_values
+    monkeypatch.setattr(mimic.density, "_subgroup_values",
+                        lambda Qw, index, rows, cols, *a, **k: (seen.append((len(rows), len(cols))),
+                                                                real(Qw, index, rows, cols, *a, **k)))
     Y = loops(1500, seed=4)
-    d = PoseDensity(alpha=0.25).fit(Y)
+    d = PoseDensity(alpha=0.25 if one_subgroup else 0.05).fit(Y)
     index = np.arange(0, 1500, 7)
     clip = np.arange(1500) // 500
     window = 5
@@ -164,19 +172,30 @@ def test_tiny_tiles_and_row_blocks_give_the_plain_sum(monkeypatch, tile_bytes):
         i = index[k]
         return (clip == clip[i]) & (np.abs(np.arange(1500) - i) <= window)
 
-    ref = oracle_log_pdf(Y, Y[index], 0.25, exclude=own)
+    ref = oracle_log_pdf(Y, Y[index], d.alpha, exclude=own)
     np.testing.assert_allclose(d.log_pdf_excluding(index, clip, window, np.zeros(len(index), int)), ref,
                                rtol=0, atol=1e-10)
+    if one_subgroup:
+        assert max(r for r, _ in seen) > 37                       # several blocks of rows
+    else:
+        assert any(c < 1500 for _, c in seen)                     # candidates a proper subset of the kernels
     np.testing.assert_allclose(d._finish(d._exact(d.white_[index], None, index, clip, window)), ref,
                                rtol=0, atol=1e-10)
 
 
 def test_exponents_far_below_the_largest_are_raised_to_the_floor_not_lost():
-    """A query between two far clusters: the far cluster's terms sit more than 500 nats below the near
-    one's; whether floored or not, the sum is the near cluster's (what they add is under rounding)."""
+    """Queries at two far clusters: the far cluster's terms sit thousands of nats below the near one's
+    (the floor of -500 acts on them), and the sum is still the plain one (what they add is under
+    rounding); a query between the clusters gets both halves."""
+    import mimic.density
+
     rng = np.random.default_rng(3)
     Y = np.concatenate([rng.normal(size=(200, 2)) * 0.1, rng.normal(size=(200, 2)) * 0.1 + [30.0, 0.0]])
     Q = np.array([[0.0, 0.0], [30.0, 0.0], [15.0, 0.0]])
-    d = PoseDensity(alpha=1.0).fit(Y)
-    np.testing.assert_allclose(d.log_pdf_exact(Q), oracle_log_pdf(Y, Q, 1.0), rtol=0, atol=1e-12)
-    np.testing.assert_allclose(d.log_pdf(Q, np.array([0, 1, 2])), oracle_log_pdf(Y, Q, 1.0), rtol=0, atol=1e-12)
+    d = PoseDensity(alpha=0.05).fit(Y)
+    w, q = d.white_, Q / d.bandwidth_
+    e = -0.5 * ((q[:, None, :] - w[None]) ** 2).sum(-1)
+    assert (e.max(1, keepdims=True) - e).max() > -2 * mimic.density.EXP_FLOOR    # the floor acts
+    ref = oracle_log_pdf(Y, Q, 0.05)
+    np.testing.assert_allclose(d.log_pdf_exact(Q), ref, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(d.log_pdf(Q, np.array([0, 1, 2])), ref, rtol=0, atol=1e-12)

@@ -20,9 +20,10 @@ the exact sum to float64 precision; ``tolerance = ε > 0`` gives
 ``−‖q − w‖²/2`` to every kernel by blocked BLAS (``q·w − ‖w‖²/2``, one
 product with the kernels augmented by their norms, less ``‖q‖²/2``), in
 tiles that stay in cache, with an online log-sum-exp per query (exponents
-more than 500 below the query's largest are raised to it: they would
-otherwise take the C library's slow path or underflow towards subnormals,
-which costs about 40× per term, and add nothing float64 can show).
+more than 500 below the query's largest so far are raised to that: they
+would otherwise take the C library's slow path or underflow towards
+subnormals, which costs about 40× per term, and add nothing float64 can
+show).
 
 **Pruned** (:meth:`PoseDensity.log_pdf`, the default path): queries come in
 groups (for P′ at the cut points: the cut-point clusters, whose points lie
@@ -61,8 +62,8 @@ __all__ = ["PoseDensity", "EXACT_NATS"]
 
 #: With tolerance 0, far kernels are dropped only below N e^-37 of the result: under float64 rounding.
 EXACT_NATS = 37.0
-_BLOCK_BYTES = 64 << 20            # working memory of one block of squared distances
-#: A tile of squared distances inside a block (query rows × kernel columns): small enough to stay in cache.
+_BLOCK_BYTES = 64 << 20            # working memory of one block of products (the candidates' selection)
+#: A tile of exponents (query rows × kernel columns), and of gathered kernels: small enough to stay in cache.
 _TILE_BYTES = 4 << 20
 #: Queries per task of the exact path (the tiles bound its memory, whatever the number of kernels).
 EXACT_ROWS = 512
@@ -105,6 +106,8 @@ class PoseDensity:
         The kernels' centres in whitened units (a view of ``aug_``).
     aug_ : ndarray of shape (n_kernels, d + 1), float64
         ``white_`` with a last column of ``-‖w‖²/2`` per kernel.
+    margin_ : float
+        Slack over float64 rounding in the candidates' distance test.
     n_kernels_ : int
     log_norm_ : float
         Log of one kernel's normalising constant.
@@ -245,7 +248,7 @@ class PoseDensity:
 # --------------------------------------------------------------------------- tasks
 
 def _rows(width: int) -> int:
-    """Query rows per block so that a block of squared distances takes about _BLOCK_BYTES."""
+    """Rows per block so that a block of products with ``width`` columns takes about _BLOCK_BYTES."""
     return max(1, min(4096, _BLOCK_BYTES // (8 * max(width, 1))))
 
 
@@ -270,7 +273,9 @@ def _lse_block(Qw: np.ndarray, K: np.ndarray, cols=None, index=None, group=None,
     (the C library's slow path), one that underflows to subnormals about
     40×.  Callers that know every exponent is above the floor (the pruned
     path's subgroups, by their geometry) skip that pass.  Kernels of a
-    query's own pass (``index``, ``group``, ``window``) are left out.
+    query's own pass (``index``, ``group``, ``window``) are left out: their
+    exponents are −inf (raised to the floor where it applies, which adds at
+    most ``e^-500`` of the largest term each).
     """
     nq, width = Qw.shape
     m = np.full(nq, -np.inf)
@@ -279,7 +284,8 @@ def _lse_block(Qw: np.ndarray, K: np.ndarray, cols=None, index=None, group=None,
     A[:, :width] = Qw
     A[:, width] = 1.0
     n = len(K) if cols is None else len(cols)
-    kt = max(64, _TILE_BYTES // (8 * max(nq, 1)))
+    # a tile's exponents (nq × kt) and, when gathered, its kernels (kt × (d + 1)) each about _TILE_BYTES
+    kt = max(64, _TILE_BYTES // (8 * max(nq, width + 1)))
     buf = None if cols is None else np.empty((min(kt, n), width + 1))
     for c0 in range(0, n, kt):
         if cols is None:

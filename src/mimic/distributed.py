@@ -132,7 +132,9 @@ class DaskMapper:
         # arrays given to every task go to each worker once, not once per task
         shared = {k: (self.share(v) if isinstance(v, np.ndarray) and v.nbytes > 64 << 10 else v)
                   for k, v in shared.items()}
-        futures = self.client.map(functools.partial(_call, fn), items, pure=False, **shared)
+        # (the key names the stage's function, not the unwrapping around it, on the dashboard)
+        futures = self.client.map(functools.partial(_call, fn), items, pure=False,
+                                  key=getattr(fn, "__name__", "task"), **shared)
         if self.on_task is not None:
             from distributed import as_completed
 
@@ -149,7 +151,9 @@ def _owned(value) -> "_OwnCopy":
 
 
 def _bare(x):
-    """``x`` with every :class:`_OwnCopy` in it (alone, or in a tuple, list or dict) replaced by its value."""
+    """``x`` with every :class:`_OwnCopy` in it (alone, or in a plain tuple, list or dict) replaced by its
+    value.  Like :func:`_own`, it does not look inside other containers (named tuples, sets, objects):
+    tasks receive only these."""
     if isinstance(x, _OwnCopy):
         return x.value
     if isinstance(x, (tuple, list)):
