@@ -46,7 +46,7 @@ so plain playback reproduces the source exactly.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -471,9 +471,7 @@ def _as_lists(st: LegState) -> LegState:
 
 def _frozen(st: LegState) -> LegState:
     """A snapshot of the loop's state (its lists are never changed in place, so sharing them is safe)."""
-    return LegState(st.pivot, st.lock_ankle, st.lock_toe, st.lock_rot, st.pos_release, st.release_k,
-                    st.rot_release, st.rot_release_k, st.given_up, st.rolled, st.last_target, st.last_offset,
-                    st.last_rot, st.last_toe_vec, st.last_foot, st.knee_side)
+    return replace(st)
 
 
 def lock_feet(rig: Rig, out: np.ndarray, raw_lo: np.ndarray, contacts: np.ndarray | None, names: list[str],
