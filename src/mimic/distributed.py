@@ -150,17 +150,23 @@ def _owned(value) -> "_OwnCopy":
     return _OwnCopy(_own(value))
 
 
-def _bare(x):
-    """``x`` with every :class:`_OwnCopy` in it (alone, or in a plain tuple, list or dict) replaced by its
-    value.  Like :func:`_own`, it does not look inside other containers (named tuples, sets, objects):
+def _leaves(x, leaf):
+    """``x`` with ``leaf`` applied to it, or, where ``leaf`` leaves it as it is, to everything in it (in a
+    plain tuple, list or dict, at any depth).  Other containers (named tuples, sets, objects) are leaves:
     tasks receive only these."""
-    if isinstance(x, _OwnCopy):
-        return x.value
+    y = leaf(x)
+    if y is not x:
+        return y
     if isinstance(x, (tuple, list)):
-        return type(x)(_bare(v) for v in x)
+        return type(x)(_leaves(v, leaf) for v in x)
     if isinstance(x, dict):
-        return {k: _bare(v) for k, v in x.items()}
+        return {k: _leaves(v, leaf) for k, v in x.items()}
     return x
+
+
+def _bare(x):
+    """``x`` with every :class:`_OwnCopy` in it replaced by its value."""
+    return _leaves(x, lambda v: v.value if isinstance(v, _OwnCopy) else v)
 
 
 def _call(fn, item, **shared):
@@ -169,14 +175,8 @@ def _call(fn, item, **shared):
 
 
 def _own(x):
-    """``x`` with every numpy array in it (alone, or in a tuple, list or dict) copied by numpy."""
-    if isinstance(x, np.ndarray):
-        return np.array(x, copy=True, order="K")
-    if isinstance(x, (tuple, list)):
-        return type(x)(_own(v) for v in x)
-    if isinstance(x, dict):
-        return {k: _own(v) for k, v in x.items()}
-    return x
+    """``x`` with every numpy array in it copied by numpy."""
+    return _leaves(x, lambda v: np.array(v, copy=True, order="K") if isinstance(v, np.ndarray) else v)
 
 
 class _OwnCopy:
