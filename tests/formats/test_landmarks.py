@@ -66,8 +66,23 @@ def test_points_subsets():
     for bad, msg in (("468", "out of range"), ("1,x", "comma list"), ("1,1", "twice"), (",", "no point")):
         with pytest.raises(MimicError, match=msg):
             resolve_points(bad, 468)
-    with pytest.raises(MimicError, match="468-point"):
+    with pytest.raises(MimicError, match="468 points"):
         resolve_points("contour44", 44)
+    with pytest.raises(MimicError, match="468 points"):
+        resolve_points("contour44", 477)
+    # MediaPipe's refined mesh (478: the 468 vertices, then 10 iris points) is the same mesh
+    assert resolve_points(None, 478)[0] == "contour44" and resolve_points("contour44", 478)[1] == [list(v) for v in CONTOUR44]
+
+
+def test_a_refined_478_point_track_reads_like_its_468_vertices(tmp_path):
+    L = raw("bbaf2n")
+    iris = L[:, [33, 133, 159, 145, 160, 263, 362, 386, 374, 387]] + 0.5       # any 10 more points
+    p = tmp_path / "refined.npz"
+    with np.load(npz("bbaf2n")) as z:
+        np.savez(p, **{k: z[k] for k in z.files if k not in ("landmarks_px", "landmarks")},
+                 landmarks_px=np.concatenate([L, iris], axis=1))
+    a, b = adapter_for_name("landmarks").read(npz("bbaf2n")), adapter_for_name("landmarks").read(p)
+    np.testing.assert_array_equal(a.features, b.features)
     e = np.array(resolve_points("contour44", 468)[2])
     assert e.min() >= 0 and e.max() < 42                      # pupils are dots, not joined
 

@@ -29,7 +29,8 @@ an error.
 Points
 ------
 ``points=`` selects what is modelled: ``"contour44"`` (the default for
-468-point MediaPipe tracks: face oval, brows, eyes, nose, lips and two
+468-point MediaPipe tracks and 478-point refined ones, whose first 468 are
+the same mesh: face oval, brows, eyes, nose, lips and two
 pupil proxies, 44 points close to the paper's tracker), ``"all"`` (the
 default otherwise) or a comma list of point indices (``"1,33,263"``).  A
 point of ``contour44`` may be the mean of several mesh vertices: the
@@ -76,6 +77,8 @@ __all__ = ["LandmarkAdapter", "CONTOUR44", "CONTOUR44_GROUPS", "resolve_points",
            "clean_nan_frames", "landmarks_from_timeline"]
 
 MEDIAPIPE_POINTS = 468
+#: MediaPipe's refined mesh (FaceLandmarker's default): the 468 FaceMesh vertices, then 10 iris points.
+MEDIAPIPE_REFINED_POINTS = 478
 #: Largest canvas side of a landmark track and largest coordinate magnitude, pixels.
 MAX_CANVAS = 8192
 #: A long-layout CSV may miss this many frames entirely (or as many as it has), no more.
@@ -126,7 +129,7 @@ def resolve_points(spec: str | None, n_points: int) -> tuple[str, list[list[int]
     ----------
     spec : str or None
         ``"contour44"``, ``"all"``, a comma list of indices, or None for the
-        default (contour44 for 468-point tracks, all otherwise).
+        default (contour44 for 468- and 478-point MediaPipe tracks, all otherwise).
     n_points : int
         Points per frame in the file.
 
@@ -138,12 +141,13 @@ def resolve_points(spec: str | None, n_points: int) -> tuple[str, list[list[int]
     edges : list of [int, int]
         Pairs of modelled points joined by a line when drawn.
     """
-    s = (spec or ("contour44" if n_points == MEDIAPIPE_POINTS else "all")).strip()
+    mesh = n_points in (MEDIAPIPE_POINTS, MEDIAPIPE_REFINED_POINTS)    # the refined mesh begins with the 468
+    s = (spec or ("contour44" if mesh else "all")).strip()
     low = s.lower()
     if low == "contour44":
-        if n_points != MEDIAPIPE_POINTS:
-            raise MimicError(f"--points contour44 needs 468-point MediaPipe FaceMesh tracks, the file has "
-                             f"{n_points} points (use --points all or a list of indices)")
+        if not mesh:
+            raise MimicError(f"--points contour44 needs MediaPipe FaceMesh tracks of 468 points (or 478, refined), "
+                             f"the file has {n_points} points (use --points all or a list of indices)")
         return "contour44", [list(v) for v in CONTOUR44], _contour44_edges()
     if low == "all":
         return "all", [[i] for i in range(n_points)], []
