@@ -162,8 +162,14 @@ def test_check_compatible(markers, tmp_path):
     ad = C3DAdapter()
     a, b, c = (ad.read(tmp_path / f"{k}.c3d") for k in "abc")
     ad.check_compatible([a, b])
-    with pytest.raises(MimicError, match=r"a\.c3d and c\.c3d have different marker sets"):
+    with pytest.raises(MimicError, match=r"a\.c3d and c\.c3d have different marker sets \(markers differ: "):
         ad.check_compatible([a, c])
+    dead = X.copy()
+    dead[:, -1] = np.nan                                  # the last marker is named but never seen
+    write_c3d(tmp_path / "d.c3d", dead, labels, rate)
+    with pytest.raises(MimicError, match=rf"a\.c3d and d\.c3d have different marker sets \({labels[-1]} has no "
+                                         r"data in d\.c3d\)"):
+        ad.check_compatible([a, ad.read(tmp_path / "d.c3d")])
 
 
 def test_corrupt_files_raise_mimic_error(markers, tmp_path):

@@ -287,7 +287,10 @@ class C3DAdapter(FormatAdapter):
         k = [other["labels"][i] for i in other["kept"]]
         if k != k0:
             only = sorted(set(k0) ^ set(k))
-            why = f"markers differ: {', '.join(only[:5])}" if only else "markers are in a different order"
+            # a marker both files name but one of them never saw is dropped there: say so
+            dead = [m for m in only if m in first["labels"] and m in other["labels"]]
+            why = ("; ".join(f"{m} has no data in {(other if m in k0 else first)['file']}" for m in dead[:3]) if dead
+                   else f"markers differ: {', '.join(only[:5])}" if only else "markers are in a different order")
             return f"{first['file']} and {other['file']} have different marker sets ({why})"
         if other["up"] != first["up"]:
             return f"{first['file']} and {other['file']} were read with different up axes"
