@@ -75,6 +75,15 @@ def test_cli_evaluate_table_and_errors(synthesized, cli):
     assert code == 2 and err.count("\n") == 1 and "timeline has 99 frames" in err
     code, out, err = _run(cli, "evaluate", d / "m.npz", d / "missing.bvh")
     assert code == 2 and "no such output file" in err
+    # the timeline of another run of the same model: as many frames, other source frames
+    code, _, err = _run(cli, "synth", d / "m.npz", "-o", d / "other.bvh", "--seconds", "20", "--seed", "9",
+                        "--timeline", d / "other.csv", "-q")
+    assert code == 0, err
+    code, out, err = _run(cli, "evaluate", d / "m.npz", d / "out.bvh", "--timeline", d / "other.csv")
+    assert (code, out) == (2, "") and err.strip().splitlines() == [
+        f"mimic: error: the timeline does not match {d / 'out.bvh'}: outside its transitions the file does not "
+        "show the source frames the timeline names (a timeline of another run?)"]
+    assert _run(cli, "evaluate", d / "m.npz", d / "other.bvh", "--timeline", d / "other.csv", "-q")[0] == 0
 
 
 # --------------------------------------------------------------------------- plots

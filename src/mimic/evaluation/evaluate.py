@@ -80,6 +80,9 @@ def evaluate(model, output_path: str | Path, timeline: Timeline | str | Path | N
             raise MimicError(f"{output_path}: frame rate {1 / ft:g} differs from the model's {model.fps_:g}")
         if tl is not None and len(tl) != ch.shape[0]:
             raise MimicError(f"the timeline has {len(tl)} frames but {output_path} has {ch.shape[0]}")
+        if tl is not None and not _shows_its_source_frames(model, ch, tl):
+            raise MimicError(f"the timeline does not match {output_path}: outside its transitions the file does "
+                             "not show the source frames the timeline names (a timeline of another run?)")
         rep["frames"] = int(ch.shape[0])
         rep["units"] = "file units (as in the BVH; no unit is declared, none assumed)"
         rep["quality"] = evaluate_bvh_channels(model, ch, tl, jump_factor)
@@ -107,6 +110,36 @@ def evaluate(model, output_path: str | Path, timeline: Timeline | str | Path | N
     else:
         rep["note_timeline"] = "pass the timeline CSV (--timeline) for transition, novelty and responsiveness figures"
     return _jsonable(rep)
+
+
+#: A BVH output matches its timeline when at least this share of the frames checked shows the source frame
+#: the timeline names (a timeline of another run of the same model matches almost none).
+TIMELINE_MATCH = 0.5
+
+
+def _shows_its_source_frames(model, channels: np.ndarray, tl: Timeline) -> bool:
+    """Whether a BVH output's frames away from transitions show the source frames its timeline names.
+
+    There the renderer copies the source's rotations, except on the travel joint and its ancestors
+    (the path is re-integrated) and on the legs (feet held by IK).  A frame is checked when it lies more
+    than a blend from any blended frame (inertialization's offset has then decayed); it shows its source
+    frame when the median, over the other joints' rotation channels, of the angle difference is under
+    1e-3 degrees (the file's 6 decimals).  Too few frames to check (under 5): True.
+    """
+    skel, rig = mocap_rig(model)
+    C = channels.shape[1]
+    skip = {rig.travel, *rig.ancestors, *(j for lg in rig.legs for j in (lg.hip, lg.knee, lg.ankle, lg.toe))}
+    cols = np.array([c for j in range(skel.n_joints) if j not in skip for c in skel.rot_columns[j] if c < C],
+                    dtype=np.int64)
+    w = model.blend_frames_ + 1
+    blended = (np.asarray(tl.blend) > 0).astype(np.float64)
+    check = np.convolve(blended, np.ones(2 * w + 1), "same") == 0
+    if cols.size == 0 or check.sum() < 5:
+        return True
+    src = np.asarray(model.source_["channels"])
+    d = np.abs(channels[check][:, cols] - src[tl.frame_index()[check]][:, cols]) % 360.0
+    d = np.minimum(d, 360.0 - d)
+    return bool(np.mean(np.median(d, axis=1) < 1e-3) >= TIMELINE_MATCH)
 
 
 def _evaluate_video(model, output_path: Path, tl: Timeline | None) -> dict:
