@@ -505,7 +505,8 @@ def test_a_long_fit_without_a_terminal_prints_a_progress_line_at_least_every_5_s
     out, err = proc.communicate(timeout=900)
     assert proc.returncode == 0, err
     lines = progress_lines(err)
-    assert len(err.splitlines()) == len(lines), err              # nothing but progress lines on stderr
+    # nothing but progress lines on stderr (and warnings: this data set misses the reach criterion)
+    assert len([ln for ln in err.splitlines() if not ln.startswith("mimic: warning:")]) == len(lines), err
     assert len(lines) >= 4 and lines[-1][1] == "done", err
     stamps = [t for t, _ in lines]
     assert stamps[0] <= 5.0
@@ -596,8 +597,10 @@ def test_a_command_not_reached_is_a_warning_and_quiet_silences_it(model, tmp_pat
     warn = [ln for ln in r.stderr.splitlines() if ln.startswith("mimic: warning:")]
     assert warn == ["mimic: warning: 1 of 1 commands not reached before the next one or the end: joy@7.9 "
                     "(mimic info MODEL says how long each label can take to reach)"], r.stderr
-    r = mimic("synth", model, "-o", tmp_path / "q.bvh", "--seconds", 8, "--command", "joy@7.9", "-q")
-    assert (r.stdout, r.stderr) == ("", "")
+    for flag in ("-q", "--json"):         # a warning is printed whatever -q or --json say
+        r = mimic("synth", model, "-o", tmp_path / "q.bvh", "--seconds", 8, "--command", "joy@7.9", flag)
+        assert [ln for ln in r.stderr.splitlines() if ln.startswith("mimic: warning:")] == warn, flag
+        assert r.stdout == "" if flag == "-q" else json.loads(r.stdout)["commands"][0]["reached_after_s"] is None
     r = mimic("synth", model, "-o", tmp_path / "p.bvh", "--seconds", 8, "--command", "joy@2")
     assert "warning" not in r.stderr
 
@@ -627,17 +630,68 @@ def test_unreachable_label_warning_names_it_and_the_remedy(capsys):
 
         def info(self):
             return {"theta_auto": self.auto, "unreachable_labels": {
-                "dance": {"best_wait_s": None, "reachable_from": 0.0, "why": "not reachable from every state "
+                "dance": {"best_wait_s": None, "reachable_from": 0.0, "why": "not reachable from any state "
                           "within the smoothness budget"},
                 "walk": {"best_wait_s": 2.0, "reachable_from": 0.5, "why": "..."}}}
 
     _warn_unreachable(Stub(True))
     err = capsys.readouterr().err.splitlines()
-    assert err == ["mimic: warning: label dance cannot be reached from any state of this model (not reachable from "
-                   "every state within the smoothness budget); commands for it will not be followed: a larger "
-                   "--theta trades smoothness for reach"]          # walk is reachable from half: the summary says so
+    assert err == ["mimic: warning: label dance: not reachable from any state within the smoothness budget; "
+                   "commands for it will not be followed: a larger --theta trades smoothness for reach"]          # walk is reachable from half: the summary says so
     _warn_unreachable(Stub(False))
     assert "fewer --medoids" in capsys.readouterr().err
+
+
+def test_a_fit_whose_automatic_search_kept_a_graph_that_misses_its_criteria_says_what_it_misses(capsys):
+    from mimic.cli import _warn_unreachable
+
+    class Stub:
+        def __init__(self, unmet, auto=True):
+            self.seg = {"unmet": unmet, "auto_medoids": auto, "auto_theta": False}
+
+        def info(self):
+            return {"segmentation": self.seg, "mean_subsequence_s": 9.21, "unreachable_labels": {}}
+
+    _warn_unreachable(Stub(["19 cut points, 101 wanted (the output loops a few subsequences)"]))
+    assert capsys.readouterr().err.splitlines() == [
+        "mimic: warning: no Nc / theta tried meets every criterion of the automatic search; the graph kept has "
+        "19 cut points, 101 wanted (the output loops a few subsequences); mean subsequence 9.21 s "
+        "(mimic fit -v lists every Nc tried)"]
+    for quiet in (Stub([]), Stub(["x"], auto=False)):         # met; or Nc and theta both given by the user
+        _warn_unreachable(quiet)
+        assert capsys.readouterr().err == ""
+
+
+def test_demo_on_a_busy_port_fails_before_it_fits_and_a_free_one_is_served_as_bound(monkeypatch):
+    import socket
+
+    from mimic import demo
+
+    busy = socket.socket()
+    busy.bind(("127.0.0.1", 0))
+    busy.listen(1)
+    port = busy.getsockname()[1]
+    fits = []
+    monkeypatch.setattr(demo, "demo_model", lambda *a, **k: fits.append(1) or (_ for _ in ()).throw(AssertionError))
+    try:
+        r = mimic("demo", "--no-browser", "--port", port, check=False)
+    finally:
+        busy.close()
+    assert (r.returncode, r.stdout, fits) == (2, "", [])
+    assert r.stderr.strip().splitlines() == [f"mimic: error: cannot listen on 127.0.0.1:{port}: Address already in use"]
+    # a free port: bound before the demo runs, and that very socket is what the viewer serves
+    import mimic.viewer.server as server
+
+    seen = {}
+    real_bind = server.bind_socket
+    monkeypatch.setattr(server, "bind_socket", lambda *a, **k: seen.setdefault("bound", real_bind(*a, **k)))
+    monkeypatch.setattr("mimic.cli._demo_run", lambda *a: seen.setdefault("ran_after_bind", "bound" in seen) and "M")
+    monkeypatch.setattr(server, "serve", lambda m, **kw: seen.update(model=m, served=kw["sock"]))
+    assert mimic("demo", "--no-browser", "--port", 0).returncode == 0
+    try:
+        assert seen["ran_after_bind"] is True and seen["model"] == "M" and seen["served"] is seen["bound"]
+    finally:
+        seen["bound"].close()
 
 
 def test_demo_cache_in_a_missing_folder_is_not_created(tmp_path, monkeypatch):

@@ -127,7 +127,12 @@ def test_a_label_out_of_reach_within_the_smoothness_budget_is_reported():
     info = m.info()
     assert info["segmentation"]["jump"] <= info["segmentation"]["max_jump"]
     assert list(info["unreachable_labels"]) == ["c"] and info["worst_wait_s"]["a"] is not None
-    assert "label c cannot be reached from every state" in _summary(m)
+    assert info["unreachable_labels"]["c"]["best_wait_s"] is None             # from no state at all
+    # the automatic search kept a graph that misses its criteria, and the report says which
+    assert info["segmentation"]["unmet"] == [
+        "70% of the transitions in one strongly connected graph, 90% wanted (the rest of the data is not played)",
+        "2 of 3 labels shown in that graph (commands for the others are not followed)"]
+    assert "label c: not reachable from any state within the smoothness budget (best wait none)" in _summary(m)
 # --------------------------------------------------------------------------- progress callbacks
 
 class Recorder:

@@ -370,7 +370,11 @@ def _summary(model) -> str:
             "longest wait for a label along the shortest route: "
             + ", ".join(f"{k} {v:.1f} s" if v is not None else f"{k} not from everywhere"
                         for k, v in i["worst_wait_s"].items())
-            + "".join(f"\nlabel {k} cannot be reached from every state ({v['why']}; best wait "
+            + ("\nthe automatic Nc / theta search found no graph that meets all its criteria; the one kept has "
+               + "; ".join(i["segmentation"]["unmet"])
+               if i["segmentation"].get("unmet") and (i["segmentation"].get("auto_medoids")
+                                                      or i["segmentation"].get("auto_theta")) else "")
+            + "".join(f"\nlabel {k}: {v['why']} (best wait "
                       + (f"{v['best_wait_s']:.1f} s, from {v['reachable_from']:.0%} of subsequences)"
                          if v["best_wait_s"] is not None else "none)")
                       for k, v in i.get("unreachable_labels", {}).items())
@@ -565,19 +569,24 @@ def fit(inputs: List[Path] = typer.Argument(..., metavar="INPUT", help="Input fi
         if verbose:
             print(_search_table(model))
         print(f"model written to {output} (fitted in {rep.elapsed:.1f} s)")
-    if not quiet:
-        _warn_unreachable(model)
+    _warn_unreachable(model)          # a warning: printed whatever -q or --json say
 
 
 def _warn_unreachable(model) -> None:
-    """A warning line for each label that no state of the fitted model can reach (it cannot be steered to)."""
+    """A warning line when the automatic Nc / θ search found no graph that meets its criteria (the
+    model may only loop), and one for each label that no state of the fitted model can reach (it
+    cannot be steered to)."""
     i = model.info()
+    seg = i.get("segmentation", {})
+    if seg.get("unmet") and (seg.get("auto_medoids") or seg.get("auto_theta")):
+        warn("no Nc / theta tried meets every criterion of the automatic search; the graph kept has "
+             + "; ".join(seg["unmet"]) + f"; mean subsequence {i['mean_subsequence_s']:.2f} s "
+             "(mimic fit -v lists every Nc tried)")
     for name, v in i.get("unreachable_labels", {}).items():
-        if v["reachable_from"] == 0:
+        if v["best_wait_s"] is None:            # no state reaches it
             hint = ("a larger --theta trades smoothness for reach" if i["theta_auto"] else
                     "a larger --theta or fewer --medoids may connect it")
-            warn(f"label {name} cannot be reached from any state of this model ({v['why']}); "
-                 f"commands for it will not be followed: {hint}")
+            warn(f"label {name}: {v['why']}; commands for it will not be followed: {hint}")
 
 
 def _import_kmedoids_alone() -> None:
@@ -739,11 +748,12 @@ def synth(model_path: Path = typer.Argument(..., metavar="MODEL", help="Model fi
               f"written to {output}" + (f"; timeline in {timeline}" if timeline else ""))
         if verbose:
             print("\n".join(_reach_lines(lat)) if lat else "no commands")
-        missed = [d for d in lat if d["reached_after_s"] is None]
-        if missed and audio is None:          # a driving sound's classes change faster than any model follows
-            warn(f"{len(missed)} of {len(lat)} commands not reached before the next one or the end: "
-                 + ", ".join(f"{d['label']}@{d['time_s']:g}" for d in missed[:5]) + (", ..." if len(missed) > 5 else "")
-                 + " (mimic info MODEL says how long each label can take to reach)")
+    missed = [d for d in lat if d["reached_after_s"] is None]
+    if missed and audio is None:          # a driving sound's classes change faster than any model follows
+        # a warning: printed whatever -q or --json say
+        warn(f"{len(missed)} of {len(lat)} commands not reached before the next one or the end: "
+             + ", ".join(f"{d['label']}@{d['time_s']:g}" for d in missed[:5]) + (", ..." if len(missed) > 5 else "")
+             + " (mimic info MODEL says how long each label can take to reach)")
 
 
 @_command
@@ -863,8 +873,6 @@ def demo(out: Optional[Path] = typer.Option(None, "--out", metavar="DIR", help="
 
     Either way it first plays the styles in turn and reports how long each switch took.
     """
-    from .demo import demo_model
-    from .formats.base import atomic_output, output_dir
     from .params import output_frames
 
     seed = check_option("seed", seed, cli=True)
@@ -872,6 +880,30 @@ def demo(out: Optional[Path] = typer.Option(None, "--out", metavar="DIR", help="
     output_frames(seconds, 30.0, cli=True)
     if out is not None and not out.parent.is_dir():
         raise MimicError(f"{out}: the folder {out.parent} does not exist")
+    sock = None
+    if out is None:                  # the viewer's port first: a busy port fails before the fit, not after
+        from .viewer.server import bind_socket
+
+        sock = bind_socket("127.0.0.1", port)
+    try:
+        model = _demo_run(seconds, seed, out, quiet, verbose)
+    except BaseException:
+        if sock is not None:
+            sock.close()
+        raise
+    if out is None:
+        from .viewer.server import serve as run_viewer
+
+        run_viewer(model, host="127.0.0.1", port=port, open_browser=not no_browser, seed=seed,
+                   verbose=verbose, sock=sock, **({"ready": lambda url: None} if quiet else {}))
+
+
+def _demo_run(seconds: float, seed: int, out, quiet: bool, verbose: bool):
+    """The demo's model (from the cache or fitted), its tour of the styles, its files with --out and its
+    report; returns the model."""
+    from .demo import demo_model
+    from .formats.base import atomic_output, output_dir
+
     with _Report(quiet, verbose) as rep:
         rep("loading or fitting the demo model")
         _import_kmedoids_alone()
@@ -905,11 +937,7 @@ def demo(out: Optional[Path] = typer.Option(None, "--out", metavar="DIR", help="
             fr = tl.frame_index()
             print(f"wrote {bvh} ({len(tl)} frames, {len(tl.transitions())} transitions, "
                   f"{len(set(fr.tolist()))} distinct source frames) and {csv}")
-    if out is None:
-        from .viewer.server import serve as run_viewer
-
-        run_viewer(model, host="127.0.0.1", port=port, open_browser=not no_browser, seed=seed, verbose=verbose,
-                   **({"ready": lambda url: None} if quiet else {}))
+    return model
 
 
 def _switch_headline(lat: list[dict], seconds: float) -> str:

@@ -386,10 +386,11 @@ class MotionModel:
             if np.all(np.isfinite(g)):
                 continue
             fin = g[np.isfinite(g)]
+            states = "any" if fin.size == 0 else "every"
             out[name] = {"best_wait_s": round(float(fin.min() / self.fps_), 3) if fin.size else None,
                          "reachable_from": round(float(np.isfinite(g).mean()), 3),
-                         "why": ("not reachable from every state within the smoothness budget"
-                                 if isinstance(self.theta, str) else "not reachable from every state at this theta")}
+                         "why": (f"not reachable from {states} state within the smoothness budget"
+                                 if isinstance(self.theta, str) else f"not reachable from {states} state at this theta")}
         return out
 
     # -- persistence ---------------------------------------------------------------

@@ -105,7 +105,9 @@ def _report_fields() -> tuple:
     return (MetaSpec("k_medoids", type=str), MetaSpec("merged_medoids", number=count),
             MetaSpec("pruned_clusters", number=count), MetaSpec("labels_covered", number=count),
             MetaSpec("coverage", number=number(float, 0, 1)), MetaSpec("waypoints", number=count),
-            MetaSpec("auto_medoids", type=bool), MetaSpec("auto_theta", type=bool), MetaSpec("tries", type=list))
+            MetaSpec("auto_medoids", type=bool), MetaSpec("auto_theta", type=bool), MetaSpec("tries", type=list),
+            # what the kept graph misses of the automatic search's criteria (files before 2026-12-23 lack it)
+            MetaSpec("unmet", type=list, rule=UNIQUE_STRINGS, optional=True))
 
 
 META = (

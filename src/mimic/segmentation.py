@@ -589,6 +589,21 @@ def segment(Z: np.ndarray, clip_starts: np.ndarray, clip_stops: np.ndarray, labe
         pick = min(connected, key=cost)
     else:   # no Nc meets every criterion: take the most usable graph
         pick = max(tries, key=lambda t: (t["labels_covered"], min(t["coverage"], min_coverage), t["cut_points"]))
+    # what the chosen graph misses of the criteria, and what that does to the output (said by the fit)
+    unmet = [] if pick["connected"] else [m for m, bad in (
+        (f"{pick['cut_points']} cut points, {int(np.ceil(need_cuts))} wanted (the output loops a few subsequences)",
+         pick["cut_points"] < need_cuts),
+        (f"{pick['coverage']:.0%} of the transitions in one strongly connected graph, {min_coverage:.0%} wanted "
+         "(the rest of the data is not played)", pick["coverage"] < min_coverage),
+        (f"{pick['labels_covered']} of {n_labels} labels shown in that graph (commands for the others are not "
+         "followed)", pick["labels_covered"] < n_labels),
+        (f"a label {pick['reach_s']:g} s away from some cluster, at most {max_reach_s:g} s wanted (a command can "
+         "take that long)" if np.isfinite(pick["reach_s"]) else "a label no route reaches from some cluster "
+         "(commands for it are not followed from there)", pick["reach_s"] > max_reach_s),
+        ("a largest jump over the smoothness budget (transitions show)", pick["within_budget"] is False),
+        (f"{pick['hold']:.0%} of the subsequences showing a label on a loop that keeps showing it, "
+         f"{min_hold:.0%} wanted (a held command is not kept up)", pick["hold"] < min_hold),
+    ) if bad] or ["no Nc tried met every criterion"]
     for t in tries:
         t["chosen"] = t is pick
     k, med, (th, mc, cf, cc, cd, st), near_idx, near_dist = pick["_cand"]
@@ -601,7 +616,7 @@ def segment(Z: np.ndarray, clip_starts: np.ndarray, clip_stops: np.ndarray, labe
     report = {"k_medoids": km.method, "tries": tries, "auto_medoids": n_medoids == "auto",
               "auto_theta": theta == "auto", "coverage": st["coverage"], "labels_covered": st["labels_covered"],
               "max_jump": None if max_jump is None else float(max_jump), "jump": float(st["jump"]),
-              "merged_medoids": int(len(med) - (mc.max() + 1)),
+              "merged_medoids": int(len(med) - (mc.max() + 1)), "unmet": unmet,
               "pruned_clusters": int(mc.max() + 1 - len(reps))}
     if progress:
         progress("waypoints")

@@ -711,15 +711,17 @@ def _valid_cases():
     for w, h in ((15, 11), (17, 9)):
         case("valid", f"video-odd-size-{w}x{h}", fit_and_synth(lambda env: [models.SHORT_VIDEO],
                                                                 fit_extra=("--size", f"{w}x{h}"), synth_suffix=".mp4"),
-             valid=True, slow=True, expect=("m.npz", "o.mp4"))
-    for name, (fn, subtype) in {"wav-8khz": (lambda x, sr: _resample(x, sr, 8000), None),
-                                "wav-96khz": (lambda x, sr: _resample(x, sr, 96000), None),
-                                "wav-stereo": (lambda x, sr: (np.stack([x, 0.5 * x], 1), sr), None),
-                                "wav-24-bit": (lambda x, sr: (x, sr), "PCM_24"),
-                                "wav-float": (lambda x, sr: (x, sr), "FLOAT")}.items():
+             valid=True, slow=True, expect=("m.npz", "o.mp4"), warnings=1)   # a clip this short: few cut points
+    # (warnings: these toy face models miss the automatic search's criteria, and most of the 8 sound
+    # classes have no cut point: the fit says so, -q or not)
+    for name, (fn, subtype), n_warn in (("wav-8khz", (lambda x, sr: _resample(x, sr, 8000), None), 8),
+                                        ("wav-96khz", (lambda x, sr: _resample(x, sr, 96000), None), 8),
+                                        ("wav-stereo", (lambda x, sr: (np.stack([x, 0.5 * x], 1), sr), None), 9),
+                                        ("wav-24-bit", (lambda x, sr: (x, sr), "PCM_24"), 9),
+                                        ("wav-float", (lambda x, sr: (x, sr), "FLOAT"), 9)):
         case("valid", name, fit_and_synth(_face_with_wav(fn, subtype), fit_extra=("--audio-classes", "8"),
                                           synth_suffix=".npz"),
-             valid=True, slow=True, expect=("m.npz", "o.npz"))
+             valid=True, slow=True, expect=("m.npz", "o.npz"), warnings=n_warn)
     case("valid", "labels-range-outside-its-clip", lambda env: [[
         "fit", *_two_walks()(env), "--labels", env.write("l.csv", "file,start_s,end_s,label\nslow.bvh,0,5,a\n"
                                                            "slow.bvh,100,200,b\nfast.bvh,0,15,c\n"),

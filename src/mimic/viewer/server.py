@@ -505,7 +505,7 @@ def bind_socket(host: str, port: int, allow_remote: bool = False) -> socket.sock
 
 
 def serve(model, host: str = "127.0.0.1", port: int = 8765, open_browser: bool = True, allow_remote: bool = False,
-          ready=None, verbose: bool = False, **options) -> None:
+          ready=None, verbose: bool = False, sock: socket.socket | None = None, **options) -> None:
     """Run the viewer until interrupted.
 
     Parameters
@@ -517,11 +517,14 @@ def serve(model, host: str = "127.0.0.1", port: int = 8765, open_browser: bool =
     ready : callable(url) or None
         Called once the server listens (default: print the URL).
     verbose : log every request (uvicorn's ``info`` log on stderr) instead of warnings only
+    sock : a socket from :func:`bind_socket` (``host`` and ``port`` then only name it), so that a caller
+        can claim the port before slow work; served and closed here
     **options : :class:`ServerOptions` fields
     """
     import uvicorn
 
-    sock = bind_socket(host, port, allow_remote)
+    if sock is None:
+        sock = bind_socket(host, port, allow_remote)
     real_port = sock.getsockname()[1]
     shown = host if ":" not in host.strip("[]") else f"[{host.strip('[]')}]"
     url = f"http://{shown}:{real_port}/"
