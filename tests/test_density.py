@@ -190,27 +190,6 @@ def test_a_query_whose_sum_is_small_is_not_certified_by_a_reach_its_neighbours_a
     assert np.all(got <= ref + 1e-12) and np.max(ref - got) <= tol
 
 
-@settings(max_examples=25, deadline=None)
-@given(seed=st.integers(0, 10_000), offset=st.sampled_from([0.0, 1e2, 1e4]), d=st.integers(1, 30))
-def test_float32_candidates_include_every_kernel_within_the_limit(seed, offset, d):
-    """The candidates are chosen by a float32 product with a widened test: every kernel within the
-    limit (in float64, limits set exactly at kernels' distances, far from the origin) is chosen, and
-    none much beyond it."""
-    import mimic.density
-
-    rng = np.random.default_rng(seed)
-    Y = rng.normal(size=(300, d)) + offset
-    dens = PoseDensity(alpha=1.0).fit(Y)
-    C = dens.white_[rng.choice(300, 5)] + rng.normal(scale=0.3, size=(5, d))
-    d2 = ((dens.white_[None, :, :] - C[:, None, :]) ** 2).sum(-1)
-    lim2 = np.array([np.sort(row)[k] for row, k in zip(d2, rng.integers(0, 300, size=5))])   # at a kernel
-    kern = (dens.aug_, dens.select_, (dens.margin_,) + dens._select_bounds)
-    for (cols, _), row, l2 in zip([(c, None) for c in mimic.density._candidates(kern, C, lim2)], d2, lim2):
-        assert set(np.flatnonzero(row <= l2)) <= set(cols)
-        scale = 1.0 + (np.linalg.norm(dens.white_, axis=1).max() + np.sqrt(l2)) ** 2
-        assert np.all(row[cols] <= l2 + 1e-4 * scale)
-
-
 def test_denser_region_has_higher_density():
     rng = np.random.default_rng(3)
     Y = np.concatenate([rng.normal(0, 0.2, size=(500, 2)), rng.normal(5, 1.0, size=(50, 2))])

@@ -111,9 +111,6 @@ class PoseDensity:
         The kernels' centres in whitened units (a view of ``aug_``).
     aug_ : ndarray of shape (n_kernels, d + 1), float64
         ``white_`` with a last column of ``-‖w‖²/2`` per kernel.
-    select_ : ndarray of shape (n_kernels, d + 1), float32
-        ``aug_`` in float32, for the pruned path's choice of candidates only
-        (the sums are float64).
     margin_ : float
         Slack over float64 rounding in the candidates' distance test.
     n_kernels_ : int
@@ -147,11 +144,6 @@ class PoseDensity:
         self.aug_[:, self.dim_] = -0.5 * np.einsum("ij,ij->i", self.white_, self.white_)
         # a margin over float64 rounding for the candidates' comparison
         self.margin_ = 1e-9 * (1.0 - 2.0 * float(self.aug_[:, self.dim_].min()))
-        # the candidates are chosen by a float32 product (half the memory to read, twice the rate), with
-        # the test widened by a bound on its rounding error: a superset of the float64 choice
-        self.select_ = self.aug_.astype(np.float32)
-        half_max = -float(self.aug_[:, self.dim_].min())
-        self._select_bounds = (math.sqrt(2.0 * half_max), half_max)
         self.log_norm_ = -float(np.log(self.bandwidth_).sum()) - 0.5 * self.dim_ * np.log(2 * np.pi)
         self.last_bound_ = 0.0
         return self
@@ -175,7 +167,7 @@ class PoseDensity:
         mapper = mapper or LocalMapper()
         step = EXACT_ROWS
         if kern is None:
-            kern = mapper.share((self.aug_, None, None))
+            kern = mapper.share((self.aug_, self.margin_))
         starts = range(0, len(Qw), step)
         items = [(Qw[a:a + step], None if index is None else index[a:a + step]) for a in starts]
         parts = mapper.map(_exact_task, items, kernels=kern, group=group, window=window)
@@ -195,7 +187,7 @@ class PoseDensity:
             return self._exact(Qw, mapper, index, group, window)
         tau = self._tau()
         out = np.full(len(Qw), np.nan)
-        kern = mapper.share((self.aug_, self.select_, (self.margin_,) + self._select_bounds))
+        kern = mapper.share((self.aug_, self.margin_))
         # the pilot: exact sums of a few queries, spread evenly (from the data alone: deterministic)
         pick = np.unique(np.linspace(0, len(Qw) - 1, min(PILOT, len(Qw))).round().astype(np.int64))
         pilot = self._exact(Qw[pick], mapper, None if index is None else index[pick], group, window, kern)
@@ -341,31 +333,24 @@ def _lse_block(Qw: np.ndarray, K: np.ndarray, cols=None, index=None, group=None,
 def _exact_task(item, kernels, group, window) -> np.ndarray:
     """Log-sum-exp over every kernel for one block of whitened queries."""
     Qw, index = item
-    aug = kernels[0]
+    aug, _ = kernels
     return _lse_block(Qw, aug, None, index, group, window)[0]
 
 
 def _candidates(kernels, centres: np.ndarray, lim2: np.ndarray) -> list[np.ndarray]:
     """The kernels within ``sqrt(lim2[g])`` of each centre ``g`` (sorted indices), block by block."""
-    _, sel, (margin, k_max, half_max) = kernels
+    aug, margin = kernels
     step = _rows(len(centres))
     cc = np.einsum("ij,ij->i", centres, centres)
     # ‖k‖² − 2 c·k < lim² − ‖c‖² (+ a margin over float64 rounding), i.e. c·k − ‖k‖²/2 above half its
     # negative: one product with the augmented kernels and one comparison
-    limit = -0.5 * (lim2 + margin - cc)
-    # in float32: c·k − ‖k‖²/2 is off by at most γ = n u / (1 − n u) of Σ|c_i k_i| + ‖k‖²/2 with
-    # n = d + 4 (rounding the inputs, the products and the sum; u = 2⁻²⁴), and Σ|c_i k_i| ≤ ‖c‖‖k‖; the
-    # limit is lowered by twice that bound and its own rounding, so every float64 candidate passes
-    n = centres.shape[1] + 4
-    gamma = n * 2.0 ** -24 / (1.0 - n * 2.0 ** -24)
-    slack = 2.0 * gamma * (np.sqrt(cc) * k_max + half_max) + 2.0 ** -22 * np.abs(limit)
-    limit = (limit - slack).astype(np.float32)[:, None]
-    B = np.empty((len(centres), centres.shape[1] + 1), dtype=np.float32)
+    limit = (-0.5 * (lim2 + margin - cc))[:, None]
+    B = np.empty((len(centres), centres.shape[1] + 1))
     B[:, :-1] = centres
     B[:, -1] = 1.0
     parts = [[] for _ in centres]
-    for a in range(0, len(sel), step):
-        t = B @ sel[a:a + step].T
+    for a in range(0, len(aug), step):
+        t = B @ aug[a:a + step].T
         inside = t > limit
         for g in range(len(centres)):               # row by row: several times faster than a 2-D nonzero
             parts[g].append(np.flatnonzero(inside[g]) + a)
@@ -413,7 +398,7 @@ def _subgroup_values(Qw, index, rows_all, cols, kernels, n_kernels: int, where, 
     (module docstring).  A query not certified keeps its partial log-sum, a lower bound on its own."""
     if cols.size == 0:
         return
-    aug = kernels[0]
+    aug, _ = kernels
     centre, lim = where
     every = cols.size == n_kernels               # nothing left out: the sum is exact as it is
     for a in range(0, rows_all.size, EXACT_ROWS):
