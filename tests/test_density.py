@@ -129,67 +129,6 @@ def test_isolated_query_is_redone_until_certified():
     np.testing.assert_allclose(d.log_pdf(Q, np.zeros(3, int)), oracle_log_pdf(Y, Q, 0.05), rtol=0, atol=1e-10)
 
 
-def test_queries_the_pilot_missed_are_redone_until_certified(monkeypatch):
-    """The first reach comes from a pilot of a few queries; an isolated query it did not pick fails the
-    first round and is redone (grouped again, with the reach its partial sum asks for) to the plain sum."""
-    import mimic.density
-
-    rng = np.random.default_rng(8)
-    Y = np.concatenate([rng.normal(size=(600, 2)), [[40.0, 40.0]]])
-    Q = np.concatenate([rng.normal(size=(63, 2)) * 0.5, [[20.0, 20.0]], rng.normal(size=(40, 2)) * 0.5])
-    picked = np.unique(np.linspace(0, len(Q) - 1, mimic.density.PILOT).round().astype(int))
-    assert 63 not in picked                                   # the isolated query is not in the pilot
-    rounds = []
-    real = mimic.density._batch_task
-    monkeypatch.setattr(mimic.density, "_batch_task", lambda batch, *a, **k: (rounds.append(k["reach"]),
-                                                                             real(batch, *a, **k))[1])
-    d = PoseDensity(alpha=0.05).fit(Y)
-    np.testing.assert_allclose(d.log_pdf(Q, np.zeros(len(Q), int)), oracle_log_pdf(Y, Q, 0.05), rtol=0, atol=1e-10)
-    assert len(set(rounds)) >= 2                              # a second round, with a longer reach
-
-
-@pytest.mark.parametrize("margin", [-40.0, -5.0, 0.0, 30.0])
-def test_a_pilot_that_misjudges_the_sums_costs_rounds_not_exactness(monkeypatch, margin):
-    """A negative margin makes the first reach too short for nearly every query (each is redone); a large
-    one makes it long: either way every query gets the plain sum, own pass left out."""
-    import mimic.density
-
-    monkeypatch.setattr(mimic.density, "PILOT_MARGIN", margin)
-    Y = loops(1500, seed=6)
-    index = np.arange(3, 1500, 11)
-    clip = np.arange(1500) // 500
-
-    def own(k):
-        i = index[k]
-        return (clip == clip[i]) & (np.abs(np.arange(1500) - i) <= 3)
-
-    d = PoseDensity(alpha=0.1).fit(Y)
-    np.testing.assert_allclose(d.log_pdf_excluding(index, clip, 3, index // 100), oracle_log_pdf(Y, Y[index], 0.1, own),
-                               rtol=0, atol=1e-10)
-
-
-def test_a_query_whose_sum_is_small_is_not_certified_by_a_reach_its_neighbours_allowed():
-    """The pilot (dense queries, large sums) gives a short reach; one query has a small sum and, just
-    beyond that reach, 1,000 kernels that add 0.33 nats.  Certified by its own sum it is redone with them
-    (within the tolerance of 0.1); certified by anything looser it would lose them."""
-    import mimic.density
-
-    n_side, x_far = 1000, 10.0
-    Y = np.concatenate([np.zeros((n_side, 2)), [[x_far, 0.0]],                   # the blob, the lone kernel
-                        np.tile([[x_far, 1.0], [x_far, -1.0]], (n_side // 2, 1))])  # the pair of crowds
-    alpha, tol = 0.357, 0.1
-    d = PoseDensity(alpha=alpha, tolerance=tol).fit(Y)
-    tau = d._tau()
-    crowd = 1.0 / d.bandwidth_[1]                         # the crowds' distance from the lone kernel, whitened
-    assert 2 * (tau - math.log(n_side)) + 2 < crowd ** 2 < 2 * tau - 2       # beyond the pilot's reach, inside q's need
-    Q = np.concatenate([np.zeros((40, 2)), [[x_far, 0.0]], np.zeros((40, 2))])
-    assert 40 not in np.unique(np.linspace(0, len(Q) - 1, mimic.density.PILOT).round().astype(int))
-    groups = np.r_[np.zeros(40, int), 1, np.zeros(40, int)]
-    got, ref = d.log_pdf(Q, groups), oracle_log_pdf(Y, Q, alpha)
-    assert math.log1p(n_side * math.exp(-crowd ** 2 / 2)) > 3 * tol          # what the crowds add to q's sum
-    assert np.all(got <= ref + 1e-12) and np.max(ref - got) <= tol
-
-
 def test_denser_region_has_higher_density():
     rng = np.random.default_rng(3)
     Y = np.concatenate([rng.normal(0, 0.2, size=(500, 2)), rng.normal(5, 1.0, size=(50, 2))])

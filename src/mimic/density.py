@@ -6,16 +6,15 @@ the whitened space ``w = y / (α σ)`` every kernel is the unit Gaussian, so
 ``log P(q) = log Σ_i exp(-‖w(q) − w_i‖² / 2) + log_norm − log N``.
 
 Both ways of evaluating it below work in float64 and in log space, and
-both leave a kernel out only when it provably cannot matter.  Let ``S`` be
-a query's sum over the kernels that were summed (``log S`` its log-sum-exp,
-at most the full sum's).  If every kernel left out lies farther than ``R``
-from the query, together they add less than ``N e^{-R²/2}``, so ``log P``
-changes by at most ``log(1 + N e^{-R²/2} / S)``; this is within the
-tolerance when ``R² ≥ 2(τ − log S)``.  ``τ`` comes from the tolerance:
+both leave a kernel out only when it provably cannot matter.  Let ``d₁`` be
+a query's distance to its nearest kernel.  A kernel farther than
+``R = √(d₁² + 2τ)`` adds less than ``e^{-τ}`` times the nearest kernel's
+term, so all of them together change ``log P`` by at most
+``bound = log(1 + N e^{-τ})``.  ``τ`` comes from the tolerance:
 ``tolerance = 0`` gives ``τ = log N + 37``: what is left out is below
 ``e⁻³⁷ ≈ 8.5·10⁻¹⁷`` of the result, under float64 rounding, so the result is
 the exact sum to float64 precision; ``tolerance = ε > 0`` gives
-``τ = log N − log(e^ε − 1)``, a bound of ``ε`` nats.
+``bound = ε`` nats.
 
 **Exact** (:meth:`PoseDensity.log_pdf_exact`): the exponents
 ``−‖q − w‖²/2`` to every kernel by blocked BLAS (``q·w − ‖w‖²/2``, one
@@ -30,19 +29,17 @@ show).
 groups (for P′ at the cut points: the cut-point clusters, whose points lie
 near their medoid).  For a group with centre ``c`` and radius ``ρ`` (every
 query within ``ρ`` of ``c``) only kernels within ``ρ + r`` of ``c`` can be
-within ``r`` of a query.  The reach is ``r = √(2(τ − s₀))``: enough for
-every query whose sum is at least ``e^{s₀}``, with ``s₀`` from the exact sums
-of a few of the queries (a pilot, less a margin: PILOT, PILOT_MARGIN).  Groups
+within ``r`` of a query.  The reach is ``r = √(2τ + NEAR²)``: enough for
+every query whose nearest kernel is within ``NEAR`` kernel widths.  Groups
 are split (at the median of their widest axis) to radius ``r``; a task takes
 a batch of them and chooses each one's candidates with one product of the
 kernels with the batch's centres; each group is split again into subgroups
 of radius ``SUBGROUP · r``, whose candidates come from the group's by one
 more product, and each subgroup is evaluated against its own by BLAS.  A
-query at ``δ`` from its subgroup's centre has every kernel within
-``R = ρ + r − δ`` among its candidates, and its result is certified when
-``R² ≥ 2(τ − log S)``.  The few others are redone, grouped again, with at
-least the reach their partial sums ask for (a partial sum is below the full
-one) and at least 1.25 times the last (at worst, every kernel).  The bound actually achieved is reported in ``last_bound_``.
+query's result is certified when its ``R ≤ r``; the few queries whose
+nearest candidate is too far are redone with twice the reach (at worst,
+against every kernel).  The bound actually achieved is reported in
+``last_bound_``.
 
 Excluding a point's own pass (:meth:`log_pdf_excluding`): kernels of the
 same clip within ``window`` frames of the query point are left out, so P′
@@ -85,11 +82,9 @@ MAX_TASKS = 64
 #: Up to this many query × kernel pairs the pruned path sums every kernel (the exact path): choosing
 #: candidates costs more than it saves (about 40 ms at 10k frames, 593 queries).
 EXACT_BELOW = 1 << 24
-#: The first round's reach comes from the exact sums of PILOT queries (evenly spread over them): it
-#: certifies every query whose log-sum is at least the pilot's least less PILOT_MARGIN nats; the few
-#: others are redone (a smaller reach means fewer candidates for every query).
-PILOT = 16
-PILOT_MARGIN = 1.0
+#: A query is certified in the first round when its nearest kernel (left in) lies within NEAR (whitened
+#: units: kernel widths); the few others are redone with twice the reach.
+NEAR = 2.0
 
 
 class PoseDensity:
@@ -163,11 +158,10 @@ class PoseDensity:
         return math.log(n) - math.log(math.expm1(self.tolerance))
 
     # -- exact ---------------------------------------------------------------------
-    def _exact(self, Qw, mapper, index=None, group=None, window=-1, kern=None) -> np.ndarray:
+    def _exact(self, Qw, mapper, index=None, group=None, window=-1) -> np.ndarray:
         mapper = mapper or LocalMapper()
         step = EXACT_ROWS
-        if kern is None:
-            kern = mapper.share((self.aug_, self.margin_))
+        kern = mapper.share((self.aug_, self.margin_))
         starts = range(0, len(Qw), step)
         items = [(Qw[a:a + step], None if index is None else index[a:a + step]) for a in starts]
         parts = mapper.map(_exact_task, items, kernels=kern, group=group, window=window)
@@ -188,12 +182,7 @@ class PoseDensity:
         tau = self._tau()
         out = np.full(len(Qw), np.nan)
         kern = mapper.share((self.aug_, self.margin_))
-        # the pilot: exact sums of a few queries, spread evenly (from the data alone: deterministic)
-        pick = np.unique(np.linspace(0, len(Qw) - 1, min(PILOT, len(Qw))).round().astype(np.int64))
-        pilot = self._exact(Qw[pick], mapper, None if index is None else index[pick], group, window, kern)
-        pilot = pilot[np.isfinite(pilot)]
-        low = float(pilot.min()) - PILOT_MARGIN if pilot.size else 0.0
-        reach = math.sqrt(2.0 * max(tau - low, 1.0))
+        reach = math.sqrt(2.0 * tau + NEAR * NEAR)
         # wide groups are split first: their candidates are fewer, and the tasks more even
         level1 = _tight_groups(Qw, groups, LEVEL1 * reach, min_size=64)
         while level1:
@@ -207,21 +196,14 @@ class PoseDensity:
             items = [[(Qw[m], None if index is None else index[m]) for m in b] for b in batches]
             results = mapper.map(_batch_task, items, kernels=kern, n_kernels=self.n_kernels_, reach=reach,
                                  tau=tau, group=group, window=window)
-            redo, partial = [], []
+            redo = []
             for m, (values, ok) in zip(level1, (r for rs in results for r in rs)):
                 out[m[ok]] = values[ok]
                 if not ok.all():
                     redo.append(m[~ok])
-                    partial.append(values[~ok])
-            if not redo:
-                break
-            # the rest again, grouped, with the reach their partial sums ask for (a lower bound on
-            # their full sums: enough unless the new candidates sum to less), at least 1.25× the last
-            redo, partial = np.concatenate(redo), np.concatenate(partial)
-            finite = partial[np.isfinite(partial)]
-            need = math.sqrt(2.0 * max(tau - float(finite.min()), 1.0)) if finite.size else 0.0
-            reach = max(1.25 * reach, need * (1.0 + 1e-9), 2.0 * reach if finite.size < partial.size else 0.0)
-            level1 = [redo[g] for g in _tight_groups(Qw[redo], np.zeros(len(redo)), LEVEL1 * reach, min_size=1)]
+            # queries whose nearest candidate was too far: look twice as far, each on its own
+            level1 = [np.array([q]) for r in redo for q in r]
+            reach *= 2.0
         self.last_bound_ = float(self.tolerance) if self.tolerance > 0 else 0.0
         return out
 
@@ -378,36 +360,31 @@ def _batch_task(batch, kernels, n_kernels: int, reach: float, tau: float, group,
     # no exponent of a subgroup can be below −(2ρ + reach)²/2 (a query within ρ of the centre, a
     # candidate within ρ + reach of it): where that is above EXP_FLOOR, the floor's pass is skipped
     floors = iter(0.5 * (np.array(rad) + lim) ** 2 >= -EXP_FLOOR)
-    where = iter(zip(centres, lim))
     out = []
     for (Qw, index), ss in zip(batch, subs):
         values, ok = np.full(len(Qw), np.nan), np.zeros(len(Qw), dtype=bool)
         for rows_all in ss:
-            _subgroup_values(Qw, index, rows_all, next(cands), kernels, n_kernels, next(where), tau, group,
-                             window, values, ok, next(floors))
+            _subgroup_values(Qw, index, rows_all, next(cands), kernels, n_kernels, reach, tau, group, window,
+                             values, ok, next(floors))
         out.append((values, ok))
     return out
 
 
-def _subgroup_values(Qw, index, rows_all, cols, kernels, n_kernels: int, where, tau: float, group,
+def _subgroup_values(Qw, index, rows_all, cols, kernels, n_kernels: int, reach: float, tau: float, group,
                      window, values, ok, floor: bool = True) -> None:
-    """The queries ``rows_all`` of a group against their candidate kernels ``cols`` (every kernel within
-    ``lim`` of the subgroup's centre ``c``, ``where = (c, lim)``): their log-sums into ``values``, and in
-    ``ok`` whether each is certified: a query at ``δ`` from ``c`` has every kernel within ``lim − δ``
-    among its candidates, so what is left out is within the tolerance when ``(lim − δ)² ≥ 2(τ − log S)``
-    (module docstring).  A query not certified keeps its partial log-sum, a lower bound on its own."""
+    """The queries ``rows_all`` of a group against their candidate kernels ``cols``: into ``values`` and
+    ``ok`` (certified: the nearest candidate is near enough that every kernel within its ``√(d₁² + 2τ)``
+    is a candidate)."""
     if cols.size == 0:
         return
     aug, _ = kernels
-    centre, lim = where
     every = cols.size == n_kernels               # nothing left out: the sum is exact as it is
     for a in range(0, rows_all.size, EXACT_ROWS):
         rows = rows_all[a:a + EXACT_ROWS]
-        lse, _ = _lse_block(Qw[rows], aug, cols, None if index is None else index[rows], group, window, floor)
-        delta = np.sqrt(((Qw[rows] - centre) ** 2).sum(axis=1))
-        inside = np.maximum(lim - delta - 1e-9 * (1.0 + lim), 0.0)       # (less a hair for rounding in δ)
-        values[rows] = lse
-        ok[rows] = every | (inside * inside >= 2.0 * (tau - lse))
+        lse, d1 = _lse_block(Qw[rows], aug, cols, None if index is None else index[rows], group, window, floor)
+        good = every | (np.sqrt(d1 + 2.0 * tau) <= reach)
+        values[rows[good]] = lse[good]
+        ok[rows] = good
 
 
 def _radius(P: np.ndarray, c: np.ndarray) -> float:
