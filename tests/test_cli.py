@@ -8,6 +8,8 @@ import numpy as np
 import pytest
 from runner import run_cli
 
+from mimic.errors import MimicError
+
 DATA = Path(str(resources.files("mimic") / "data" / "cmu"))
 WALKS = [DATA / f for f in ("142_02.bvh", "142_03.bvh", "142_08.bvh", "142_09.bvh", "142_11.bvh")]
 
@@ -591,7 +593,7 @@ def test_fit_imports_kmedoids_without_scikit_learn_and_gives_the_same_model(tmp_
 
 # --------------------------------------------------------------------------- what a user must be told
 
-def test_a_command_not_reached_is_a_warning_and_quiet_silences_it(model, tmp_path):
+def test_a_command_not_reached_is_a_warning_whatever_quiet_or_json_say(model, tmp_path):
     # a request 0.1 s before the end cannot be shown in time
     r = mimic("synth", model, "-o", tmp_path / "o.bvh", "--seconds", 8, "--command", "joy@7.9")
     warn = [ln for ln in r.stderr.splitlines() if ln.startswith("mimic: warning:")]
@@ -692,6 +694,15 @@ def test_demo_on_a_busy_port_fails_before_it_fits_and_a_free_one_is_served_as_bo
         assert seen["ran_after_bind"] is True and seen["model"] == "M" and seen["served"] is seen["bound"]
     finally:
         seen["bound"].close()
+    # the demo fails after binding: its socket is closed, the port free again
+    seen.clear()
+
+    def fail(*a):
+        raise MimicError("no demo today")
+
+    monkeypatch.setattr("mimic.cli._demo_run", fail)
+    r = mimic("demo", "--no-browser", "--port", 0, check=False)
+    assert (r.returncode, r.stderr.strip()) == (2, "mimic: error: no demo today") and seen["bound"].fileno() == -1
 
 
 def test_demo_cache_in_a_missing_folder_is_not_created(tmp_path, monkeypatch):

@@ -357,8 +357,20 @@ def _video_options(inputs, size, auto_labels, labels) -> dict:
     return opts
 
 
-def _summary(model) -> str:
+def _search_shortfall(i: dict) -> str | None:
+    """What the graph an automatic Nc / θ search kept misses of its criteria (None: nothing, or both given)."""
+    seg = i.get("segmentation", {})
+    if not (seg.get("unmet") and (seg.get("auto_medoids") or seg.get("auto_theta"))):
+        return None
+    return ("no Nc / theta tried meets every criterion of the automatic search; the graph kept has "
+            + "; ".join(seg["unmet"]) + f"; mean subsequence {i['mean_subsequence_s']:.2f} s "
+            "(mimic fit -v lists every Nc tried)")
+
+
+def _summary(model, shortfall: bool = True) -> str:
+    """The model in a few lines (``shortfall``: with the search's shortfall, which fit warns of instead)."""
     i = model.info()
+    short = _search_shortfall(i) if shortfall else None
     labels = ", ".join(f"{k} ({v})" for k, v in i["labels"].items())
     auto = lambda flag: " (auto)" if flag else ""  # noqa: E731
     return (f"frames {i['frames']} at {i['fps']:g} fps in {len(i['clips'])} clip(s); "
@@ -370,10 +382,7 @@ def _summary(model) -> str:
             "longest wait for a label along the shortest route: "
             + ", ".join(f"{k} {v:.1f} s" if v is not None else f"{k} not from everywhere"
                         for k, v in i["worst_wait_s"].items())
-            + ("\nthe automatic Nc / theta search found no graph that meets all its criteria; the one kept has "
-               + "; ".join(i["segmentation"]["unmet"])
-               if i["segmentation"].get("unmet") and (i["segmentation"].get("auto_medoids")
-                                                      or i["segmentation"].get("auto_theta")) else "")
+            + (f"\n{short}" if short else "")
             + "".join(f"\nlabel {k}: {v['why']} (best wait "
                       + (f"{v['best_wait_s']:.1f} s, from {v['reachable_from']:.0%} of subsequences)"
                          if v["best_wait_s"] is not None else "none)")
@@ -565,7 +574,7 @@ def fit(inputs: List[Path] = typer.Argument(..., metavar="INPUT", help="Input fi
         print(json.dumps({**model.info(), "output": str(output), "elapsed_s": round(rep.elapsed, 3),
                           "stages": rep.timings}, indent=2))
     elif not quiet:
-        print(_summary(model))
+        print(_summary(model, shortfall=False))      # (the warning below says it)
         if verbose:
             print(_search_table(model))
         print(f"model written to {output} (fitted in {rep.elapsed:.1f} s)")
@@ -577,11 +586,9 @@ def _warn_unreachable(model) -> None:
     model may only loop), and one for each label that no state of the fitted model can reach (it
     cannot be steered to)."""
     i = model.info()
-    seg = i.get("segmentation", {})
-    if seg.get("unmet") and (seg.get("auto_medoids") or seg.get("auto_theta")):
-        warn("no Nc / theta tried meets every criterion of the automatic search; the graph kept has "
-             + "; ".join(seg["unmet"]) + f"; mean subsequence {i['mean_subsequence_s']:.2f} s "
-             "(mimic fit -v lists every Nc tried)")
+    short = _search_shortfall(i)
+    if short:
+        warn(short)
     for name, v in i.get("unreachable_labels", {}).items():
         if v["best_wait_s"] is None:            # no state reaches it
             hint = ("a larger --theta trades smoothness for reach" if i["theta_auto"] else
@@ -920,6 +927,8 @@ def _demo_run(seconds: float, seed: int, out, quiet: bool, verbose: bool):
                 model.render(tl, bvh, progress=rep)
                 with atomic_output(csv) as tmp:
                     tmp.write_text(tl.to_csv())
+    if cached is None:                  # a warning: printed whatever -q says
+        warn(f"cannot write the demo's cache ({hit}); it is fitted again next time (MIMIC_CACHE sets the folder)")
     if not quiet:
         lat = _latencies(tl)
         print(_switch_headline(lat, seconds))
@@ -927,7 +936,6 @@ def _demo_run(seconds: float, seed: int, out, quiet: bool, verbose: bool):
         print("\n".join(_reach_lines(lat)))
         if cached is None:
             print("model: fitted the bundled CMU walks; not cached")
-            warn(f"cannot write the demo's cache ({hit}); it is fitted again next time (MIMIC_CACHE sets the folder)")
         else:
             print(("model: loaded from the cache " if hit is True else "model: fitted the bundled CMU walks; cached at ")
                   + str(cached))

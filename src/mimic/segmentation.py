@@ -603,7 +603,7 @@ def segment(Z: np.ndarray, clip_starts: np.ndarray, clip_stops: np.ndarray, labe
         ("a largest jump over the smoothness budget (transitions show)", pick["within_budget"] is False),
         (f"{pick['hold']:.0%} of the subsequences showing a label on a loop that keeps showing it, "
          f"{min_hold:.0%} wanted (a held command is not kept up)", pick["hold"] < min_hold),
-    ) if bad] or ["no Nc tried met every criterion"]
+    ) if bad] or ["a shortfall the search does not name"]
     for t in tries:
         t["chosen"] = t is pick
     k, med, (th, mc, cf, cc, cd, st), near_idx, near_dist = pick["_cand"]

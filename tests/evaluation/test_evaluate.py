@@ -1,4 +1,5 @@
 """mimic.evaluation.evaluate and `mimic evaluate` / `mimic plot` on synthesized output of bundled data."""
+import csv
 import json
 import sys
 
@@ -84,6 +85,16 @@ def test_cli_evaluate_table_and_errors(synthesized, cli):
         f"mimic: error: the timeline does not match {d / 'out.bvh'}: outside its transitions the file does not "
         "show the source frames the timeline names (a timeline of another run?)"]
     assert _run(cli, "evaluate", d / "m.npz", d / "other.bvh", "--timeline", d / "other.csv", "-q")[0] == 0
+    # an output shorter than the check's window (a blend on either side of a frame) is measured as before,
+    # with a blend in it or none (seed 5: none, so every frame is checked)
+    for seed in ("2", "5"):
+        code, _, err = _run(cli, "synth", d / "m.npz", "-o", d / "tiny.bvh", "--seconds", "0.4", "--seed", seed,
+                            "--timeline", d / "tiny.csv", "-q")
+        assert code == 0, err
+        blends = [float(row["blend"]) for row in csv.DictReader((d / "tiny.csv").open())]
+        assert len(blends) == 12 and (max(blends) > 0) == (seed == "2")
+        code, out, err = _run(cli, "evaluate", d / "m.npz", d / "tiny.bvh", "--timeline", d / "tiny.csv", "--json")
+        assert code == 0 and json.loads(out)["frames"] == 12, err
 
 
 # --------------------------------------------------------------------------- plots

@@ -170,6 +170,10 @@ def test_check_compatible(markers, tmp_path):
     with pytest.raises(MimicError, match=rf"a\.c3d and d\.c3d have different marker sets \({labels[-1]} has no "
                                          r"data in d\.c3d\)"):
         ad.check_compatible([a, ad.read(tmp_path / "d.c3d")])
+    write_c3d(tmp_path / "e.c3d", np.concatenate([dead[:, :-2], dead[:, -1:]], axis=1), list(labels[:-2]) + list(labels[-1:]),
+              rate)                                       # and one not named at all
+    with pytest.raises(MimicError, match=rf"\({labels[-1]} has no data in e\.c3d; markers differ: {labels[-2]}\)"):
+        ad.check_compatible([a, ad.read(tmp_path / "e.c3d")])
 
 
 def test_corrupt_files_raise_mimic_error(markers, tmp_path):

@@ -72,6 +72,8 @@ def test_points_subsets():
         resolve_points("contour44", 477)
     # MediaPipe's refined mesh (478: the 468 vertices, then 10 iris points) is the same mesh
     assert resolve_points(None, 478)[0] == "contour44" and resolve_points("contour44", 478)[1] == [list(v) for v in CONTOUR44]
+    e = np.array(resolve_points("contour44", 468)[2])
+    assert e.min() >= 0 and e.max() < 42                      # pupils are dots, not joined
 
 
 def test_a_refined_478_point_track_reads_like_its_468_vertices(tmp_path):
@@ -83,8 +85,6 @@ def test_a_refined_478_point_track_reads_like_its_468_vertices(tmp_path):
                  landmarks_px=np.concatenate([L, iris], axis=1))
     a, b = adapter_for_name("landmarks").read(npz("bbaf2n")), adapter_for_name("landmarks").read(p)
     np.testing.assert_array_equal(a.features, b.features)
-    e = np.array(resolve_points("contour44", 468)[2])
-    assert e.min() >= 0 and e.max() < 42                      # pupils are dots, not joined
 
 
 def test_csv_long_and_wide_and_npy_read_like_the_npz(tmp_path):

@@ -133,7 +133,9 @@ def _shows_its_source_frames(model, channels: np.ndarray, tl: Timeline) -> bool:
                     dtype=np.int64)
     w = model.blend_frames_ + 1
     blended = (np.asarray(tl.blend) > 0).astype(np.float64)
-    check = np.convolve(blended, np.ones(2 * w + 1), "same") == 0
+    # frames with no blended frame within w on either side ("full" then the centred slice: one value per
+    # frame whatever the output's length; "same" returns the longer of the two)
+    check = np.convolve(blended, np.ones(2 * w + 1), "full")[w:w + len(blended)] == 0
     if cols.size == 0 or check.sum() < 5:
         return True
     src = np.asarray(model.source_["channels"])

@@ -289,8 +289,10 @@ class C3DAdapter(FormatAdapter):
             only = sorted(set(k0) ^ set(k))
             # a marker both files name but one of them never saw is dropped there: say so
             dead = [m for m in only if m in first["labels"] and m in other["labels"]]
-            why = ("; ".join(f"{m} has no data in {(other if m in k0 else first)['file']}" for m in dead[:3]) if dead
-                   else f"markers differ: {', '.join(only[:5])}" if only else "markers are in a different order")
+            named = [m for m in only if m not in dead]
+            why = "; ".join([f"{m} has no data in {(other if m in k0 else first)['file']}" for m in dead[:3]]
+                            + ([f"markers differ: {', '.join(named[:5])}"] if named else [])) \
+                or "markers are in a different order"
             return f"{first['file']} and {other['file']} have different marker sets ({why})"
         if other["up"] != first["up"]:
             return f"{first['file']} and {other['file']} were read with different up axes"

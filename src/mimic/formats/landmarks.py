@@ -41,7 +41,7 @@ Analysis features
 -----------------
 The 2D (x, y) coordinates of the selected points, minus the clip's median
 centroid and divided by a fixed per-clip scale (the median inter-ocular
-distance for 468-point tracks, else the median rms distance of the points
+distance for ``contour44``, else the median rms distance of the points
 from their centroid).  Both are constants per clip: head rotation and
 translation within a clip are *kept*, because the nod is the signal.
 Layout: ``[x_0, y_0, x_1, y_1, ...]``, shape (n_frames, 2 P).
