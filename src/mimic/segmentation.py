@@ -553,16 +553,16 @@ def segment(Z: np.ndarray, clip_starts: np.ndarray, clip_stops: np.ndarray, labe
             cf, cc, cd = _cut_points(near_idx, near_dist, mc, clip_of, th_abs, min_gap, min_cluster_size)
             st = _graph_stats(cf, cc, clip_starts, labels, int(mc.max()) + 1)
             st["jump"] = largest_jump(Z, cf, cc, limit=max_jump if len(thetas) > 1 else None)
-            if max_jump is not None and len(thetas) > 1 and st["jump"] > max_jump:
+            over = max_jump is not None and len(thetas) > 1 and st["jump"] > max_jump
+            st["shortfall"] = _shortfall(len(cf), st, fps, need_cuts, min_coverage, n_labels, max_reach_s, min_hold,
+                                         over)
+            if over:
                 # over the smoothness budget: accepted only when no θ is within it (then the least over);
                 # a larger θ only merges more, so the scan stops here
                 return None, (-1, -st["jump"], 0.0), (th, mc, cf, cc, cd, st)
             reach_s = st.get("reach_frames", np.inf) / fps
             score = (st["labels_covered"], min(st["coverage"], min_coverage), -reach_s)
-            # a graph of a handful of cut points is "connected" but only loops: ask for enough of them
-            ok = (len(cf) >= need_cuts and st["coverage"] >= min_coverage and st["labels_covered"] >= n_labels
-                  and reach_s <= max_reach_s and st["hold"] >= min_hold)
-            return ok, score, (th, mc, cf, cc, cd, st)
+            return not st["shortfall"], score, (th, mc, cf, cc, cd, st)
 
         chosen, ok = _scan_thetas(thetas, evaluate)
         th, mc, cf, cc, cd, st = chosen
@@ -589,24 +589,11 @@ def segment(Z: np.ndarray, clip_starts: np.ndarray, clip_stops: np.ndarray, labe
         pick = min(connected, key=cost)
     else:   # no Nc meets every criterion: take the most usable graph
         pick = max(tries, key=lambda t: (t["labels_covered"], min(t["coverage"], min_coverage), t["cut_points"]))
-    # what the chosen graph misses of the criteria, and what that does to the output (said by the fit)
-    unmet = [] if pick["connected"] else [m for m, bad in (
-        (f"{pick['cut_points']} cut points, {int(np.ceil(need_cuts))} wanted (the output loops a few subsequences)",
-         pick["cut_points"] < need_cuts),
-        (f"{pick['coverage']:.0%} of the transitions in one strongly connected graph, {min_coverage:.0%} wanted "
-         "(the rest of the data is not played)", pick["coverage"] < min_coverage),
-        (f"{pick['labels_covered']} of {n_labels} labels shown in that graph (commands for the others are not "
-         "followed)", pick["labels_covered"] < n_labels),
-        (f"a label {pick['reach_s']:g} s away from some cluster, at most {max_reach_s:g} s wanted (a command can "
-         "take that long)" if np.isfinite(pick["reach_s"]) else "a label no route reaches from some cluster "
-         "(commands for it are not followed from there)", pick["reach_s"] > max_reach_s),
-        ("a largest jump over the smoothness budget (transitions show)", pick["within_budget"] is False),
-        (f"{pick['hold']:.0%} of the subsequences showing a label on a loop that keeps showing it, "
-         f"{min_hold:.0%} wanted (a held command is not kept up)", pick["hold"] < min_hold),
-    ) if bad] or ["a shortfall the search does not name"]
     for t in tries:
         t["chosen"] = t is pick
     k, med, (th, mc, cf, cc, cd, st), near_idx, near_dist = pick["_cand"]
+    # what the chosen graph misses of the criteria, and what that does to the output (said by the fit)
+    unmet = [] if pick["connected"] else st["shortfall"]
     for t in tries:
         del t["_cand"]
     if len(cf) < 2:
@@ -625,6 +612,29 @@ def segment(Z: np.ndarray, clip_starts: np.ndarray, clip_stops: np.ndarray, labe
     return Segmentation(medoids=reps, cut_frames=cf, cut_cluster=cc, cut_dist=cd, theta=float(th),
                         waypoint_cut=waypoint,
                         theta_abs=float(th * scale), scale=scale, n_medoids=int(k), report=report)
+
+
+def _shortfall(n_cuts: int, st: dict, fps: float, need_cuts: float, min_coverage: float, n_labels: int,
+               max_reach_s: float, min_hold: float, over_budget: bool) -> list[str]:
+    """The criteria of the automatic θ (see :func:`segment`) that a cut-point graph with the statistics
+    ``st`` misses, each said with what it does to the output; empty: the graph is accepted."""
+    coverage, hold = round(st["coverage"], 3), round(float(st.get("hold", 0.0)), 3)
+    reach_s = round(float(st.get("reach_frames", np.inf) / fps), 3)
+    # a graph of a handful of cut points is "connected" but only loops: ask for enough of them
+    return [m for m, bad in (
+        (f"{n_cuts} cut points, {int(np.ceil(need_cuts))} wanted (the output loops a few subsequences)",
+         n_cuts < need_cuts),
+        (f"{coverage:.0%} of the transitions in one strongly connected graph, {min_coverage:.0%} wanted "
+         "(the rest of the data is not played)", st["coverage"] < min_coverage),
+        (f"{st['labels_covered']} of {n_labels} labels shown in that graph (commands for the others are not "
+         "followed)", st["labels_covered"] < n_labels),
+        (f"a label {reach_s:g} s away from some cluster, at most {max_reach_s:g} s wanted (a command can "
+         "take that long)" if np.isfinite(reach_s) else "a label no route reaches from some cluster "
+         "(commands for it are not followed from there)", st.get("reach_frames", np.inf) / fps > max_reach_s),
+        ("a largest jump over the smoothness budget (transitions show)", over_budget),
+        (f"{hold:.0%} of the subsequences showing a label on a loop that keeps showing it, "
+         f"{min_hold:.0%} wanted (a held command is not kept up)", st.get("hold", 0.0) < min_hold),
+    ) if bad]
 
 
 def _scan_thetas(thetas: np.ndarray, evaluate, stride: int = 4):
