@@ -72,7 +72,7 @@ def evaluate(model, output_path: str | Path, timeline: Timeline | str | Path | N
         if output_path.suffix.lower() != ".bvh":
             raise MimicError(f"{output_path}: a motion-capture output is measured from its BVH; write the same "
                              f"motion as .bvh (mimic synth with the same seed and commands) and evaluate that")
-        skel, _ = mocap_rig(model)
+        skel, rig = mocap_rig(model)
         oskel, ch, ft = read_bvh(output_path)
         if oskel.layout_key() != skel.layout_key():
             raise MimicError(f"{output_path}: its skeleton is not the model's")
@@ -80,7 +80,7 @@ def evaluate(model, output_path: str | Path, timeline: Timeline | str | Path | N
             raise MimicError(f"{output_path}: frame rate {1 / ft:g} differs from the model's {model.fps_:g}")
         if tl is not None and len(tl) != ch.shape[0]:
             raise MimicError(f"the timeline has {len(tl)} frames but {output_path} has {ch.shape[0]}")
-        if tl is not None and not _shows_its_source_frames(model, ch, tl):
+        if tl is not None and not _shows_its_source_frames(model, rig, ch, tl):
             raise MimicError(f"the timeline does not match {output_path}: outside its transitions the file does "
                              "not show the source frames the timeline names (a timeline of another run?)")
         rep["frames"] = int(ch.shape[0])
@@ -90,7 +90,6 @@ def evaluate(model, output_path: str | Path, timeline: Timeline | str | Path | N
             from ..formats.bvh.features import heading_of
             from .heading import heading_response
 
-            _, rig = mocap_rig(model)
             _, G = rig.positions(ch, return_rotations=True)
             steer = heading_response(heading_of(rig, G[:, rig.travel])[0], tl.command, tl.label,
                                      model.label_names_, model.fps_)
@@ -117,7 +116,7 @@ def evaluate(model, output_path: str | Path, timeline: Timeline | str | Path | N
 TIMELINE_MATCH = 0.5
 
 
-def _shows_its_source_frames(model, channels: np.ndarray, tl: Timeline) -> bool:
+def _shows_its_source_frames(model, rig, channels: np.ndarray, tl: Timeline) -> bool:
     """Whether a BVH output's frames away from transitions show the source frames its timeline names.
 
     There the renderer copies the source's rotations, except on the travel joint and its ancestors
@@ -126,7 +125,7 @@ def _shows_its_source_frames(model, channels: np.ndarray, tl: Timeline) -> bool:
     frame when the median, over the other joints' rotation channels, of the angle difference is under
     1e-3 degrees (the file's 6 decimals).  Too few frames to check (under 5): True.
     """
-    skel, rig = mocap_rig(model)
+    skel = rig.skeleton
     C = channels.shape[1]
     skip = {rig.travel, *rig.ancestors, *(j for lg in rig.legs for j in (lg.hip, lg.knee, lg.ankle, lg.toe))}
     cols = np.array([c for j in range(skel.n_joints) if j not in skip for c in skel.rot_columns[j] if c < C],
