@@ -140,3 +140,68 @@ def test_a_shared_value_arrives_as_arrays_numpy_allocated():
     for a, b in ((x[0], y[0]), (x[1]["b"], y[1]["b"]), (x[2][0], y[2][0])):
         assert np.array_equal(a, b) and a.dtype == b.dtype and b.flags.owndata
         assert not any(np.shares_memory(b, r) for r in raw)
+
+
+def _shape_plus(source, extra):
+    return (np.asarray(source, dtype=np.float64) * 2.0, extra)
+
+
+def _built_view(item, kernels):
+    from mimic.distributed import _BUILT
+
+    arr, extra = kernels
+    return float(arr.sum()) + extra, id(arr), len(_BUILT)
+
+
+def _built_tokens():
+    from mimic.distributed import _BUILT
+
+    return sorted(_BUILT)
+
+
+def test_a_built_value_is_made_by_each_worker_from_the_shared_source_once_and_released(client):
+    """share_built sends the source once (a second share of the same object is free) and each worker
+    builds the value itself, once for all its tasks; release() drops it from every worker."""
+    from mimic.distributed import DaskMapper
+
+    mapper = DaskMapper(client)
+    src = np.arange(60_000, dtype=np.float32).reshape(-1, 6)
+    first = mapper.share(src)
+    sent = mapper.traffic["sent"]
+    assert mapper.share(src) is first and mapper.traffic["sent"] == sent          # not sent again
+    ref = mapper.share_built(_shape_plus, src, 0.25)
+    assert mapper.traffic["sent"] == sent                                         # the source was there
+    out = mapper.map(_built_view, range(40), kernels=ref)
+    assert {v for v, _, _ in out} == {float(src.astype(np.float64).sum()) * 2.0 + 0.25}
+    per_worker = client.run(_built_tokens)
+    assert all(len(t) == 1 for t in per_worker.values())
+    # one value per worker: every task on a worker saw the same array
+    assert len({i for _, i, _ in out}) <= len(per_worker)
+    mapper.release(ref)
+    assert all(t == [] for t in client.run(_built_tokens).values())
+
+
+def test_submitted_tasks_run_while_the_client_works_and_give_the_map_result(client):
+    from mimic.distributed import DaskMapper
+    from mimic.ops.parallel import LocalMapper
+
+    x = np.arange(100_000, dtype=np.float64).reshape(-1, 5)
+    want = LocalMapper().map(_sum_task, [0, 1, 2], kernels=(x, 1.0))
+    pending = DaskMapper(client).submit(_sum_task, [0, 1, 2], kernels=(x, 1.0))
+    assert pending.result() == want and pending.result() is pending.result()
+
+
+def test_scattered_frames_keep_each_run_of_blocks_on_one_worker(client):
+    """A task of map_blocks takes a run of consecutive blocks: they are placed together, so the PCA's
+    passes read them where they lie instead of moving half of them between workers each pass."""
+    from mimic.distributed import DaskMapper
+    from mimic.ops.parallel import run_bounds
+
+    X = np.ones((300_000, 4), dtype=np.float32)
+    blocks = DaskMapper(client).blocks_of(X, starts=[0, 70_000, 150_001])
+    where = client.who_has(blocks.blocks)
+    runs = run_bounds(blocks.rows)
+    assert len(runs) > 2
+    holders = [{w for f in blocks.blocks[a:b] for w in where[f.key]} for a, b in runs]
+    assert all(len(h) == 1 for h in holders)
+    assert len(set.union(*holders)) == len(client.scheduler_info()["workers"])

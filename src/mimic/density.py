@@ -125,6 +125,7 @@ class PoseDensity:
             raise MimicError(f"alpha must be positive, got {self.alpha}")
         if not (self.tolerance >= 0 and math.isfinite(self.tolerance)):
             raise MimicError(f"tolerance must be >= 0, got {self.tolerance}")
+        source = Y
         Y = np.asarray(Y, dtype=np.float64)
         if Y.ndim != 2 or len(Y) == 0:
             raise MimicError(f"the density needs a non-empty (n, d) array, got shape {Y.shape}")
@@ -132,16 +133,18 @@ class PoseDensity:
         sd[sd <= 0] = 1.0
         self.bandwidth_ = self.alpha * sd
         self.n_kernels_, self.dim_ = Y.shape
-        # the whitened kernels, each row augmented with -‖w‖²/2: one product gives q·w − ‖w‖²/2
-        self.aug_ = np.empty((self.n_kernels_, self.dim_ + 1))
+        self.aug_, self.margin_ = _kernel_table(Y, self.bandwidth_)
         self.white_ = self.aug_[:, :self.dim_]
-        np.divide(Y, self.bandwidth_, out=self.white_)
-        self.aug_[:, self.dim_] = -0.5 * np.einsum("ij,ij->i", self.white_, self.white_)
-        # a margin over float64 rounding for the candidates' comparison
-        self.margin_ = 1e-9 * (1.0 - 2.0 * float(self.aug_[:, self.dim_].min()))
+        # what the kernels are built from: a cluster's workers build their own copy from it (_kernels)
+        self._source = source if isinstance(source, np.ndarray) and source.shape == Y.shape else Y
         self.log_norm_ = -float(np.log(self.bandwidth_).sum()) - 0.5 * self.dim_ * np.log(2 * np.pi)
         self.last_bound_ = 0.0
         return self
+
+    def _kernels(self, mapper):
+        """The kernel table as the tasks receive it: on a cluster each worker builds it from the pose
+        space the fit has shared already (float32, half the size) instead of receiving it."""
+        return mapper.share_built(_kernel_table, self._source, self.bandwidth_, local=(self.aug_, self.margin_))
 
     def _check(self) -> None:
         if not hasattr(self, "white_"):
@@ -161,10 +164,11 @@ class PoseDensity:
     def _exact(self, Qw, mapper, index=None, group=None, window=-1) -> np.ndarray:
         mapper = mapper or LocalMapper()
         step = EXACT_ROWS
-        kern = mapper.share((self.aug_, self.margin_))
+        kern = self._kernels(mapper)
         starts = range(0, len(Qw), step)
         items = [(Qw[a:a + step], None if index is None else index[a:a + step]) for a in starts]
         parts = mapper.map(_exact_task, items, kernels=kern, group=group, window=window)
+        mapper.release(kern)
         return np.concatenate(parts) if parts else np.zeros(0)
 
     def log_pdf_exact(self, Q: np.ndarray, mapper=None) -> np.ndarray:
@@ -181,7 +185,7 @@ class PoseDensity:
             return self._exact(Qw, mapper, index, group, window)
         tau = self._tau()
         out = np.full(len(Qw), np.nan)
-        kern = mapper.share((self.aug_, self.margin_))
+        kern = self._kernels(mapper)
         reach = math.sqrt(2.0 * tau + NEAR * NEAR)
         # wide groups are split first: their candidates are fewer, and the tasks more even
         level1 = _tight_groups(Qw, groups, LEVEL1 * reach, min_size=64)
@@ -204,6 +208,7 @@ class PoseDensity:
             # queries whose nearest candidate was too far: look twice as far, each on its own
             level1 = [np.array([q]) for r in redo for q in r]
             reach *= 2.0
+        mapper.release(kern)
         self.last_bound_ = float(self.tolerance) if self.tolerance > 0 else 0.0
         return out
 
@@ -246,6 +251,16 @@ class PoseDensity:
 
 
 # --------------------------------------------------------------------------- tasks
+
+def _kernel_table(Y: np.ndarray, bandwidth: np.ndarray) -> tuple[np.ndarray, float]:
+    """The whitened kernels, each row augmented with ``-‖w‖²/2`` (one product then gives ``q·w − ‖w‖²/2``),
+    and a margin over float64 rounding for the candidates' comparison."""
+    n, d = Y.shape
+    aug = np.empty((n, d + 1))
+    np.divide(np.asarray(Y, dtype=np.float64), bandwidth, out=aug[:, :d])
+    aug[:, d] = -0.5 * np.einsum("ij,ij->i", aug[:, :d], aug[:, :d])
+    return aug, 1e-9 * (1.0 - 2.0 * float(aug[:, d].min()))
+
 
 def _rows(width: int) -> int:
     """Rows per block so that a block of products with ``width`` columns takes about _BLOCK_BYTES."""

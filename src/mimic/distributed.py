@@ -24,11 +24,13 @@ from __future__ import annotations
 
 import functools
 import re
+import threading
+import uuid
 
 import numpy as np
 
 from .errors import MimicError
-from .ops.parallel import BLOCK_ROWS, RowBlocks
+from .ops.parallel import BLOCK_ROWS, Pending, RowBlocks, run_bounds
 
 __all__ = ["DaskMapper", "connect", "close", "read_inputs"]
 
@@ -93,6 +95,7 @@ class DaskMapper:
     def __init__(self, client, on_task=None):
         self.client = client
         self.traffic = {"sent": 0, "received": 0}
+        self._shared = {}              # id(x) -> (x, future): what share() has sent
         #: None or ``callable(done, total)``, told as each task of :meth:`map` completes
         self.on_task = on_task
 
@@ -104,11 +107,31 @@ class DaskMapper:
     def share(self, x):
         """``x`` sent to every worker once (a future the tasks receive in its place).
 
-        Each worker keeps its arrays in memory numpy allocated itself (:class:`_OwnCopy`), not in the
-        buffers they arrived in.
+        The same object shared again is not sent again (arrays are not changed once shared: the stages
+        share their inputs, never a buffer they go on writing).  Each worker keeps its arrays in memory
+        numpy allocated itself (:class:`_OwnCopy`), not in the buffers they arrived in.
         """
+        if type(x).__name__ == "Future":
+            return x
+        held = self._shared.get(id(x))
+        if held is not None and held[0] is x:
+            return held[1]
         self.traffic["sent"] += self._size(x) * max(1, len(self.client.scheduler_info()["workers"]))
-        return self.client.scatter(_OwnCopy(x), broadcast=True, hash=False)
+        future = self.client.scatter(_OwnCopy(x), broadcast=True, hash=False)
+        self._shared[id(x)] = (x, future)
+        return future
+
+    def share_built(self, build, source, *args, local=None):
+        """``build(source, *args)`` for the tasks of the next maps, built by each worker from ``source``
+        (shared once, or already shared) instead of sent: the workers hold ``source`` already, and what
+        is built from it may be larger (the PDF's float64 kernels from the float32 pose space).  Each
+        worker builds it once, at its first task that needs it, and keeps it until :meth:`release`."""
+        return _BuiltRef(uuid.uuid4().hex, build, self.share(source), args)
+
+    def release(self, value) -> None:
+        """Let the workers drop a value of :meth:`share_built`."""
+        if isinstance(value, _BuiltRef):
+            self.client.run(_forget_built, value.token)
 
     def gather(self, x):
         """The value of a future (or of a list of futures), fetched from the workers."""
@@ -120,30 +143,96 @@ class DaskMapper:
             return X
         local = RowBlocks.of(np.asarray(X), starts=starts)
         self.traffic["sent"] += sum(b.nbytes for b in local.blocks)
-        futures = self.client.scatter([_OwnCopy(b) for b in local.blocks], hash=False)
+        # the blocks of one task's run go to one worker (the runs in turn to each), so that a task finds
+        # its blocks where it runs instead of fetching half of them from another worker in every pass
+        workers = sorted(self.client.scheduler_info()["workers"])
+        futures = []
+        for i, (a, b) in enumerate(run_bounds(local.rows)):
+            futures += self.client.scatter([_OwnCopy(x) for x in local.blocks[a:b]], hash=False,
+                                           workers=[workers[i % len(workers)]] if workers else None)
         return RowBlocks(futures, local.rows, local.n_features)
 
     def map(self, fn, items, **shared) -> list:
         """``[fn(item, **shared) for item in items]`` as tasks on the workers, results in order."""
+        return self.submit(fn, items, **shared).result()
+
+    def submit(self, fn, items, **shared) -> Pending:
+        """The tasks of :meth:`map`, started now; ``.result()`` waits for them (in order)."""
         items = list(items)
         if not items:
-            return []
+            return Pending(list)
         self.traffic["sent"] += sum(self._size(it) for it in items)
-        # arrays given to every task go to each worker once, not once per task
-        shared = {k: (self.share(v) if isinstance(v, np.ndarray) and v.nbytes > 64 << 10 else v)
+        # values of more than 64 kB given to every task (arrays, or tuples holding them) go to each
+        # worker once, not once per task
+        shared = {k: (self.share(v) if not isinstance(v, _BuiltRef) and self._size(v) > 64 << 10 else v)
                   for k, v in shared.items()}
+        # a value built on the workers travels as its recipe, with its source's future beside it
+        for k, v in list(shared.items()):
+            if isinstance(v, _BuiltRef):
+                shared[k] = _Built(v.token, v.build, v.args)
+                shared[_SOURCE + k] = v.source
         # (the key names the stage's function, not the unwrapping around it, on the dashboard)
         futures = self.client.map(functools.partial(_call, fn), items, pure=False,
                                   key=getattr(fn, "__name__", "task"), **shared)
-        if self.on_task is not None:
-            from distributed import as_completed
 
-            self.on_task(0, len(futures))
-            for done, _ in enumerate(as_completed(futures), 1):
-                self.on_task(done, len(futures))
-        out = self.client.gather(futures)
-        self.traffic["received"] += sum(self._size(r) for r in out)
-        return out
+        def result():
+            if self.on_task is not None:
+                from distributed import as_completed
+
+                self.on_task(0, len(futures))
+                for done, _ in enumerate(as_completed(futures), 1):
+                    self.on_task(done, len(futures))
+            out = self.client.gather(futures)
+            self.traffic["received"] += sum(self._size(r) for r in out)
+            return out
+        return Pending(result)
+
+
+#: Prefix of the keyword that carries a built value's source to a task (see DaskMapper.submit).
+_SOURCE = "_source_of_"
+
+
+class _BuiltRef:
+    """What :meth:`DaskMapper.share_built` returns: a recipe and the future of its source."""
+
+    __slots__ = ("token", "build", "source", "args")
+
+    def __init__(self, token, build, source, args):
+        self.token, self.build, self.source, self.args = token, build, source, args
+
+
+class _Built:
+    """A recipe as a task receives it: the worker builds the value once (:func:`_built`)."""
+
+    __slots__ = ("token", "build", "args")
+
+    def __init__(self, token, build, args):
+        self.token, self.build, self.args = token, build, args
+
+    def __reduce__(self):
+        return _Built, (self.token, self.build, self.args)
+
+
+#: On a worker: values built from recipes, by token (at most _BUILT_KEPT, the oldest dropped first).
+_BUILT: dict = {}
+_BUILT_KEPT = 2
+_BUILT_LOCK = threading.Lock()
+
+
+def _built(recipe: _Built, source):
+    with _BUILT_LOCK:
+        value = _BUILT.get(recipe.token)
+        if value is None:
+            value = recipe.build(source, *recipe.args)
+            while len(_BUILT) >= _BUILT_KEPT:
+                _BUILT.pop(next(iter(_BUILT)))
+            _BUILT[recipe.token] = value
+        return value
+
+
+def _forget_built(token: str) -> None:
+    with _BUILT_LOCK:
+        _BUILT.pop(token, None)
 
 
 def _owned(value) -> "_OwnCopy":
@@ -170,8 +259,11 @@ def _bare(x):
 
 
 def _call(fn, item, **shared):
-    """One task of :meth:`DaskMapper.map`: ``fn`` on the bare values of what the worker holds."""
-    return fn(_bare(item), **{k: _bare(v) for k, v in shared.items()})
+    """One task of :meth:`DaskMapper.map`: ``fn`` on the bare values of what the worker holds (a built
+    value from the worker's own copy, built from its source at the first task that needs it)."""
+    sources = {k[len(_SOURCE):]: shared.pop(k) for k in [k for k in shared if k.startswith(_SOURCE)]}
+    bare = {k: _built(v, _bare(sources[k])) if isinstance(v, _Built) else _bare(v) for k, v in shared.items()}
+    return fn(_bare(item), **bare)
 
 
 def _own(x):

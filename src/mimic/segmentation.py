@@ -50,7 +50,7 @@ import numpy as np
 
 from .cutgraph import label_hold, live_clusters, route_times, subsequences
 from .errors import MimicError
-from .ops.parallel import LocalMapper
+from .ops.parallel import LocalMapper, Pending
 
 _BLOCK = 2048
 WAYPOINT_RADIUS = 1.0   # waypoints lie within this share of θ of a cut point
@@ -169,12 +169,21 @@ def _nearest(Z: np.ndarray, centres: np.ndarray, mapper=None, Z_shared=None) -> 
     Blocks are independent tasks of ``mapper``; ``Z_shared`` is ``Z`` as the
     mapper shares it (computed here when not given).
     """
+    return _nearest_submit(Z, centres, mapper, Z_shared).result()
+
+
+def _nearest_submit(Z: np.ndarray, centres: np.ndarray, mapper=None, Z_shared=None) -> Pending:
+    """:func:`_nearest`'s tasks, started now (see ``submit`` in :mod:`mimic.ops.parallel`)."""
     mapper = mapper or LocalMapper()
     step = max(1, (32 << 20) // (4 * max(len(centres), 1)))
     shared = Z_shared if Z_shared is not None else mapper.share(Z)
-    parts = mapper.map(_nearest_task, range(0, len(Z), step), Z=shared, centres=np.asarray(centres), step=step)
-    return (np.concatenate([p[0] for p in parts]) if parts else np.zeros(0, np.int64),
-            np.concatenate([p[1] for p in parts]) if parts else np.zeros(0))
+    parts = mapper.submit(_nearest_task, range(0, len(Z), step), Z=shared, centres=np.asarray(centres), step=step)
+
+    def joined():
+        p = parts.result()
+        return (np.concatenate([q[0] for q in p]) if p else np.zeros(0, np.int64),
+                np.concatenate([q[1] for q in p]) if p else np.zeros(0))
+    return Pending(joined)
 
 
 def _nearest_task(a: int, Z: np.ndarray, centres: np.ndarray, step: int) -> tuple[np.ndarray, np.ndarray]:
@@ -540,10 +549,13 @@ def segment(Z: np.ndarray, clip_starts: np.ndarray, clip_stops: np.ndarray, labe
     Z_shared = mapper.share(Z)
     need_cuts = max(min_cut_points, n / (fps * 4 * target_segment_s))
     tries = []
-    for k, med in zip(ks, all_medoids):
+    # every Nc's assignment is started at once: on a cluster the workers assign for the next Nc while
+    # this process searches θ for one (in threads they run one at a time, when asked for)
+    pending = [_nearest_submit(Z, Z[med], mapper, Z_shared) for med in all_medoids]
+    for k, med, assigned in zip(ks, all_medoids, pending):
         if progress:
             progress(f"assignment to medoids, Nc={k}")
-        near_idx, near_dist = _nearest(Z, Z[med], mapper, Z_shared)
+        near_idx, near_dist = assigned.result()
         if progress:
             progress(f"θ search for Nc={k}")
 

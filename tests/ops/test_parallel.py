@@ -40,3 +40,39 @@ def test_ticks_come_in_order_of_the_items_on_threads():
     m = LocalMapper(3, on_task=lambda d, t: done.append(d))
     out = m.map(np.sqrt, [np.float64(i) for i in range(50)])
     assert done == sorted(done) and done[-1] == 50 and len(out) == 50
+
+
+def test_submit_is_the_map_run_once_when_asked():
+    from mimic.ops.parallel import LocalMapper
+
+    calls = []
+
+    def task(item, k):
+        calls.append(item)
+        return item * k
+
+    pending = LocalMapper(n_jobs=1).submit(task, [1, 2, 3], k=2)
+    assert calls == []                                   # threads have no spare cores: run when asked
+    assert pending.result() == [2, 4, 6] and pending.result() == [2, 4, 6]
+    assert calls == [1, 2, 3]
+
+
+def test_share_built_here_is_the_local_value_or_built():
+    from mimic.ops.parallel import LocalMapper
+
+    m = LocalMapper()
+    have = object()
+    assert m.share_built(lambda s, a: (s, a), 1, 2, local=have) is have
+    assert m.share_built(lambda s, a: (s, a), 1, 2) == (1, 2)
+    m.release(have)
+
+
+def test_run_bounds_cover_the_blocks_in_runs_of_at_least_run_rows():
+    from mimic.ops.parallel import RUN_ROWS, run_bounds
+
+    rows = [8192] * 20 + [100, 5000]
+    runs = run_bounds(rows)
+    assert runs[0][0] == 0 and runs[-1][1] == len(rows)
+    assert all(b == c for (_, b), (c, _) in zip(runs[:-1], runs[1:]))
+    assert all(sum(rows[a:b]) >= RUN_ROWS for a, b in runs[:-1])
+    assert run_bounds([]) == []

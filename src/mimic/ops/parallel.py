@@ -8,6 +8,15 @@ A *mapper* has two methods:
 ``map(fn, items, **shared) -> list``
     ``[fn(item, **shared) for item in items]``, in order.  ``fn`` is a
     module-level function (a cluster ships it to its workers by name).
+``submit(fn, items, **shared) -> Pending``
+    The same tasks, started now; ``.result()`` is :meth:`map`'s list (here
+    the tasks run when it is asked for; a cluster runs them meanwhile, so
+    the caller's own work overlaps its workers').
+``share_built(build, source, *args, local=None)``
+    ``build(source, *args)`` made available to every task, built where the
+    tasks run from a ``source`` already shared (here: ``local`` if given,
+    the value already at hand; on a cluster each worker builds its own copy
+    instead of receiving one).  ``release(value)`` lets it go.
 ``blocks_of(X, starts) -> RowBlocks``
     Frames as row blocks of at most :data:`BLOCK_ROWS` rows that never
     cross a clip start (here: views; on a cluster: blocks on the workers).
@@ -33,7 +42,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
-__all__ = ["LocalMapper", "RowBlocks", "default_jobs", "map_blocks", "map_runs", "BLOCK_ROWS", "RUN_ROWS"]
+__all__ = ["LocalMapper", "Pending", "RowBlocks", "default_jobs", "map_blocks", "map_runs", "run_bounds", "BLOCK_ROWS", "RUN_ROWS"]
 
 #: Frames per row block: a float64 copy of a block of 4096 features is 268 MB.
 BLOCK_ROWS = 8192
@@ -70,6 +79,19 @@ class LocalMapper:
         """A shared or returned value, here (the identity; on a cluster it fetches it)."""
         return x
 
+    def share_built(self, build, source, *args, local=None):
+        """``build(source, *args)`` for every task of the next maps (here ``local`` when given: the caller
+        has it already)."""
+        return local if local is not None else build(source, *args)
+
+    def release(self, value) -> None:
+        """A value of :meth:`share_built` no longer needed (nothing to do here)."""
+
+    def submit(self, fn, items, **shared) -> "Pending":
+        """:meth:`map`, run when its result is asked for (threads have no spare cores to overlap with)."""
+        items = list(items)
+        return Pending(lambda: self.map(fn, items, **shared))
+
     def map(self, fn, items, **shared) -> list:
         """``[fn(item, **shared) for item in items]``, run on threads (single-threaded BLAS in each task)."""
         from threadpoolctl import threadpool_limits
@@ -96,6 +118,18 @@ class LocalMapper:
             return out
         finally:          # on Ctrl-C: drop the tasks not started yet instead of waiting for them
             pool.shutdown(wait=False, cancel_futures=True)
+
+
+class Pending:
+    """Tasks started by a mapper's ``submit``: :meth:`result` is their results in order (computed once)."""
+
+    def __init__(self, get):
+        self._get, self._done, self._value = get, False, None
+
+    def result(self) -> list:
+        if not self._done:
+            self._value, self._done, self._get = self._get(), True, None
+        return self._value
 
 
 class RowBlocks:
@@ -131,15 +165,22 @@ def map_blocks(mapper, fn, blocks: "RowBlocks", combine: str, **shared) -> list:
     concatenates them (rows).  Returns one result per task, in order.  The runs depend only on the
     blocks' row counts, so every mapper computes the same sums in the same order.
     """
-    bounds, rows = [0], 0
-    for k, r in enumerate(blocks.rows):
-        rows += r
-        if rows >= RUN_ROWS:
+    runs = run_bounds(blocks.rows)
+    return map_runs(mapper, fn, [blocks.blocks[a:b] for a, b in runs], combine, **shared)
+
+
+def run_bounds(rows) -> list[tuple[int, int]]:
+    """The runs of :func:`map_blocks` over blocks of ``rows`` rows: ``(first, stop)`` block indices of
+    consecutive blocks holding at least :data:`RUN_ROWS` rows together (the last run may hold fewer)."""
+    bounds, total = [0], 0
+    for k, r in enumerate(rows):
+        total += r
+        if total >= RUN_ROWS:
             bounds.append(k + 1)
-            rows = 0
-    if bounds[-1] != len(blocks.rows):
-        bounds.append(len(blocks.rows))
-    return map_runs(mapper, fn, [blocks.blocks[a:b] for a, b in zip(bounds[:-1], bounds[1:])], combine, **shared)
+            total = 0
+    if bounds[-1] != len(rows):
+        bounds.append(len(rows))
+    return list(zip(bounds[:-1], bounds[1:]))
 
 
 def map_runs(mapper, fn, runs: list, combine: str, **shared) -> list:
