@@ -61,7 +61,11 @@ def connect(spec: str):
         # long (docs/benchmarks.md).  The setting is dropped here, so the workers keep glibc's default.
         import dask
 
-        with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}):
+        # The scheduler's active memory manager is off too: every 2 s it drops the copies of a value no task
+        # is waiting for down to one, so a broadcast (the pose space, which every stage's tasks read) was
+        # left on one worker between stages, and the other worker fetched it again for each stage's tasks.
+        with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
+                              "distributed.scheduler.active-memory-manager.start": False}):
             cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                                dashboard_address=None, silence_logs=40,
                                                env={"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
