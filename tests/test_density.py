@@ -199,3 +199,32 @@ def test_exponents_far_below_the_largest_are_raised_to_the_floor_not_lost():
     ref = oracle_log_pdf(Y, Q, 0.05)
     np.testing.assert_allclose(d.log_pdf_exact(Q), ref, rtol=0, atol=1e-12)
     np.testing.assert_allclose(d.log_pdf(Q, np.array([0, 1, 2])), ref, rtol=0, atol=1e-12)
+
+
+def test_the_kernels_shared_for_a_stage_are_released_when_a_task_fails():
+    """A cluster's workers hold the kernels they built until the stage releases them: also when it fails."""
+    from mimic.ops.parallel import LocalMapper
+
+    class Failing(LocalMapper):
+        def __init__(self):
+            super().__init__(n_jobs=1)
+            self.released = []
+
+        def share_built(self, build, source, *args, local=None):
+            return ("built", id(source))
+
+        def release(self, value):
+            self.released.append(value)
+
+        def map(self, fn, items, **shared):
+            raise RuntimeError("a worker died")
+
+    rng = np.random.default_rng(0)
+    Y = rng.normal(size=(3000, 4))
+    d = PoseDensity().fit(Y)
+    for call in (lambda m: d.log_pdf(Y[:50], mapper=m), lambda m: d.log_pdf_exact(Y[:50], mapper=m),
+                 lambda m: d.log_pdf(np.repeat(Y, 3, axis=0)[:6000], mapper=m)):
+        m = Failing()
+        with pytest.raises(RuntimeError, match="a worker died"):
+            call(m)
+        assert m.released == [("built", id(d._source))]

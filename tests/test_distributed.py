@@ -43,6 +43,8 @@ def test_bundled_walks_on_a_local_cluster_equal_the_serial_fit(client):
     t1 = serial.synthesize(20, [(5.0, "joy")], seed=1)
     t2 = on_dask.synthesize(20, [(5.0, "joy")], seed=1)
     np.testing.assert_array_equal(t1.pos, t2.pos)
+    # the fit leaves nothing it built on the workers
+    assert all(t == [] for t in client.run(_built_tokens).values())
 
 
 def test_workers_read_their_own_files(client):
@@ -142,21 +144,33 @@ def test_a_shared_value_arrives_as_arrays_numpy_allocated():
         assert not any(np.shares_memory(b, r) for r in raw)
 
 
+_BUILDS = []        # on each worker: one entry per build of _shape_plus there
+
+
 def _shape_plus(source, extra):
+    _BUILDS.append(1)
     return (np.asarray(source, dtype=np.float64) * 2.0, extra)
 
 
-def _built_view(item, kernels):
-    from mimic.distributed import _BUILT
+def _builds_here():
+    return len(_BUILDS)
 
+
+def _built_view(item, kernels):
     arr, extra = kernels
-    return float(arr.sum()) + extra, id(arr), len(_BUILT)
+    return float(arr.sum()) + extra
 
 
 def _built_tokens():
     from mimic.distributed import _BUILT
 
     return sorted(_BUILT)
+
+
+def _ran_here(item, kernels):
+    from distributed import get_worker
+
+    return get_worker().address
 
 
 def test_a_built_value_is_made_by_each_worker_from_the_shared_source_once_and_released(client):
@@ -171,24 +185,42 @@ def test_a_built_value_is_made_by_each_worker_from_the_shared_source_once_and_re
     assert mapper.share(src) is first and mapper.traffic["sent"] == sent          # not sent again
     ref = mapper.share_built(_shape_plus, src, 0.25)
     assert mapper.traffic["sent"] == sent                                         # the source was there
+    before = client.run(_builds_here)
     out = mapper.map(_built_view, range(40), kernels=ref)
-    assert {v for v, _, _ in out} == {float(src.astype(np.float64).sum()) * 2.0 + 0.25}
-    per_worker = client.run(_built_tokens)
-    assert all(len(t) == 1 for t in per_worker.values())
-    # one value per worker: every task on a worker saw the same array
-    assert len({i for _, i, _ in out}) <= len(per_worker)
+    assert set(out) == {float(src.astype(np.float64).sum()) * 2.0 + 0.25}
+    ran = set(mapper.map(_ran_here, range(40), kernels=ref))
+    after = client.run(_builds_here)
+    # one build on every worker that ran tasks, none elsewhere, however many tasks it ran
+    assert {w: after[w] - before[w] for w in after} == {w: int(w in ran) for w in after}
+    tokens = client.run(_built_tokens)
+    assert all(t == [ref.token] for w, t in tokens.items() if w in ran)
     mapper.release(ref)
     assert all(t == [] for t in client.run(_built_tokens).values())
+    mapper.forget()
+    assert mapper.share(src) is not first                                         # sent anew after forget()
 
 
-def test_submitted_tasks_run_while_the_client_works_and_give_the_map_result(client):
+def _mark(item, path):
+    import pathlib
+
+    pathlib.Path(f"{path}.{item}").write_text("done")
+    return item
+
+
+def test_submitted_tasks_run_before_their_result_is_asked_for(client, tmp_path):
+    import time
+
     from mimic.distributed import DaskMapper
     from mimic.ops.parallel import LocalMapper
 
-    x = np.arange(100_000, dtype=np.float64).reshape(-1, 5)
-    want = LocalMapper().map(_sum_task, [0, 1, 2], kernels=(x, 1.0))
-    pending = DaskMapper(client).submit(_sum_task, [0, 1, 2], kernels=(x, 1.0))
-    assert pending.result() == want and pending.result() is pending.result()
+    base = str(tmp_path / "mark")
+    pending = DaskMapper(client).submit(_mark, [0, 1, 2], path=base)
+    deadline = time.monotonic() + 120                    # a liveness bound, not a speed test
+    while not all((tmp_path / f"mark.{i}").exists() for i in range(3)) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert all((tmp_path / f"mark.{i}").exists() for i in range(3))     # done before .result() was asked
+    assert pending.result() == [0, 1, 2] and pending.result() is pending.result()
+    assert LocalMapper().submit(_mark, [3], path=base).result() == [3]
 
 
 def test_scattered_frames_keep_each_run_of_blocks_on_one_worker(client):

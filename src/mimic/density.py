@@ -120,7 +120,10 @@ class PoseDensity:
         self.tolerance = tolerance
 
     def fit(self, Y: np.ndarray) -> "PoseDensity":
-        """Place a kernel on every row of ``Y`` (n_frames, d)."""
+        """Place a kernel on every row of ``Y`` (n_frames, d).
+
+        ``Y`` is kept (not copied) and must not be changed afterwards: a cluster's workers build their
+        kernels from it (:meth:`_kernels`)."""
         if not (self.alpha > 0 and math.isfinite(self.alpha)):
             raise MimicError(f"alpha must be positive, got {self.alpha}")
         if not (self.tolerance >= 0 and math.isfinite(self.tolerance)):
@@ -167,8 +170,10 @@ class PoseDensity:
         kern = self._kernels(mapper)
         starts = range(0, len(Qw), step)
         items = [(Qw[a:a + step], None if index is None else index[a:a + step]) for a in starts]
-        parts = mapper.map(_exact_task, items, kernels=kern, group=group, window=window)
-        mapper.release(kern)
+        try:
+            parts = mapper.map(_exact_task, items, kernels=kern, group=group, window=window)
+        finally:
+            mapper.release(kern)
         return np.concatenate(parts) if parts else np.zeros(0)
 
     def log_pdf_exact(self, Q: np.ndarray, mapper=None) -> np.ndarray:
@@ -186,29 +191,31 @@ class PoseDensity:
         tau = self._tau()
         out = np.full(len(Qw), np.nan)
         kern = self._kernels(mapper)
-        reach = math.sqrt(2.0 * tau + NEAR * NEAR)
-        # wide groups are split first: their candidates are fewer, and the tasks more even
-        level1 = _tight_groups(Qw, groups, LEVEL1 * reach, min_size=64)
-        while level1:
-            # a task takes a batch of groups: it chooses their candidates (one product of the kernels
-            # with the batch's centres) and evaluates them, so only queries and values travel
-            per = max(GROUPS_PER_TASK, -(-len(level1) // MAX_TASKS))     # from the data alone: deterministic
-            batches = [level1[a:a + per] for a in range(0, len(level1), per)]
-            # the batches with the most queries first, so that the last tasks to run are small ones
-            batches.sort(key=lambda b: -sum(len(m) for m in b))          # stable: deterministic
-            level1 = [m for b in batches for m in b]                       # the order the results come in
-            items = [[(Qw[m], None if index is None else index[m]) for m in b] for b in batches]
-            results = mapper.map(_batch_task, items, kernels=kern, n_kernels=self.n_kernels_, reach=reach,
-                                 tau=tau, group=group, window=window)
-            redo = []
-            for m, (values, ok) in zip(level1, (r for rs in results for r in rs)):
-                out[m[ok]] = values[ok]
-                if not ok.all():
-                    redo.append(m[~ok])
-            # queries whose nearest candidate was too far: look twice as far, each on its own
-            level1 = [np.array([q]) for r in redo for q in r]
-            reach *= 2.0
-        mapper.release(kern)
+        try:
+            reach = math.sqrt(2.0 * tau + NEAR * NEAR)
+            # wide groups are split first: their candidates are fewer, and the tasks more even
+            level1 = _tight_groups(Qw, groups, LEVEL1 * reach, min_size=64)
+            while level1:
+                # a task takes a batch of groups: it chooses their candidates (one product of the kernels
+                # with the batch's centres) and evaluates them, so only queries and values travel
+                per = max(GROUPS_PER_TASK, -(-len(level1) // MAX_TASKS))     # from the data alone: deterministic
+                batches = [level1[a:a + per] for a in range(0, len(level1), per)]
+                # the batches with the most queries first, so that the last tasks to run are small ones
+                batches.sort(key=lambda b: -sum(len(m) for m in b))          # stable: deterministic
+                level1 = [m for b in batches for m in b]                       # the order the results come in
+                items = [[(Qw[m], None if index is None else index[m]) for m in b] for b in batches]
+                results = mapper.map(_batch_task, items, kernels=kern, n_kernels=self.n_kernels_, reach=reach,
+                                     tau=tau, group=group, window=window)
+                redo = []
+                for m, (values, ok) in zip(level1, (r for rs in results for r in rs)):
+                    out[m[ok]] = values[ok]
+                    if not ok.all():
+                        redo.append(m[~ok])
+                # queries whose nearest candidate was too far: look twice as far, each on its own
+                level1 = [np.array([q]) for r in redo for q in r]
+                reach *= 2.0
+        finally:
+            mapper.release(kern)
         self.last_bound_ = float(self.tolerance) if self.tolerance > 0 else 0.0
         return out
 

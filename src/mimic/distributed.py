@@ -111,19 +111,32 @@ class DaskMapper:
     def share(self, x):
         """``x`` sent to every worker once (a future the tasks receive in its place).
 
-        The same object shared again is not sent again (arrays are not changed once shared: the stages
-        share their inputs, never a buffer they go on writing).  Each worker keeps its arrays in memory
-        numpy allocated itself (:class:`_OwnCopy`), not in the buffers they arrived in.
+        The same object shared again is not sent again, until :meth:`forget` (arrays are not changed
+        once shared: the stages share their inputs, never a buffer they go on writing); values a
+        :meth:`map` shares for its tasks are not kept so.  Each worker keeps its arrays in memory numpy
+        allocated itself (:class:`_OwnCopy`), not in the buffers they arrived in.
         """
         if type(x).__name__ == "Future":
             return x
         held = self._shared.get(id(x))
         if held is not None and held[0] is x:
             return held[1]
-        self.traffic["sent"] += self._size(x) * max(1, len(self.client.scheduler_info()["workers"]))
-        future = self.client.scatter(_OwnCopy(x), broadcast=True, hash=False)
+        future = self._scatter(x)
         self._shared[id(x)] = (x, future)
         return future
+
+    def _scatter(self, x):
+        """``x`` sent to every worker (counted as sent once per worker)."""
+        self.traffic["sent"] += self._size(x) * max(1, len(self._workers()))
+        return self.client.scatter(_OwnCopy(x), broadcast=True, hash=False)
+
+    def _workers(self) -> list[str]:
+        # every worker's address (``scheduler_info()`` lists only the first few in some Dask versions)
+        return sorted(self.client.nthreads())
+
+    def forget(self) -> None:
+        """Let go of everything :meth:`share` has sent (the fit calls this when it ends)."""
+        self._shared.clear()
 
     def share_built(self, build, source, *args, local=None):
         """``build(source, *args)`` for the tasks of the next maps, built by each worker from ``source``
@@ -149,7 +162,7 @@ class DaskMapper:
         self.traffic["sent"] += sum(b.nbytes for b in local.blocks)
         # the blocks of one task's run go to one worker (the runs in turn to each), so that a task finds
         # its blocks where it runs instead of fetching half of them from another worker in every pass
-        workers = sorted(self.client.scheduler_info()["workers"])
+        workers = self._workers()
         futures = []
         for i, (a, b) in enumerate(run_bounds(local.rows)):
             futures += self.client.scatter([_OwnCopy(x) for x in local.blocks[a:b]], hash=False,
@@ -168,7 +181,7 @@ class DaskMapper:
         self.traffic["sent"] += sum(self._size(it) for it in items)
         # values of more than 64 kB given to every task (arrays, or tuples holding them) go to each
         # worker once, not once per task
-        shared = {k: (self.share(v) if not isinstance(v, _BuiltRef) and self._size(v) > 64 << 10 else v)
+        shared = {k: (self._scatter(v) if not isinstance(v, _BuiltRef) and self._size(v) > 64 << 10 else v)
                   for k, v in shared.items()}
         # a value built on the workers travels as its recipe, with its source's future beside it
         for k, v in list(shared.items()):
@@ -180,13 +193,18 @@ class DaskMapper:
                                   key=getattr(fn, "__name__", "task"), **shared)
 
         def result():
-            if self.on_task is not None:
-                from distributed import as_completed
+            try:
+                if self.on_task is not None:
+                    from distributed import as_completed
 
-                self.on_task(0, len(futures))
-                for done, _ in enumerate(as_completed(futures), 1):
-                    self.on_task(done, len(futures))
-            out = self.client.gather(futures)
+                    self.on_task(0, len(futures))
+                    for done, _ in enumerate(as_completed(futures), 1):
+                        self.on_task(done, len(futures))
+                out = self.client.gather(futures)
+            except BaseException:
+                # a task failed (or Ctrl-C): the others are not left running, nor building values again
+                self.client.cancel(futures)
+                raise
             self.traffic["received"] += sum(self._size(r) for r in out)
             return out
         return Pending(result)

@@ -105,7 +105,13 @@ class MotionModel:
 
             mapper = DaskMapper(client)
             X = mapper.blocks_of(fs.features, fs.clip_starts)
+        try:
+            return self._fit(fs, progress, mapper, X)
+        finally:
+            mapper.on_task = None
+            mapper.forget()         # a cluster lets go of what was shared for the fit
 
+    def _fit(self, fs: FrameSet, progress, mapper, X) -> "MotionModel":
         def say(stage: str) -> None:      # a stage starts: its tasks report to progress under its name
             if progress is not None:
                 mapper.on_task = lambda done, total: progress(stage, done, total)
@@ -155,7 +161,6 @@ class MotionModel:
         self.fit_traffic_ = getattr(mapper, "traffic", None)
         say("planner tables")
         self.planner()
-        mapper.on_task = None
         return self
 
     def _check(self) -> None:

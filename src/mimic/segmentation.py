@@ -245,8 +245,7 @@ class _Medoids:
         # the largest first (its FasterPAM costs most by far), so the others run beside it
         order = sorted(range(len(items)), key=lambda i: -items[i][0])
         found = [None] * len(items)
-        for i, med in zip(order, mapper.map(_fasterpam_task, [items[i] for i in order], D=mapper.share(self.D),
-                                            seed=self.seed)):
+        for i, med in zip(order, mapper.map(_fasterpam_task, [items[i] for i in order], D=self.D, seed=self.seed)):
             found[i] = med
         return [np.sort(self.sample[sub[med]]) for (_, sub), med in zip(items, found)]
 

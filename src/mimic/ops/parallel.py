@@ -87,6 +87,9 @@ class LocalMapper:
     def release(self, value) -> None:
         """A value of :meth:`share_built` no longer needed (nothing to do here)."""
 
+    def forget(self) -> None:
+        """Let go of what :meth:`share` has shared (nothing to do here)."""
+
     def submit(self, fn, items, **shared) -> "Pending":
         """:meth:`map`, run when its result is asked for (threads have no spare cores to overlap with)."""
         items = list(items)
