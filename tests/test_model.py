@@ -163,9 +163,9 @@ def test_fit_progress_names_the_stages_in_order_and_counts_tasks_without_changin
     ticks = [(s, d, t) for s, d, t in rec.calls if d is not None]
     assert ticks and all(0 <= d <= t for _, d, t in ticks)
     assert any(s.startswith("k-medoids for Nc") and d == t for s, d, t in ticks)    # the FasterPAM tasks finish
-    for a, b in zip(ticks, ticks[1:]):                                                # counts only grow in a pass
-        if a[0] == b[0] and a[2] == b[2] and b[1] != 0:
-            assert b[1] >= a[1]
+    for a, b in zip(ticks, ticks[1:]):            # within a stage counts never go back, over all its passes
+        if a[0] == b[0]:
+            assert b[1] >= a[1] and b[2] >= a[2], (a, b)
     np.testing.assert_array_equal(m.Z_, model.Z_)
     np.testing.assert_array_equal(m.cut_logp_, model.cut_logp_)
     np.testing.assert_array_equal(m.transition_, model.transition_)

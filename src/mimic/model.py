@@ -114,7 +114,16 @@ class MotionModel:
     def _fit(self, fs: FrameSet, progress, mapper, X) -> "MotionModel":
         def say(stage: str) -> None:      # a stage starts: its tasks report to progress under its name
             if progress is not None:
-                mapper.on_task = lambda done, total: progress(stage, done, total)
+                # a stage may run several maps (the passes of a randomized PCA): their counts add up, so the
+                # count never goes back (1/1, then 1/2, 2/2 ..., not 1/1, 0/1)
+                seen = {"done": 0, "last": 0}
+
+                def tick(done: int, total: int) -> None:
+                    if done == 0:
+                        seen["done"] += seen["last"]
+                    seen["last"] = total
+                    progress(stage, seen["done"] + done, seen["done"] + total)
+                mapper.on_task = tick
                 progress(stage)
         say("PCA pose space")
         pca = PoseSpace(energy=self.energy, random_state=self.seed).fit(X, mapper, fs.clip_starts)
