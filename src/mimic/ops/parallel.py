@@ -130,6 +130,7 @@ class Pending:
         self._get, self._done, self._value = get, False, None
 
     def result(self) -> list:
+        """The tasks' results, in order (waited for, or computed, the first time)."""
         if not self._done:
             self._value, self._done, self._get = self._get(), True, None
         return self._value
