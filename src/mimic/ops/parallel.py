@@ -1,6 +1,6 @@
 """Where a stage's independent tasks run: this process (threads) or a cluster (see mimic.distributed).
 
-A *mapper* has two methods:
+A *mapper* has these methods (and one attribute):
 
 ``share(x)``
     Make ``x`` available to every task (here: ``x`` itself; on a cluster:
@@ -17,6 +17,12 @@ A *mapper* has two methods:
     tasks run from a ``source`` already shared (here: ``local`` if given,
     the value already at hand; on a cluster each worker builds its own copy
     instead of receiving one).  ``release(value)`` lets it go.
+``forget()``
+    Let go of everything ``share`` has sent (a cluster keeps it until then,
+    so that sharing the same object again sends nothing; the fit calls this
+    when it ends).
+``gather(x)``
+    A shared or returned value, fetched (here: ``x`` itself).
 ``blocks_of(X, starts) -> RowBlocks``
     Frames as row blocks of at most :data:`BLOCK_ROWS` rows that never
     cross a clip start (here: views; on a cluster: blocks on the workers).
