@@ -237,3 +237,84 @@ def test_scattered_frames_keep_each_run_of_blocks_on_one_worker(client):
     holders = [{w for f in blocks.blocks[a:b] for w in where[f.key]} for a, b in runs]
     assert all(len(h) == 1 for h in holders)
     assert len(set.union(*holders)) == len(client.scheduler_info()["workers"])
+
+
+def test_a_video_on_a_local_cluster_equals_the_serial_fit_of_the_video_read_lazily(client):
+    """Wide frames on the workers get the randomized out-of-core PCA, as lazily read frames do in one
+    process (frames in memory get the exact Gram PCA instead: docs/scale.md says so)."""
+    from pathlib import Path
+
+    from mimic.distributed import read_inputs
+    from mimic.formats.video import read_video_lazily
+
+    clip = Path(__file__).resolve().parents[1] / "src" / "mimic" / "data" / "video" / "water_stream_mdn_cc0.webm"
+    lazy = MotionModel(seed=0, medoids=2).fit(read_video_lazily(clip, size=(24, 16)))
+    on_dask = MotionModel(seed=0, medoids=2).fit(read_inputs([clip], client, size=(24, 16)), client=client)
+    same_model(lazy, on_dask)
+
+
+def _serve(reply: bytes):
+    """A TCP server on a free port that answers every connection with ``reply`` (b"": says nothing)."""
+    import socket
+    import threading
+
+    srv = socket.socket()
+    srv.bind(("127.0.0.1", 0))
+    srv.listen(8)
+    held = []
+
+    def run():
+        while True:
+            try:
+                conn, _ = srv.accept()
+            except OSError:
+                return
+            held.append(conn)
+            if reply:
+                conn.sendall(reply)
+
+    threading.Thread(target=run, daemon=True).start()
+    return srv, f"tcp://127.0.0.1:{srv.getsockname()[1]}"
+
+
+@pytest.mark.parametrize("reply", [b"HTTP/1.1 400 Bad Request\r\nContent-Length: 0\r\n\r\n" * 50, b""],
+                         ids=["answers-other-bytes", "says-nothing"])
+def test_an_address_that_is_not_a_dask_scheduler_is_one_clear_error(reply, monkeypatch):
+    """A web server or the dashboard's port accepted the connection: the client waited forever, or read
+    the reply as a length and tried to allocate exabytes (a traceback)."""
+    import mimic.distributed as D
+    from mimic.errors import MimicError
+
+    monkeypatch.setattr(D, "CONNECT_S", 2)
+    srv, address = _serve(reply)
+    try:
+        with pytest.raises(MimicError, match="Dask scheduler") as err:
+            D.connect(address)
+        assert "\n" not in str(err.value)
+    finally:
+        srv.close()
+
+
+def test_local_workers_ignore_ctrl_c_once_started():
+    """The terminal sends Ctrl-C to the whole process group: the workers leave it to the fitting process
+    (which stops them) instead of each printing a traceback."""
+    import signal
+
+    from mimic._dask_worker import dask_setup
+
+    old = signal.getsignal(signal.SIGINT)
+    try:
+        dask_setup(None)
+        assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
+def _sigint_ignored_here():
+    import signal
+
+    return signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+
+
+def test_local_cluster_workers_are_started_ignoring_ctrl_c(client):
+    assert set(client.run(_sigint_ignored_here).values()) == {True}

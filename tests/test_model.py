@@ -161,11 +161,16 @@ def test_fit_progress_names_the_stages_in_order_and_counts_tasks_without_changin
     firsts = [next(i for i, s in enumerate(stages) if s.startswith(o)) for o in order]
     assert firsts == sorted(firsts), stages
     ticks = [(s, d, t) for s, d, t in rec.calls if d is not None]
-    assert ticks and all(0 <= d <= t for _, d, t in ticks)
+    assert ticks and all(0 <= d and (t is None or d <= t) for _, d, t in ticks)
+    # the PCA runs several passes: after the first its total is not known, and it is not said to be
+    pca = [(d, t) for s, d, t in ticks if s == "PCA pose space"]
+    first_pass = [t for d, t in pca if t is not None]
+    assert first_pass and pca[:len(first_pass)] == [(d, t) for d, t in pca if t is not None]
+    assert any(t is None for d, t in pca)
     assert any(s.startswith("k-medoids for Nc") and d == t for s, d, t in ticks)    # the FasterPAM tasks finish
     for a, b in zip(ticks, ticks[1:]):            # within a stage counts never go back, over all its passes
         if a[0] == b[0]:
-            assert b[1] >= a[1] and b[2] >= a[2], (a, b)
+            assert b[1] >= a[1] and (b[2] is None or a[2] is not None and b[2] >= a[2]), (a, b)
     np.testing.assert_array_equal(m.Z_, model.Z_)
     np.testing.assert_array_equal(m.cut_logp_, model.cut_logp_)
     np.testing.assert_array_equal(m.transition_, model.transition_)

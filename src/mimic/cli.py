@@ -300,6 +300,8 @@ class _Report:
             if done and done < total:
                 left = _duration((now - self.stage_t0) * (total - done) / done)
                 text += f", {left if left.startswith('<') else '~' + left} left"
+        elif done:                              # a stage of several passes: how many there are is not known
+            text += f": {done} tasks done"
         return text
 
     def _beat(self) -> None:

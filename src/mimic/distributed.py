@@ -23,6 +23,7 @@ docs/scale.md.
 from __future__ import annotations
 
 import functools
+import logging
 import re
 import threading
 import uuid
@@ -64,19 +65,53 @@ def connect(spec: str):
         # The scheduler's active memory manager is off too: every 2 s it drops the copies of a value no task
         # is waiting for down to one, so a broadcast (the pose space, which every stage's tasks read) was
         # left on one worker between stages, and the other worker fetched it again for each stage's tasks.
+        # The worker processes ignore Ctrl-C once started (mimic._dask_worker, loaded as each starts): the
+        # terminal sends it to every process of the group, and each worker printed its own traceback; this
+        # process stops them when it handles the interrupt.  (Ignoring it from their first instruction on
+        # would mean ignoring it here while they start, and a Ctrl-C then would be lost: a worker still
+        # importing may print its traceback instead.)  Their logs are silenced below CRITICAL: a task's error
+        # reaches this process as the exception, said in one line by the CLI.
         with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
                               "distributed.scheduler.active-memory-manager.start": False}):
             cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                               dashboard_address=None, silence_logs=40,
+                                               dashboard_address=":0", silence_logs=logging.CRITICAL,
+                                               preload=["mimic._dask_worker"],
                                                env={"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
                                                     "MKL_NUM_THREADS": "1"})
         return distributed.Client(cluster)
     if not re.fullmatch(r"(tcp|tls|inproc|ucx)://\S+", s):
         raise MimicError(f"--dask must be local, local:N or a scheduler address like tcp://host:8786, got {spec!r}")
-    try:
-        return distributed.Client(s, timeout="20s")
-    except (OSError, TimeoutError) as exc:
-        raise MimicError(f"cannot reach the Dask scheduler at {s}: {exc}") from None
+    # in a thread with a deadline of its own: something that accepts the connection but is not a Dask
+    # scheduler (the dashboard's port, any web server) made the client wait forever, and one that sent
+    # other bytes back made it try to allocate what they read as a length
+    box: dict = {}
+
+    def attempt() -> None:
+        try:
+            box["client"] = distributed.Client(s, timeout=f"{CONNECT_S}s")
+        except BaseException as exc:            # handed over to the caller's thread, said there
+            box["error"] = exc
+
+    thread = threading.Thread(target=attempt, name="mimic-dask-connect", daemon=True)
+    thread.start()
+    thread.join(CONNECT_S + 10)
+    if thread.is_alive():
+        raise MimicError(f"no Dask scheduler answered at {s} within {CONNECT_S + 10} s (is it the scheduler's "
+                         "port, 8786 by default, and not the dashboard's?)")
+    if "error" in box:
+        exc = box["error"]
+        if isinstance(exc, KeyboardInterrupt):
+            raise exc
+        if isinstance(exc, MemoryError):         # it read the other side's bytes as the length of a message
+            what = "what answers there is not a Dask scheduler"
+        else:
+            what = str(exc).splitlines()[0][:200] if str(exc) else type(exc).__name__
+        raise MimicError(f"cannot reach a Dask scheduler at {s}: {what}") from None
+    return box["client"]
+
+
+#: Seconds a scheduler address has to answer (the Dask client's own timeout; the caller waits 10 s more).
+CONNECT_S = 20
 
 
 def close(client) -> None:

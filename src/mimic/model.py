@@ -115,14 +115,15 @@ class MotionModel:
         def say(stage: str) -> None:      # a stage starts: its tasks report to progress under its name
             if progress is not None:
                 # a stage may run several maps (the passes of a randomized PCA): their counts add up, so the
-                # count never goes back (1/1, then 1/2, 2/2 ..., not 1/1, 0/1)
-                seen = {"done": 0, "last": 0}
+                # count never goes back, and from the second pass on the total is not known (None)
+                seen = {"done": 0, "last": 0, "passes": 0}
 
                 def tick(done: int, total: int) -> None:
                     if done == 0:
                         seen["done"] += seen["last"]
+                        seen["passes"] += 1
                     seen["last"] = total
-                    progress(stage, seen["done"] + done, seen["done"] + total)
+                    progress(stage, seen["done"] + done, seen["done"] + total if seen["passes"] == 1 else None)
                 mapper.on_task = tick
                 progress(stage)
         say("PCA pose space")
