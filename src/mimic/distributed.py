@@ -413,9 +413,8 @@ def read_inputs(paths, client, fps: float | None = None, labels_csv=None, **opti
                for x in range(int(a), int(b), BLOCK_ROWS)]
         if head.features is old:
             blocks += [client.submit(_nth_block, part, k, pure=False) for k in range(len(per))]
-        else:
-            local = RowBlocks.of(head.features, starts=head.clip_starts)
-            blocks += client.scatter([_OwnCopy(b) for b in local.blocks], hash=False)
+        else:                             # placed as any frames the client holds are (DaskMapper.blocks_of)
+            blocks += DaskMapper(client).blocks_of(head.features, head.clip_starts).blocks
         rows += per
     heads = [h.without_features() for h in heads]
     fs = concat_clips(heads)
